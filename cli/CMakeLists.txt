@@ -1,0 +1,13 @@
+add_executable(layerscope
+  main.cpp
+  commands/common.cpp
+  commands/tables.cpp
+  commands/metrics.cpp
+  commands/psd.cpp
+  commands/washboard.cpp
+  commands/demo.cpp)
+target_include_directories(layerscope PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(layerscope PRIVATE layerscope::core layerscope::reports layerscope_warnings
+                                         CLI11::CLI11 fmt::fmt spdlog::spdlog
+                                         nlohmann_json::nlohmann_json)
+install(TARGETS layerscope RUNTIME DESTINATION bin)

@@ -1,0 +1,12 @@
+#pragma once
+// One add_<cmd> per subcommand: registers options and the callback that runs it.
+#include <CLI/CLI.hpp>
+
+namespace layerscope::cli {
+
+void add_metrics(CLI::App& app);
+void add_psd(CLI::App& app);
+void add_washboard(CLI::App& app);
+void add_demo(CLI::App& app);
+
+}  // namespace layerscope::cli

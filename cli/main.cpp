@@ -1,0 +1,66 @@
+// layerscope command-line entry point. The only place where exceptions become exit codes:
+//   0 success, 1 internal error, 2 usage error, 3 input error, 4 configuration error,
+//   5 analysis error, 6 output error (exists without --force, cannot write).
+#include <fmt/format.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+
+#include "commands/commands.hpp"
+#include "commands/common.hpp"
+#include "layerscope/error.hpp"
+#include "layerscope/version.hpp"
+
+int main(int argc, char** argv) {
+  using namespace layerscope;
+  cli::set_command_line(argc, argv);
+  auto err = spdlog::stderr_color_mt("layerscope");
+  spdlog::set_default_logger(err);
+  spdlog::set_pattern("layerscope: %^%l%$: %v");
+
+  CLI::App app{
+      "layerscope: effective-depth maps of thin powder layers (X-ray, DEM) and their "
+      "metrics"};
+  app.set_version_flag("-V,--version",
+                       fmt::format("layerscope {} (git {})", kVersion, kGitRevision));
+  bool quiet = false;
+  app.add_flag("-q,--quiet", quiet, "Only warnings and errors on stderr");
+  app.require_subcommand(1);
+  app.fallthrough();
+  cli::add_metrics(app);
+  cli::add_psd(app);
+  cli::add_washboard(app);
+  cli::add_demo(app);
+  app.parse_complete_callback(
+      [&] { spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info); });
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
+  } catch (const InputError& e) {
+    spdlog::error("{}", e.what());
+    return 3;
+  } catch (const ConfigError& e) {
+    spdlog::error("{}", e.what());
+    return 4;
+  } catch (const AnalysisError& e) {
+    spdlog::error("{}", e.what());
+    return 5;
+  } catch (const OutputError& e) {
+    spdlog::error("{}", e.what());
+    return 6;
+  } catch (const std::exception& e) {
+    spdlog::error("internal error: {}", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,77 @@
+# Every dependency is a Debian 12 package installed by scripts/bootstrap.sh. Each lookup fails with
+# a message naming the package to install.
+find_package(PkgConfig QUIET)
+
+function(layerscope_require found package)
+  if(NOT ${found})
+    message(FATAL_ERROR "layerscope: missing dependency - install the Debian package '${package}' "
+                        "(or run: sudo scripts/bootstrap.sh)")
+  endif()
+endfunction()
+
+layerscope_require(PKG_CONFIG_FOUND pkg-config)
+
+find_package(Eigen3 3.3 QUIET NO_MODULE)
+layerscope_require(Eigen3_FOUND libeigen3-dev)
+
+pkg_check_modules(FFTW3 QUIET IMPORTED_TARGET fftw3)
+layerscope_require(FFTW3_FOUND libfftw3-dev)
+
+set(HDF5_PREFER_PARALLEL OFF)
+find_package(HDF5 QUIET COMPONENTS C)
+layerscope_require(HDF5_FOUND libhdf5-dev)
+
+find_package(TIFF QUIET)
+layerscope_require(TIFF_FOUND libtiff-dev)
+
+find_package(GSL QUIET)
+layerscope_require(GSL_FOUND libgsl-dev)
+
+pkg_check_modules(XRL QUIET IMPORTED_TARGET libxrl)
+layerscope_require(XRL_FOUND libxrl-dev)
+
+# Debian splits OpenCV: the component -dev packages ship headers and libraries but the CMake
+# config lives in the heavy libopencv-dev meta package, so the three parts we use are found
+# directly and wrapped in imported targets.
+find_path(LAYERSCOPE_OPENCV_INCLUDE opencv2/core.hpp PATH_SUFFIXES opencv4)
+layerscope_require(LAYERSCOPE_OPENCV_INCLUDE libopencv-core-dev)
+foreach(_cv core imgproc imgcodecs)
+  find_library(LAYERSCOPE_OPENCV_${_cv} opencv_${_cv})
+  layerscope_require(LAYERSCOPE_OPENCV_${_cv} libopencv-${_cv}-dev)
+  if(NOT TARGET layerscope_opencv::${_cv})
+    add_library(layerscope_opencv::${_cv} UNKNOWN IMPORTED)
+    set_target_properties(layerscope_opencv::${_cv} PROPERTIES
+      IMPORTED_LOCATION ${LAYERSCOPE_OPENCV_${_cv}}
+      INTERFACE_INCLUDE_DIRECTORIES ${LAYERSCOPE_OPENCV_INCLUDE})
+  endif()
+endforeach()
+
+find_package(CLI11 QUIET CONFIG)
+layerscope_require(CLI11_FOUND libcli11-dev)
+
+pkg_check_modules(TOMLPP QUIET IMPORTED_TARGET tomlplusplus)
+layerscope_require(TOMLPP_FOUND libtomlplusplus-dev)
+
+find_package(fmt QUIET CONFIG)
+layerscope_require(fmt_FOUND libfmt-dev)
+
+find_package(spdlog QUIET CONFIG)
+layerscope_require(spdlog_FOUND libspdlog-dev)
+
+pkg_check_modules(NETTLE QUIET IMPORTED_TARGET nettle)
+layerscope_require(NETTLE_FOUND nettle-dev)
+
+find_package(nlohmann_json QUIET CONFIG)
+layerscope_require(nlohmann_json_FOUND nlohmann-json3-dev)
+
+find_package(OpenMP QUIET COMPONENTS CXX)
+layerscope_require(OpenMP_CXX_FOUND "g++ (libgomp)")
+
+if(LAYERSCOPE_BUILD_TESTS)
+  find_package(GTest QUIET)
+  layerscope_require(GTest_FOUND "googletest libgtest-dev")
+endif()
+if(LAYERSCOPE_BUILD_BENCH)
+  find_package(benchmark QUIET CONFIG)
+  layerscope_require(benchmark_FOUND libbenchmark-dev)
+endif()

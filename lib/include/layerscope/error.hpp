@@ -1,0 +1,30 @@
+#pragma once
+/// layerscope's one exception hierarchy. Validate at the public boundary, throw one of these with a
+/// message that says what was expected and what was found (with names and units); only
+/// cli/main.cpp maps them to exit codes (README, "Exit codes").
+#include <stdexcept>
+#include <string>
+
+namespace layerscope {
+
+struct Error : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+/// Bad file, shape or pixel-size mismatch, non-finite data.
+struct InputError : Error {
+  using Error::Error;
+};
+/// Bad or unknown key, out-of-range value.
+struct ConfigError : Error {
+  using Error::Error;
+};
+/// The analysis cannot be done on valid input (e.g. no valid pixels).
+struct AnalysisError : Error {
+  using Error::Error;
+};
+/// An output exists and --force was not given, or it cannot be written.
+struct OutputError : Error {
+  using Error::Error;
+};
+
+}  // namespace layerscope

@@ -1,0 +1,60 @@
+#include <fmt/format.h>
+#include <nettle/sha2.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <vector>
+
+#include "layerscope/error.hpp"
+#include "layerscope/store.hpp"
+
+namespace layerscope {
+
+void write_atomically(const fs::path& target, bool force,
+                      const std::function<void(const fs::path& tmp)>& writer) {
+  std::error_code ec;
+  if (fs::exists(target, ec) && !force) {
+    throw OutputError(
+        fmt::format("{}: exists; refusing to overwrite it (use --force)", target.string()));
+  }
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  if (!fs::is_directory(dir, ec)) {
+    throw OutputError(
+        fmt::format("{}: directory {} does not exist", target.string(), dir.string()));
+  }
+  std::random_device rd;
+  const fs::path tmp = dir / fmt::format(".{}.tmp-{}-{:08x}", target.filename().string(),
+                                         static_cast<long>(::getpid()), rd());
+  try {
+    writer(tmp);
+    fs::rename(tmp, target);
+  } catch (...) {
+    fs::remove(tmp, ec);
+    throw;
+  }
+}
+
+std::string sha256_file(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(fmt::format("{}: cannot open for reading", path.string()));
+  sha256_ctx ctx;
+  sha256_init(&ctx);
+  std::vector<char> buf(1 << 20);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    const auto got = in.gcount();
+    if (got > 0)
+      sha256_update(&ctx, static_cast<size_t>(got), reinterpret_cast<const uint8_t*>(buf.data()));
+  }
+  if (in.bad()) throw InputError(fmt::format("{}: read error", path.string()));
+  uint8_t digest[SHA256_DIGEST_SIZE];
+  sha256_digest(&ctx, SHA256_DIGEST_SIZE, digest);
+  std::string hex = "sha256:";
+  for (uint8_t b : digest)
+    hex += fmt::format("{:02x}", b);
+  return hex;
+}
+
+}  // namespace layerscope

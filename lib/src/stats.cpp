@@ -1,0 +1,291 @@
+#include "layerscope/stats.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "layerscope/error.hpp"
+#include "parallel.hpp"
+
+namespace layerscope {
+namespace {
+
+std::vector<float> valid_values(const LayerMap& map) {
+  std::vector<float> v;
+  v.reserve(static_cast<std::size_t>(map.depth_um.size()));
+  const float* d = map.depth_um.data();
+  const auto n = map.depth_um.size();
+  if (map.valid.size() == 0) return std::vector<float>(d, d + n);
+  const std::uint8_t* ok = map.valid.data();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (ok[i]) v.push_back(d[i]);
+  }
+  return v;
+}
+
+/// numpy "linear" percentiles of v (reordered in place). p sorted ascending is not required.
+std::vector<Percentile> percentiles_of(std::vector<float>& v, const std::vector<double>& p) {
+  std::vector<Percentile> out;
+  if (v.empty()) return out;
+  const double n1 = static_cast<double>(v.size() - 1);
+  std::vector<std::size_t> order(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i)
+    order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return p[a] < p[b]; });
+  out.resize(p.size());
+  auto lo_it = v.begin();  // everything before lo_it is ≤ every element from lo_it on
+  for (std::size_t oi : order) {
+    if (!(p[oi] >= 0.0 && p[oi] <= 100.0)) {
+      throw ConfigError(fmt::format("percentile {} is outside [0, 100]", p[oi]));
+    }
+    const double h = n1 * p[oi] / 100.0;
+    const auto i = static_cast<std::size_t>(std::floor(h));
+    const auto it = v.begin() + static_cast<std::ptrdiff_t>(i);
+    if (it >= lo_it) std::nth_element(lo_it, it, v.end());
+    lo_it = it;
+    double value = *it;
+    if (i + 1 < v.size()) {
+      const double frac = h - static_cast<double>(i);
+      if (frac > 0.0) {
+        const double next = *std::min_element(it + 1, v.end());
+        value = value + frac * (next - value);
+      }
+    }
+    out[oi] = {p[oi], value};
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<Percentile> percentiles_linear(const LayerMap& map, const std::vector<double>& p) {
+  auto v = valid_values(map);
+  return percentiles_of(v, p);
+}
+
+Summary summarize(const LayerMap& map, const SummaryOptions& options) {
+  Summary s;
+  s.total_pixels = static_cast<std::size_t>(map.depth_um.size());
+  s.pixel_size_um = map.pixel_size_um;
+  auto v = valid_values(map);
+  const std::size_t n = v.size();
+  if (n == 0) throw AnalysisError(fmt::format("map '{}' has no valid pixel", map.name));
+  s.valid_pixels = n;
+  const auto nn = static_cast<std::ptrdiff_t>(n);
+  const float* x = v.data();
+
+  // Corrected two-pass central moments in float64, deterministic for any thread count.
+  constexpr std::ptrdiff_t kBlock = 1 << 15;
+  struct First {
+    double sum = 0.0;
+    float lo = std::numeric_limits<float>::infinity();
+    float hi = -std::numeric_limits<float>::infinity();
+  };
+  const First f = detail::block_reduce(
+      nn, kBlock, First{},
+      [x](First& a, std::ptrdiff_t b, std::ptrdiff_t e) {
+        for (std::ptrdiff_t i = b; i < e; ++i) {
+          a.sum += x[i];
+          a.lo = std::min(a.lo, x[i]);
+          a.hi = std::max(a.hi, x[i]);
+        }
+      },
+      [](First& t, const First& a) {
+        t.sum += a.sum;
+        t.lo = std::min(t.lo, a.lo);
+        t.hi = std::max(t.hi, a.hi);
+      });
+  const double nd = static_cast<double>(n);
+  const double mean = f.sum / nd;
+  struct Second {
+    double d1 = 0.0, d2 = 0.0, d3 = 0.0;
+  };
+  const Second m = detail::block_reduce(
+      nn, kBlock, Second{},
+      [x, mean](Second& a, std::ptrdiff_t b, std::ptrdiff_t e) {
+        for (std::ptrdiff_t i = b; i < e; ++i) {
+          const double d = x[i] - mean;
+          a.d1 += d;
+          a.d2 += d * d;
+          a.d3 += d * d * d;
+        }
+      },
+      [](Second& t, const Second& a) {
+        t.d1 += a.d1;
+        t.d2 += a.d2;
+        t.d3 += a.d3;
+      });
+  const double corr = m.d1 / nd;  // compensates the rounding of the mean
+  const double m2 = m.d2 / nd - corr * corr;
+  const double m3 = m.d3 / nd - 3.0 * corr * m2 - corr * corr * corr;
+  const float lo = f.lo, hi = f.hi;
+  s.mean_um = mean;
+  s.variance_um2 = std::max(m2, 0.0);
+  s.sample_variance_um2 = n > 1 ? s.variance_um2 * nd / (nd - 1.0) : 0.0;
+  s.std_um = std::sqrt(s.variance_um2);
+  if (s.variance_um2 > 0.0) {
+    s.skewness_g1 = m3 / std::pow(s.variance_um2, 1.5);
+    s.skewness_G1 = n > 2 ? std::sqrt(nd * (nd - 1.0)) / (nd - 2.0) * s.skewness_g1 : 0.0;
+  }
+  s.min_um = lo;
+  s.max_um = hi;
+
+  // Coverage threshold.
+  if (map.uncertainty_um) {
+    std::vector<float> sig;
+    sig.reserve(n);
+    const float* sd = map.uncertainty_um->data();
+    for (Eigen::Index i = 0; i < map.depth_um.size(); ++i) {
+      if (map.valid.size() == 0 || map.valid.data()[i]) sig.push_back(sd[i]);
+    }
+    s.median_uncertainty_um = percentiles_of(sig, {50.0})[0].value_um;
+  }
+  if (options.coverage.threshold_um) {
+    s.coverage_threshold_um = *options.coverage.threshold_um;
+    s.coverage_threshold_rule = "explicit";
+  } else if (s.median_uncertainty_um) {
+    s.coverage_threshold_um = options.coverage.k_sigma * *s.median_uncertainty_um;
+    s.coverage_threshold_rule = fmt::format("{}*median(sigma)", options.coverage.k_sigma);
+  } else {
+    s.coverage_threshold_um = 0.0;
+    s.coverage_threshold_rule = "zero";
+  }
+  const double tau = s.coverage_threshold_um;
+  const std::size_t covered = detail::block_reduce(
+      nn, kBlock, std::size_t{0},
+      [x, tau](std::size_t& a, std::ptrdiff_t b, std::ptrdiff_t e) {
+        for (std::ptrdiff_t i = b; i < e; ++i)
+          a += (x[i] > tau) ? 1U : 0U;
+      },
+      [](std::size_t& t, std::size_t a) { t += a; });
+  s.coverage = static_cast<double>(covered) / nd;
+
+  s.nominal_thickness_um =
+      options.nominal_thickness_um ? options.nominal_thickness_um : map.info.nominal_thickness_um;
+  if (s.nominal_thickness_um) {
+    if (!(*s.nominal_thickness_um > 0.0)) {
+      throw ConfigError(
+          fmt::format("nominal thickness is {} µm; expected > 0", *s.nominal_thickness_um));
+    }
+    s.packing_fraction = s.mean_um / *s.nominal_thickness_um;
+  }
+  s.percentiles = percentiles_of(v, options.percentiles);
+  return s;
+}
+
+std::vector<double> empirical_cdf(const LayerMap& map, const CdfGrid& grid) {
+  if (grid.count == 0 || !(grid.step_um > 0.0)) {
+    throw ConfigError("CDF grid needs a positive step and at least one point");
+  }
+  // Histogram of the grid index j(t) = min{ j : t ≤ grid(j) }, then a cumulative sum: O(N).
+  std::vector<std::size_t> hist(grid.count + 1, 0);
+  std::size_t n = 0;
+  const auto last = static_cast<std::ptrdiff_t>(grid.count);
+  for (Eigen::Index i = 0; i < map.depth_um.size(); ++i) {
+    if (map.valid.size() != 0 && !map.valid.data()[i]) continue;
+    const double t = map.depth_um.data()[i];
+    ++n;
+    double q = std::ceil((t - grid.start_um) / grid.step_um);
+    auto j = static_cast<std::ptrdiff_t>(std::clamp(q, -1.0, static_cast<double>(last)));
+    j = std::max<std::ptrdiff_t>(j, 0);
+    while (j > 0 && t <= grid.at(static_cast<std::size_t>(j - 1)))
+      --j;
+    while (j < last && t > grid.at(static_cast<std::size_t>(j)))
+      ++j;
+    ++hist[static_cast<std::size_t>(j)];  // j == count: above the grid
+  }
+  std::vector<double> cdf(grid.count);
+  std::size_t acc = 0;
+  for (std::size_t j = 0; j < grid.count; ++j) {
+    acc += hist[j];
+    cdf[j] = n ? static_cast<double>(acc) / static_cast<double>(n) : 0.0;
+  }
+  return cdf;
+}
+
+LayerSetStats summarize_set(const std::vector<LayerMap>& maps,
+                            const std::vector<std::string>& names, const LayerSetOptions& options) {
+  if (maps.empty()) throw InputError("layer set is empty; expected at least one map");
+  auto name = [&](std::size_t i) { return i < names.size() ? names[i] : maps[i].name; };
+  for (std::size_t i = 1; i < maps.size(); ++i) {
+    if (maps[i].rows() != maps[0].rows() || maps[i].cols() != maps[0].cols()) {
+      throw InputError(fmt::format("layer set mixes shapes: {} is {}×{} but {} is {}×{}", name(i),
+                                   maps[i].rows(), maps[i].cols(), name(0), maps[0].rows(),
+                                   maps[0].cols()));
+    }
+    if (std::abs(maps[i].pixel_size_um - maps[0].pixel_size_um) >
+        1e-9 * std::abs(maps[0].pixel_size_um)) {
+      throw InputError(fmt::format("layer set mixes pixel sizes: {} has {} µm but {} has {} µm",
+                                   name(i), maps[i].pixel_size_um, name(0), maps[0].pixel_size_um));
+    }
+  }
+  LayerSetStats st;
+  st.band_sigma = options.band_sigma;
+  st.layer_count = maps.size();
+  for (const auto& m : maps)
+    st.layers.push_back(summarize(m, options.summary));
+  const double J = static_cast<double>(maps.size());
+  auto mean_sd = [&](auto get, double& mean, double& sd) {
+    mean = 0.0;
+    for (const auto& s : st.layers)
+      mean += get(s);
+    mean /= J;
+    double ss = 0.0;
+    for (const auto& s : st.layers)
+      ss += (get(s) - mean) * (get(s) - mean);
+    sd = maps.size() > 1 ? std::sqrt(ss / (J - 1.0)) : 0.0;
+  };
+  mean_sd([](const Summary& s) { return s.mean_um; }, st.mean_of_means_um, st.sd_of_means_um);
+  mean_sd([](const Summary& s) { return s.variance_um2; }, st.mean_of_variances_um2,
+          st.sd_of_variances_um2);
+
+  if (options.grid) {
+    st.grid = *options.grid;
+  } else {
+    bool all_nominal = true;
+    double h0 = 0.0;
+    for (const auto& s : st.layers) {
+      if (!s.nominal_thickness_um)
+        all_nominal = false;
+      else
+        h0 = std::max(h0, *s.nominal_thickness_um);
+    }
+    if (all_nominal) {
+      st.grid = {0.0, 0.5, static_cast<std::size_t>(std::llround(2.0 * h0 / 0.5)) + 1};
+    } else {
+      double lo = st.layers[0].min_um, hi = st.layers[0].max_um;
+      for (const auto& s : st.layers)
+        lo = std::min(lo, s.min_um), hi = std::max(hi, s.max_um);
+      const std::size_t count = 400;
+      const double step = hi > lo ? (hi - lo) / static_cast<double>(count - 1) : 1.0;
+      st.grid = {lo, step, count};
+    }
+  }
+  const std::size_t G = st.grid.count;
+  std::vector<std::vector<double>> cdfs;
+  for (const auto& m : maps)
+    cdfs.push_back(empirical_cdf(m, st.grid));
+  st.cdf_mean.assign(G, 0.0);
+  st.cdf_sd.assign(G, 0.0);
+  st.cdf_lower.assign(G, 0.0);
+  st.cdf_upper.assign(G, 0.0);
+  for (std::size_t g = 0; g < G; ++g) {
+    double mu = 0.0;
+    for (const auto& c : cdfs)
+      mu += c[g];
+    mu /= J;
+    double ss = 0.0;
+    for (const auto& c : cdfs)
+      ss += (c[g] - mu) * (c[g] - mu);
+    const double sd = maps.size() > 1 ? std::sqrt(ss / (J - 1.0)) : 0.0;
+    st.cdf_mean[g] = mu;
+    st.cdf_sd[g] = sd;
+    st.cdf_lower[g] = std::clamp(mu - st.band_sigma * sd, 0.0, 1.0);
+    st.cdf_upper[g] = std::clamp(mu + st.band_sigma * sd, 0.0, 1.0);
+  }
+  return st;
+}
+
+}  // namespace layerscope

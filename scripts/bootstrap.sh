@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Install every Debian 12 package layerscope needs to build, test and benchmark.
+# Idempotent: packages already present are left as they are; safe to run again.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config git ca-certificates
+  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
+  libfftw3-dev libhdf5-dev hdf5-tools libeigen3-dev libgsl-dev libxrl-dev
+  libtiff-dev libcli11-dev libtomlplusplus-dev libfmt-dev libspdlog-dev
+  nettle-dev nlohmann-json3-dev googletest libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
+  python3-numpy python3-scipy python3-h5py python3-tifffile
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "bootstrap: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+if [ "$(id -u)" -ne 0 ]; then
+  echo "bootstrap: need root to install: ${missing[*]}" >&2
+  exit 1
+fi
+echo "bootstrap: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -qq
+apt-get install -y -qq --no-install-recommends "${missing[@]}"

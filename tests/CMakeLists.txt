@@ -1,0 +1,33 @@
+include(GoogleTest)
+
+# Unit suites, listed explicitly.
+add_executable(layerscope_lib_tests
+  lib/test_stats.cpp
+  lib/test_psd.cpp
+  lib/test_washboard.cpp
+  lib/test_store.cpp
+  regression/test_regressions.cpp)
+target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope_warnings
+                      GTest::gtest_main fmt::fmt PkgConfig::FFTW3 TIFF::TIFF hdf5::hdf5
+                      nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+target_compile_definitions(layerscope_lib_tests PRIVATE
+  LAYERSCOPE_FIXTURES="${PROJECT_SOURCE_DIR}/fixtures")
+gtest_discover_tests(layerscope_lib_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+
+# CLI behaviour through CTest: each case runs the real binary (tests/cli/cases.sh).
+set(_cli ${CMAKE_CURRENT_SOURCE_DIR}/cli/cases.sh)
+set(_cli_cases
+  version help_every_subcommand unknown_option_exit2
+  metrics_table metrics_json_matches_scipy metrics_csv metrics_set_cdf
+  metrics_missing_file metrics_not_a_map metrics_nonfloat_tiff metrics_h5_without_depth
+  metrics_nan_pixels metrics_tiny_map metrics_set_mixed_shapes metrics_set_mixed_pixel_sizes
+  metrics_no_overwrite metrics_zero_pixel_size
+  psd_csv_sums_to_variance psd_store_h5py psd_store_refuses_twice
+  washboard_prediction washboard_detection washboard_bad_rpm
+  demo_writes_tables demo_refuses_existing)
+foreach(_case IN LISTS _cli_cases)
+  add_test(NAME cli.${_case} COMMAND bash ${_cli} ${_case})
+  set_tests_properties(cli.${_case} PROPERTIES ENVIRONMENT
+    "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
+endforeach()
