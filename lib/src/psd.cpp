@@ -90,6 +90,22 @@ class PlanCache {
   std::map<std::tuple<int, int, bool>, fftw_plan> plans_;
 };
 
+/// Per-thread transform buffers for the last shape used. Reusing them matters: the first transform
+/// into freshly mapped pages costs about 5× a warm one (page faults on the strided writes).
+struct Workspace {
+  std::size_t n_in = 0, n_out = 0;
+  FftwBuffer<double> in;
+  FftwBuffer<fftw_complex> out;
+  void ensure(std::size_t ni, std::size_t no) {
+    if (ni != n_in) in = fftw_buffer<double>(ni), n_in = ni;
+    if (no != n_out) out = fftw_buffer<fftw_complex>(no), n_out = no;
+  }
+};
+Workspace& workspace() {
+  thread_local Workspace ws;
+  return ws;
+}
+
 struct Rect {
   Eigen::Index row = 0, col = 0, rows = 0, cols = 0;
 };
@@ -185,11 +201,13 @@ Psd2D psd_2d(const LayerMap& map, const PsdOptions& options) {
   const double nd = static_cast<double>(n);
   fftw_plan plan =
       PlanCache::instance().get(static_cast<int>(ny), static_cast<int>(nx), options.planning);
-  auto u = fftw_buffer<double>(n);
+  Workspace& ws = workspace();
+  ws.ensure(n, static_cast<std::size_t>(ny * nh));
+  double* const u = ws.in.get();
   double sum = 0.0;
   for (Eigen::Index r = 0; r < ny; ++r) {
     const float* src = map.depth_um.data() + (rc.row + r) * map.cols() + rc.col;
-    double* dst = u.get() + r * nx;
+    double* dst = u + r * nx;
     double rs = 0.0;
     for (Eigen::Index c = 0; c < nx; ++c)
       rs += (dst[c] = src[c]);
@@ -203,7 +221,7 @@ Psd2D psd_2d(const LayerMap& map, const PsdOptions& options) {
   if (options.detrend == Detrend::plane) {
     double sux = 0.0, suy = 0.0;
     for (Eigen::Index r = 0; r < ny; ++r) {
-      const double* row = u.get() + r * nx;
+      const double* row = u + r * nx;
       double rx = 0.0, rsum = 0.0;
       for (Eigen::Index c = 0; c < nx; ++c) {
         rx += (row[c] - mean) * (static_cast<double>(c) - xc0);
@@ -221,7 +239,7 @@ Psd2D psd_2d(const LayerMap& map, const PsdOptions& options) {
   }
   double var = 0.0;
   for (Eigen::Index r = 0; r < ny; ++r) {
-    double* row = u.get() + r * nx;
+    double* row = u + r * nx;
     const double off = mean + cy * (static_cast<double>(r) - yc0);
     double rv = 0.0;
     for (Eigen::Index c = 0; c < nx; ++c) {
@@ -242,14 +260,14 @@ Psd2D psd_2d(const LayerMap& map, const PsdOptions& options) {
     const double scale =
         1.0 / std::sqrt((sy / static_cast<double>(ny)) * (sx / static_cast<double>(nx)));
     for (Eigen::Index r = 0; r < ny; ++r) {
-      double* row = u.get() + r * nx;
+      double* row = u + r * nx;
       const double f = scale * wy[static_cast<std::size_t>(r)];
       for (Eigen::Index c = 0; c < nx; ++c)
         row[c] *= f * wx[static_cast<std::size_t>(c)];
     }
   }
-  auto spec = fftw_buffer<fftw_complex>(static_cast<std::size_t>(ny * nh));
-  fftw_execute_dft_r2c(plan, u.get(), spec.get());
+  fftw_complex* const spec = ws.out.get();
+  fftw_execute_dft_r2c(plan, u, spec);
   psd.half.resize(static_cast<std::size_t>(ny * nh));
   const double inv_n2 = 1.0 / (nd * nd);
   for (std::size_t i = 0; i < psd.half.size(); ++i) {

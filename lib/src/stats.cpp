@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <span>
 
 #include "layerscope/error.hpp"
 #include "parallel.hpp"
@@ -12,48 +13,102 @@
 namespace layerscope {
 namespace {
 
-std::vector<float> valid_values(const LayerMap& map) {
-  std::vector<float> v;
-  v.reserve(static_cast<std::size_t>(map.depth_um.size()));
+/// The valid depths: a view of the map itself when every pixel is valid, else a packed copy.
+struct ValidValues {
+  std::vector<float> copy;
+  std::span<const float> view;
+};
+ValidValues valid_values(const LayerMap& map) {
+  ValidValues out;
   const float* d = map.depth_um.data();
-  const auto n = map.depth_um.size();
-  if (map.valid.size() == 0) return std::vector<float>(d, d + n);
-  const std::uint8_t* ok = map.valid.data();
-  for (Eigen::Index i = 0; i < n; ++i) {
-    if (ok[i]) v.push_back(d[i]);
+  const auto n = static_cast<std::size_t>(map.depth_um.size());
+  const std::size_t nvalid = valid_count(map);
+  if (nvalid == n) {
+    out.view = std::span<const float>(d, n);
+    return out;
   }
-  return v;
+  out.copy.reserve(nvalid);
+  const std::uint8_t* ok = map.valid.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (ok[i]) out.copy.push_back(d[i]);
+  }
+  out.view = out.copy;
+  return out;
 }
 
-/// numpy "linear" percentiles of v (reordered in place). p sorted ascending is not required.
-std::vector<Percentile> percentiles_of(std::vector<float>& v, const std::vector<double>& p) {
+/// Exact order statistics by histogram selection (two O(N) passes instead of one nth_element per
+/// percentile): values are binned by a monotone map of their value, the bin holding each wanted
+/// rank is found from the cumulative counts, and only those bins' elements are sorted.
+std::vector<double> order_statistics(std::span<const float> v,
+                                     const std::vector<std::size_t>& ranks) {
+  std::vector<double> out(ranks.size());
+  if (ranks.empty()) return out;
+  const auto [lo_it, hi_it] = std::minmax_element(v.begin(), v.end());
+  const double lo = *lo_it, hi = *hi_it;
+  if (!(hi > lo)) {
+    std::fill(out.begin(), out.end(), lo);
+    return out;
+  }
+  constexpr std::size_t kBins = 1 << 16;
+  const double scale = static_cast<double>(kBins) / (hi - lo);
+  auto bin_of = [&](float x) {
+    const auto b = static_cast<std::size_t>((static_cast<double>(x) - lo) * scale);
+    return b < kBins ? b : kBins - 1;
+  };
+  std::vector<std::size_t> count(kBins, 0);
+  for (float x : v)
+    ++count[bin_of(x)];
+  std::vector<std::size_t> first(kBins + 1, 0);  // first rank in each bin
+  for (std::size_t b = 0; b < kBins; ++b)
+    first[b + 1] = first[b] + count[b];
+  std::vector<std::size_t> bin_of_rank(ranks.size());
+  std::vector<std::int32_t> slot(kBins, -1);
+  std::vector<std::vector<float>> gathered;
+  for (std::size_t i = 0; i < ranks.size(); ++i) {
+    const std::size_t b =
+        static_cast<std::size_t>(std::upper_bound(first.begin(), first.end(), ranks[i]) -
+                                 first.begin()) -
+        1;
+    bin_of_rank[i] = b;
+    if (slot[b] < 0) {
+      slot[b] = static_cast<std::int32_t>(gathered.size());
+      gathered.emplace_back();
+      gathered.back().reserve(count[b]);
+    }
+  }
+  for (float x : v) {
+    const auto s = slot[bin_of(x)];
+    if (s >= 0) gathered[static_cast<std::size_t>(s)].push_back(x);
+  }
+  for (auto& g : gathered)
+    std::sort(g.begin(), g.end());
+  for (std::size_t i = 0; i < ranks.size(); ++i) {
+    const std::size_t b = bin_of_rank[i];
+    out[i] = gathered[static_cast<std::size_t>(slot[b])][ranks[i] - first[b]];
+  }
+  return out;
+}
+
+/// numpy "linear" percentiles (Hyndman–Fan type 7) of v.
+std::vector<Percentile> percentiles_of(std::span<const float> v, const std::vector<double>& p) {
   std::vector<Percentile> out;
   if (v.empty()) return out;
   const double n1 = static_cast<double>(v.size() - 1);
-  std::vector<std::size_t> order(p.size());
-  for (std::size_t i = 0; i < p.size(); ++i)
-    order[i] = i;
-  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return p[a] < p[b]; });
-  out.resize(p.size());
-  auto lo_it = v.begin();  // everything before lo_it is ≤ every element from lo_it on
-  for (std::size_t oi : order) {
-    if (!(p[oi] >= 0.0 && p[oi] <= 100.0)) {
-      throw ConfigError(fmt::format("percentile {} is outside [0, 100]", p[oi]));
+  std::vector<std::size_t> ranks;
+  for (double q : p) {
+    if (!(q >= 0.0 && q <= 100.0)) {
+      throw ConfigError(fmt::format("percentile {} is outside [0, 100]", q));
     }
-    const double h = n1 * p[oi] / 100.0;
-    const auto i = static_cast<std::size_t>(std::floor(h));
-    const auto it = v.begin() + static_cast<std::ptrdiff_t>(i);
-    if (it >= lo_it) std::nth_element(lo_it, it, v.end());
-    lo_it = it;
-    double value = *it;
-    if (i + 1 < v.size()) {
-      const double frac = h - static_cast<double>(i);
-      if (frac > 0.0) {
-        const double next = *std::min_element(it + 1, v.end());
-        value = value + frac * (next - value);
-      }
-    }
-    out[oi] = {p[oi], value};
+    const auto i = static_cast<std::size_t>(std::floor(n1 * q / 100.0));
+    ranks.push_back(i);
+    ranks.push_back(std::min(i + 1, v.size() - 1));
+  }
+  const auto x = order_statistics(v, ranks);
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double h = n1 * p[k] / 100.0;
+    const double frac = h - std::floor(h);
+    const double a = x[2 * k], b = x[2 * k + 1];
+    out.push_back({p[k], frac > 0.0 ? a + frac * (b - a) : a});
   }
   return out;
 }
@@ -61,15 +116,15 @@ std::vector<Percentile> percentiles_of(std::vector<float>& v, const std::vector<
 }  // namespace
 
 std::vector<Percentile> percentiles_linear(const LayerMap& map, const std::vector<double>& p) {
-  auto v = valid_values(map);
-  return percentiles_of(v, p);
+  return percentiles_of(valid_values(map).view, p);
 }
 
 Summary summarize(const LayerMap& map, const SummaryOptions& options) {
   Summary s;
   s.total_pixels = static_cast<std::size_t>(map.depth_um.size());
   s.pixel_size_um = map.pixel_size_um;
-  auto v = valid_values(map);
+  const auto values = valid_values(map);
+  const auto v = values.view;
   const std::size_t n = v.size();
   if (n == 0) throw AnalysisError(fmt::format("map '{}' has no valid pixel", map.name));
   s.valid_pixels = n;
