@@ -1,6 +1,16 @@
-# X-ray inversion (issue: "X-ray core"). Not implemented yet: the target exists so that the
-# dependency graph of DESIGN.md (cli → reports → {xray, dem} → core) is in place; it has no sources
-# and the CLI offers no `xray` subcommand until it does.
-add_library(layerscope_xray INTERFACE)
+add_library(layerscope_xray
+  src/material.cpp
+  src/spectrum.cpp
+  src/detector.cpp
+  src/forward_model.cpp
+  src/config.cpp
+  src/stack.cpp
+  src/noise.cpp
+  src/inversion.cpp
+  src/synthesize.cpp)
 add_library(layerscope::xray ALIAS layerscope_xray)
-target_link_libraries(layerscope_xray INTERFACE layerscope::core)
+target_include_directories(layerscope_xray PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(layerscope_xray
+  PUBLIC layerscope::core
+  PRIVATE layerscope_warnings fmt::fmt PkgConfig::XRL GSL::gsl TIFF::TIFF PkgConfig::TOMLPP
+          OpenMP::OpenMP_CXX)

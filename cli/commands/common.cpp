@@ -42,7 +42,8 @@ std::string display_name(const LayerMap& m) {
 std::string csv_preamble(const ordered_json& config, const std::vector<LayerMap>& inputs) {
   std::string s = fmt::format("# layerscope {} ({})\n", kVersion, kGitRevision);
   s += fmt::format("# command: {}\n", command_line());
-  s += fmt::format("# config: {}\n", config.dump());
+  s += fmt::format("# config: {}\n",
+                   config.dump(-1, ' ', false, ordered_json::error_handler_t::replace));
   for (const auto& m : inputs) {
     auto f = m.info.provenance.find("input_file");
     auto h = m.info.provenance.find("input_sha256");
@@ -54,6 +55,15 @@ std::string csv_preamble(const ordered_json& config, const std::vector<LayerMap>
 }
 
 void preflight(const std::vector<std::string>& outputs, bool force) {
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      if (outputs[i].empty() || outputs[i] == "-") continue;
+      std::error_code e1, e2;
+      if (fs::weakly_canonical(outputs[i], e1) == fs::weakly_canonical(outputs[j], e2)) {
+        throw OutputError(fmt::format("{}: named as two different outputs", outputs[i]));
+      }
+    }
+  }
   for (const auto& p : outputs) {
     if (p.empty() || p == "-") continue;
     std::error_code ec;

@@ -92,7 +92,10 @@ void run_demo(const DemoOptions& o) {
   }
   std::random_device rd;
   const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", target.filename().string(), rd());
-  fs::create_directory(tmp);
+  if (!fs::create_directory(tmp, ec)) {
+    throw OutputError(
+        fmt::format("{}: cannot create a directory beside it: {}", target.string(), ec.message()));
+  }
   try {
     write_text(tmp / "summary.txt", table);
     write_text(tmp / "summary.csv",
@@ -109,14 +112,27 @@ void run_demo(const DemoOptions& o) {
                                 {"file", m.info.provenance.at("input_file")},
                                 {"sha256", m.info.provenance.at("input_sha256")}});
     }
-    write_text(tmp / "provenance.json", prov.dump(2) + "\n");
+    write_text(tmp / "provenance.json",
+               prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
+    // Swap into place; on failure the previous directory is restored.
     if (fs::exists(target, ec)) {
       const fs::path old = parent / fmt::format(".{}.old-{:08x}", target.filename().string(), rd());
-      fs::rename(target, old);
-      fs::rename(tmp, target);
+      fs::rename(target, old, ec);
+      if (ec)
+        throw OutputError(fmt::format("{}: cannot move aside: {}", target.string(), ec.message()));
+      fs::rename(tmp, target, ec);
+      if (ec) {
+        std::error_code ec2;
+        fs::rename(old, target, ec2);
+        throw OutputError(
+            fmt::format("{}: cannot move into place: {}", target.string(), ec.message()));
+      }
       fs::remove_all(old, ec);
     } else {
-      fs::rename(tmp, target);
+      fs::rename(tmp, target, ec);
+      if (ec)
+        throw OutputError(
+            fmt::format("{}: cannot move into place: {}", target.string(), ec.message()));
     }
   } catch (...) {
     fs::remove_all(tmp, ec);

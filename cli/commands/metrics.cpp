@@ -48,8 +48,13 @@ void run_metrics(const MetricsOptions& o) {
       }
       if (so.summary.nominal_thickness_um || maps[0].info.nominal_thickness_um)
         lo = std::min(lo, 0.0);
-      so.grid = CdfGrid{lo, o.cdf_step_um,
-                        static_cast<std::size_t>(std::ceil((hi - lo) / o.cdf_step_um)) + 1};
+      const double count = std::ceil((hi - lo) / o.cdf_step_um) + 1.0;
+      if (!(count <= static_cast<double>(kMaxCdfPoints))) {
+        throw ConfigError(
+            fmt::format("--cdf-step-um {} gives more than {} CDF points over {}..{} um",
+                        o.cdf_step_um, kMaxCdfPoints, lo, hi));
+      }
+      so.grid = CdfGrid{lo, o.cdf_step_um, static_cast<std::size_t>(count)};
     }
     set = std::make_unique<LayerSetStats>(summarize_set(maps, names, so));
     sums = set->layers;
@@ -82,7 +87,7 @@ void run_metrics(const MetricsOptions& o) {
     for (std::size_t i = 0; i < sums.size(); ++i)
       j["layers"].push_back(summary_json(names[i], sums[i]));
     if (set) j["set"] = set_json(*set);
-    text = j.dump(2) + "\n";
+    text = j.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n";
   } else if (o.csv) {
     text = csv_preamble(config, maps) + summary_csv(names, sums, set.get());
   } else {

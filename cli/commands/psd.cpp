@@ -71,11 +71,11 @@ void run_psd(const PsdCliOptions& o) {
   if (o.store) {
     std::map<std::string, std::string> attrs;
     for (auto& [k, v] : config.items())
-      attrs["config_" + k] = v.is_string() ? v.get<std::string>() : v.dump();
+      attrs["config_" + k] = v.is_string()
+                                 ? v.get<std::string>()
+                                 : v.dump(-1, ' ', false, ordered_json::error_handler_t::replace);
     attrs["layerscope_version"] = version_json().dump();
-    for (const auto& [name, sp] : results) {
-      store_spectra_h5(maps.front().info.provenance.at("input_file"), name, sp, attrs, o.force);
-    }
+    store_spectra_h5(maps.front().info.provenance.at("input_file"), results, attrs, o.force);
   }
   emit(o.output, o.force, text);
 }

@@ -44,8 +44,16 @@ void run_washboard(const WashboardOptions& o) {
     if (in.rpm == 0 && info.roller_rpm) in.rpm = *info.roller_rpm;
     if (in.runout_um < 0 && info.runout_um) in.runout_um = *info.runout_um;
     summary = summarize(maps[0]);
-    if (!(in.packing_fraction > 0) && summary->packing_fraction)
+    if (!(in.packing_fraction > 0) && summary->packing_fraction) {
       in.packing_fraction = *summary->packing_fraction;
+      if (!(in.packing_fraction > 0.0 && in.packing_fraction <= 1.0)) {
+        throw ConfigError(
+            fmt::format("{}: packing fraction from the map (mean / nominal thickness) is {:.4g}, "
+                        "outside (0, 1]; "
+                        "give --packing-fraction",
+                        o.map, in.packing_fraction));
+      }
+    }
   }
   auto need = [&](bool ok, const char* opt, const char* key) {
     if (!ok) {
@@ -86,7 +94,7 @@ void run_washboard(const WashboardOptions& o) {
                   {"sha256", maps[0].info.provenance.at("input_sha256")}};
       j["detection"] = detection_json(*det);
     }
-    text = j.dump(2) + "\n";
+    text = j.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n";
   } else {
     text = washboard_text(in, pred);
     if (sim_rpm) {

@@ -1,6 +1,10 @@
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <nettle/sha2.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <cstdio>
 #include <fstream>
@@ -29,7 +33,25 @@ void write_atomically(const fs::path& target, bool force,
                                          static_cast<long>(::getpid()), rd());
   try {
     writer(tmp);
-    fs::rename(tmp, target);
+    // Data on disk before the name points at it.
+    if (const int fd = ::open(tmp.c_str(), O_RDONLY); fd >= 0) {
+      ::fsync(fd);
+      ::close(fd);
+    }
+    // Without --force the rename itself refuses an existing target (no check-then-act race).
+    const unsigned flags = force ? 0U : RENAME_NOREPLACE;
+    if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, target.c_str(), flags) != 0) {
+      const int err = errno;
+      if (err == EEXIST) {
+        throw OutputError(
+            fmt::format("{}: exists; refusing to overwrite it (use --force)", target.string()));
+      }
+      throw OutputError(fmt::format("{}: cannot move the finished file into place: {}",
+                                    target.string(), std::strerror(err)));
+    }
+  } catch (const fs::filesystem_error& e) {
+    fs::remove(tmp, ec);
+    throw OutputError(fmt::format("{}: {}", target.string(), e.code().message()));
   } catch (...) {
     fs::remove(tmp, ec);
     throw;

@@ -129,7 +129,9 @@ Rect largest_valid_rect(const LayerMap& map) {
         stack.pop_back();
         const Eigen::Index left = stack.empty() ? 0 : stack.back() + 1;
         const Eigen::Index w = c - left;
-        if (top * w > best.rows * best.cols) best = {r - top + 1, left, top, w};
+        // Only rectangles of at least 4 × 4 qualify: the largest-area one may be a thin strip.
+        if (top >= 4 && w >= 4 && top * w > best.rows * best.cols)
+          best = {r - top + 1, left, top, w};
       }
       stack.push_back(c);
     }
@@ -181,8 +183,7 @@ Psd2D psd_2d(const LayerMap& map, const PsdOptions& options) {
   const Rect rc = largest_valid_rect(map);
   if (rc.rows < 4 || rc.cols < 4) {
     throw AnalysisError(fmt::format(
-        "map '{}': the largest all-valid rectangle is {}×{} pixels; the PSD needs at least 4×4",
-        map.name, rc.rows, rc.cols));
+        "map '{}': no all-valid rectangle of at least 4×4 pixels; the PSD needs one", map.name));
   }
   Psd2D psd;
   psd.ny = rc.rows;
@@ -359,8 +360,9 @@ PsdSpectra accumulate(const Psd2D& psd, const SpectrumBins& bins, double half_an
   const auto& e = bins.edges_per_mm;
   const std::size_t nb = e.size() - 1, stride = nb + 2;
   const int regions = want_wedges ? 3 : 1;
-  const double tan_t = half_angle_deg >= 90.0 ? std::numeric_limits<double>::infinity()
-                                              : std::tan(half_angle_deg * std::numbers::pi / 180.0);
+  const double sin_t = std::sin(half_angle_deg * std::numbers::pi / 180.0);
+  const double cos_t =
+      half_angle_deg >= 90.0 ? 0.0 : std::cos(half_angle_deg * std::numbers::pi / 180.0);
   const auto ny = psd.ny, nh = psd.half_cols();
   const bool sx = psd.spreading_axis == SpreadingAxis::x;
   constexpr Eigen::Index kRowsPerBlock = 32;
@@ -383,8 +385,9 @@ PsdSpectra accumulate(const Psd2D& psd, const SpectrumBins& bins, double half_an
       for (Eigen::Index l = 0; l < nh; ++l) {
         const double fx = fx2[static_cast<std::size_t>(l)];
         const double fr = std::sqrt(fx * fx + fy * fy);
+        const bool dc = (k == 0 && l == 0);
         std::size_t slot;
-        if (fr < e.front())
+        if (dc || fr < e.front())  // DC always counts as "below", whatever the edges
           slot = 0;
         else if (fr >= e.back())
           slot = nb + 1;
@@ -392,18 +395,17 @@ PsdSpectra accumulate(const Psd2D& psd, const SpectrumBins& bins, double half_an
           slot = static_cast<std::size_t>(std::upper_bound(e.begin(), e.end(), fr) - e.begin());
         const int m = psd.multiplicity(l);
         const double p = m * row[l];
-        const bool dc = (k == 0 && l == 0);
         a.var[slot] += p;
         a.cells[slot] += static_cast<std::size_t>(m);
         a.nondc[slot] += dc ? 0U : static_cast<std::size_t>(m);
         if (!want_wedges || dc) continue;
         const double fs = std::abs(sx ? fx : fy), ft = std::abs(sx ? fy : fx);
-        if (ft <= tan_t * fs) {
+        if (ft * cos_t <= fs * sin_t) {  // within ±θ of the spreading axis (valid up to 90°)
           a.var[stride + slot] += p;
           a.cells[stride + slot] += static_cast<std::size_t>(m);
           a.nondc[stride + slot] += static_cast<std::size_t>(m);
         }
-        if (fs <= tan_t * ft) {
+        if (fs * cos_t <= ft * sin_t) {
           a.var[2 * stride + slot] += p;
           a.cells[2 * stride + slot] += static_cast<std::size_t>(m);
           a.nondc[2 * stride + slot] += static_cast<std::size_t>(m);
@@ -456,7 +458,10 @@ PsdSpectra accumulate(const Psd2D& psd, const SpectrumBins& bins, double half_an
     out.spreading = build(1, SpectrumRegion::spreading_wedge);
     out.transverse = build(2, SpectrumRegion::transverse_wedge);
   }
-  out.noise_total_um2 = psd.noise_variance_um2 ? *psd.noise_variance_um2 * (nd - 1.0) / nd : kNaN;
+  // Detrending removes 1 (mean) or 3 (plane) degrees of freedom from the white noise.
+  const double removed = psd.detrend == Detrend::plane ? 3.0 : 1.0;
+  out.noise_total_um2 =
+      psd.noise_variance_um2 ? *psd.noise_variance_um2 * (nd - removed) / nd : kNaN;
   out.noise_corrected_variance_um2 = psd.variance_um2 - out.noise_total_um2;
   return out;
 }

@@ -234,6 +234,12 @@ std::vector<double> empirical_cdf(const LayerMap& map, const CdfGrid& grid) {
   if (grid.count == 0 || !(grid.step_um > 0.0)) {
     throw ConfigError("CDF grid needs a positive step and at least one point");
   }
+  if (grid.count > kMaxCdfPoints) {
+    throw ConfigError(fmt::format("CDF grid of {} points; at most {} allowed (use a larger step)",
+                                  grid.count, kMaxCdfPoints));
+  }
+  if (valid_count(map) == 0)
+    throw AnalysisError(fmt::format("map '{}' has no valid pixel", map.name));
   // Histogram of the grid index j(t) = min{ j : t ≤ grid(j) }, then a cumulative sum: O(N).
   std::vector<std::size_t> hist(grid.count + 1, 0);
   std::size_t n = 0;
@@ -308,6 +314,10 @@ LayerSetStats summarize_set(const std::vector<LayerMap>& maps,
         h0 = std::max(h0, *s.nominal_thickness_um);
     }
     if (all_nominal) {
+      if (!(2.0 * h0 / 0.5 + 1.0 <= static_cast<double>(kMaxCdfPoints))) {
+        throw ConfigError(fmt::format(
+            "nominal thickness {} um gives a CDF grid of more than {} points", h0, kMaxCdfPoints));
+      }
       st.grid = {0.0, 0.5, static_cast<std::size_t>(std::llround(2.0 * h0 / 0.5)) + 1};
     } else {
       double lo = st.layers[0].min_um, hi = st.layers[0].max_um;

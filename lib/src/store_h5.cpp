@@ -210,8 +210,7 @@ std::optional<std::string> get_string(hid_t obj, const char* name) {
   }
   const std::size_t n = H5Tget_size(ft.get());
   std::string s(n, '\0');
-  H5 mt(H5Tcopy(H5T_C_S1), H5Tclose);
-  H5Tset_size(mt.get(), n);
+  H5 mt(H5Tcopy(ft.get()), H5Tclose);  // same character set as stored (ASCII or UTF-8)
   H5Tset_strpad(mt.get(), H5T_STR_NULLPAD);
   if (H5Aread(a.get(), mt.get(), s.data()) < 0) return std::nullopt;
   s.resize(std::strlen(s.c_str()));
@@ -372,57 +371,68 @@ std::vector<LayerMap> read_layers_h5(const fs::path& path) {
   return out;
 }
 
-void store_spectra_h5(const fs::path& path, const std::string& layer, const PsdSpectra& spectra,
+void store_spectra_h5(const fs::path& path,
+                      const std::vector<std::pair<std::string, PsdSpectra>>& all,
                       const std::map<std::string, std::string>& attrs, bool force) {
   (void)list_layers_h5(path);  // validates the file before anything is copied
   write_atomically(path, true, [&](const fs::path& tmp) {
-    fs::copy_file(path, tmp, fs::copy_options::overwrite_existing);
+    std::error_code ec;
+    fs::copy_file(path, tmp, fs::copy_options::overwrite_existing, ec);
+    if (ec)
+      throw OutputError(
+          fmt::format("{}: cannot copy for updating: {}", path.string(), ec.message()));
     H5 f = checked(H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose,
                    fmt::format("opening {} for writing", path.string()));
     H5 layers(H5Gopen2(f.get(), "layers", H5P_DEFAULT), H5Gclose);
-    if (!layers || !has_link(layers.get(), layer.c_str())) {
-      throw InputError(fmt::format("{}: no layer '{}' under /layers", path.string(), layer));
-    }
-    H5 g(H5Gopen2(layers.get(), layer.c_str(), H5P_DEFAULT), H5Gclose);
-    if (has_link(g.get(), "psd")) {
-      if (!force) {
+    for (const auto& [layer, spectra] : all) {
+      if (!layers || !has_link(layers.get(), layer.c_str())) {
+        throw InputError(fmt::format("{}: no layer '{}' under /layers", path.string(), layer));
+      }
+      H5 g0(H5Gopen2(layers.get(), layer.c_str(), H5P_DEFAULT), H5Gclose);
+      if (has_link(g0.get(), "psd") && !force) {
         throw OutputError(
             fmt::format("{}: /layers/{}/psd exists; refusing to replace it (use --force)",
                         path.string(), layer));
       }
-      check(H5Ldelete(g.get(), "psd", H5P_DEFAULT), "removing the old psd group");
     }
-    H5 psd = create_group(g.get(), "psd", true);
-    for (const auto& [k, v] : attrs)
-      put_string(psd.get(), k.c_str(), v);
-    put_double(psd.get(), "noise_total_um2", spectra.noise_total_um2);
-    put_double(psd.get(), "noise_corrected_variance_um2", spectra.noise_corrected_variance_um2);
-    for (const Spectrum1D* s : {&spectra.radial, &spectra.spreading, &spectra.transverse}) {
-      H5 r = create_group(psd.get(), to_string(s->region), true);
-      const std::size_t n = s->bins.size();
-      std::vector<double> lo(n), hi(n), c(n), v(n), d(n), nv(n);
-      std::vector<std::uint64_t> cells(n);
-      for (std::size_t i = 0; i < n; ++i) {
-        const auto& b = s->bins[i];
-        lo[i] = b.f_lo_per_mm, hi[i] = b.f_hi_per_mm, c[i] = b.f_centre_per_mm;
-        v[i] = b.variance_um2, d[i] = b.density_um2_mm, nv[i] = b.noise_variance_um2;
-        cells[i] = b.cells;
+    for (const auto& [layer, spectra] : all) {
+      H5 g(H5Gopen2(layers.get(), layer.c_str(), H5P_DEFAULT), H5Gclose);
+      if (has_link(g.get(), "psd"))
+        check(H5Ldelete(g.get(), "psd", H5P_DEFAULT), "removing the old psd group");
+      H5 psd = create_group(g.get(), "psd", true);
+      for (const auto& [k, v] : attrs)
+        put_string(psd.get(), k.c_str(), v);
+      put_double(psd.get(), "noise_total_um2", spectra.noise_total_um2);
+      put_double(psd.get(), "noise_corrected_variance_um2", spectra.noise_corrected_variance_um2);
+      for (const Spectrum1D* s : {&spectra.radial, &spectra.spreading, &spectra.transverse}) {
+        H5 r = create_group(psd.get(), to_string(s->region), true);
+        const std::size_t n = s->bins.size();
+        std::vector<double> lo(n), hi(n), c(n), v(n), d(n), nv(n);
+        std::vector<std::uint64_t> cells(n);
+        for (std::size_t i = 0; i < n; ++i) {
+          const auto& b = s->bins[i];
+          lo[i] = b.f_lo_per_mm, hi[i] = b.f_hi_per_mm, c[i] = b.f_centre_per_mm;
+          v[i] = b.variance_um2, d[i] = b.density_um2_mm, nv[i] = b.noise_variance_um2;
+          cells[i] = b.cells;
+        }
+        const std::vector<hsize_t> dims = {n};
+        put_dataset(r.get(), "f_lo", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, lo.data(), dims, "1/mm");
+        put_dataset(r.get(), "f_hi", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, hi.data(), dims, "1/mm");
+        put_dataset(r.get(), "f_centre", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, c.data(), dims, "1/mm");
+        put_dataset(r.get(), "cells", H5T_STD_U64LE, H5T_NATIVE_UINT64, cells.data(), dims,
+                    nullptr);
+        put_dataset(r.get(), "variance", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, v.data(), dims, "um^2");
+        put_dataset(r.get(), "density", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, d.data(), dims,
+                    "um^2 mm");
+        put_dataset(r.get(), "noise_variance", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, nv.data(), dims,
+                    "um^2");
+        put_double(r.get(), "half_angle_deg", s->half_angle_deg);
+        put_double(r.get(), "below_variance_um2", s->below_variance_um2);
+        put_double(r.get(), "below_cells", static_cast<double>(s->below_cells));
+        put_double(r.get(), "beyond_variance_um2", s->beyond_variance_um2);
+        put_double(r.get(), "beyond_cells", static_cast<double>(s->beyond_cells));
+        put_double(r.get(), "total_variance_um2", s->total_variance_um2);
       }
-      const std::vector<hsize_t> dims = {n};
-      put_dataset(r.get(), "f_lo", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, lo.data(), dims, "1/mm");
-      put_dataset(r.get(), "f_hi", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, hi.data(), dims, "1/mm");
-      put_dataset(r.get(), "f_centre", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, c.data(), dims, "1/mm");
-      put_dataset(r.get(), "cells", H5T_STD_U64LE, H5T_NATIVE_UINT64, cells.data(), dims, nullptr);
-      put_dataset(r.get(), "variance", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, v.data(), dims, "um^2");
-      put_dataset(r.get(), "density", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, d.data(), dims, "um^2 mm");
-      put_dataset(r.get(), "noise_variance", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, nv.data(), dims,
-                  "um^2");
-      put_double(r.get(), "half_angle_deg", s->half_angle_deg);
-      put_double(r.get(), "below_variance_um2", s->below_variance_um2);
-      put_double(r.get(), "below_cells", static_cast<double>(s->below_cells));
-      put_double(r.get(), "beyond_variance_um2", s->beyond_variance_um2);
-      put_double(r.get(), "beyond_cells", static_cast<double>(s->beyond_cells));
-      put_double(r.get(), "total_variance_um2", s->total_variance_um2);
     }
     check(H5Fflush(f.get(), H5F_SCOPE_GLOBAL), "flush");
   });

@@ -5,6 +5,7 @@
 #include <cstdarg>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <memory>
 
 #include "layerscope/error.hpp"
@@ -39,8 +40,9 @@ using TiffPtr = std::unique_ptr<TIFF, TiffClose>;
 
 /// Pixel size in µm from an ImageJ description's unit=… and a resolution in pixels per unit.
 std::optional<double> imagej_unit_um(const std::string& desc) {
-  const auto pos = desc.find("unit=");
+  std::size_t pos = desc.rfind("\nunit=");
   if (pos == std::string::npos) return std::nullopt;
+  ++pos;
   auto end = desc.find('\n', pos);
   std::string unit =
       desc.substr(pos + 5, end == std::string::npos ? std::string::npos : end - pos - 5);
@@ -96,9 +98,13 @@ void write_map_tiff(const fs::path& path, const LayerMap& map, bool force) {
     TIFFSetField(t.get(), TIFFTAG_IMAGEDESCRIPTION, desc.c_str());
     const std::string sw = fmt::format("layerscope {} ({})", kVersion, kGitRevision);
     TIFFSetField(t.get(), TIFFTAG_SOFTWARE, sw.c_str());
+    std::vector<float> row(nx);
     for (uint32_t r = 0; r < ny; ++r) {
-      auto* row = const_cast<float*>(map.depth_um.data() + static_cast<std::ptrdiff_t>(r) * nx);
-      if (TIFFWriteScanline(t.get(), row, r, 0) < 0) {
+      // Invalid pixels become NaN: a TIFF has no mask, and NaN is what ImageJ shows as empty.
+      for (uint32_t c = 0; c < nx; ++c) {
+        row[c] = map.is_valid(r, c) ? map.depth_um(r, c) : std::numeric_limits<float>::quiet_NaN();
+      }
+      if (TIFFWriteScanline(t.get(), row.data(), r, 0) < 0) {
         throw OutputError(
             fmt::format("{}: writing row {} failed ({})", path.string(), r, tiff_last_error));
       }
@@ -179,8 +185,8 @@ LayerMap read_map_tiff(const fs::path& path, double fallback_pixel_size_um) {
       per_unit_um = *u;
     else if (unit == RESUNIT_CENTIMETER)
       per_unit_um = 1e4;
-    else if (unit == RESUNIT_INCH)
-      per_unit_um = 25400.0;
+    // Inch (also the TIFF default when ResolutionUnit is absent) is almost always a 72/300 dpi
+    // display placeholder, never a detector pixel: treated as "no pixel size".
     if (per_unit_um > 0.0) {
       px = per_unit_um / xres;
       const double py = per_unit_um / yres;

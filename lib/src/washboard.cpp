@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <limits>
 
 #include "layerscope/error.hpp"
 
@@ -62,6 +63,14 @@ WashboardDetection detect_washboard(const Psd2D& psd, const WashboardInput& in,
         d.map_length_mm, pred.period_mm, pred.frequency_per_mm, df);
     return d;
   }
+  const double f_nyq = 0.5 / (psd.pixel_size_um * 1e-3);
+  if (pred.frequency_per_mm >= f_nyq) {
+    d.resolvable = false;
+    d.note = fmt::format(
+        "f0 = {:.4g} mm^-1 is at or above the Nyquist frequency {:.4g} mm^-1 of the {:g} um pixels",
+        pred.frequency_per_mm, f_nyq, psd.pixel_size_um);
+    return d;
+  }
   d.resolvable = true;
   if (d.map_length_mm < 3.0 * pred.period_mm) {
     d.note = fmt::format("map spans {:.2f} periods (< 3): expect leakage into neighbouring cells",
@@ -76,13 +85,17 @@ WashboardDetection detect_washboard(const Psd2D& psd, const WashboardInput& in,
   const auto s = psd_wedge_sum(psd, band, SpectrumRegion::spreading_wedge, half_angle_deg);
   const auto& b = s.bins.front();
   d.band_cells = b.cells;
-  d.band_variance_um2 = b.cells ? b.variance_um2 : 0.0;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  d.band_variance_um2 = b.cells ? b.variance_um2 : nan;
   d.band_noise_variance_um2 = (b.cells && psd.noise_variance_um2) ? b.noise_variance_um2 : 0.0;
-  d.ratio_measured_to_predicted =
-      pred.variance_um2 > 0.0 ? d.band_variance_um2 / pred.variance_um2 : 0.0;
-  const double signal = std::max(0.0, d.band_variance_um2 - d.band_noise_variance_um2);
-  d.implied_amplitude_um = std::sqrt(2.0 * signal);
+  d.ratio_measured_to_predicted = d.band_variance_um2 / pred.variance_um2;  // φ, TIR > 0 checked
+  // Below its white-noise share the signal is not measurable: NaN, not a clamp to zero.
+  const double signal = d.band_variance_um2 - d.band_noise_variance_um2;
+  d.implied_amplitude_um = signal >= 0.0 ? std::sqrt(2.0 * signal) : nan;
   d.implied_runout_um = 2.0 * d.implied_amplitude_um / in.packing_fraction;
+  if (signal < 0.0) {
+    d.note += std::string(d.note.empty() ? "" : "; ") + "band variance below its white-noise share";
+  }
   return d;
 }
 

@@ -127,9 +127,9 @@ TEST_F(Hdf5Store, SpectraAreAddedAtomicallyAndNotReplacedWithoutForce) {
   write_layers_h5(f, {mm}, false);
   const auto psd = psd_2d(mm);
   const auto sp = psd_spectra(psd, log_bins(psd));
-  store_spectra_h5(f, "wave", sp, {{"window", "none"}}, false);
-  EXPECT_THROW(store_spectra_h5(f, "wave", sp, {}, false), OutputError);
-  store_spectra_h5(f, "wave", sp, {}, true);
+  store_spectra_h5(f, {{"wave", sp}}, {{"window", "none"}}, false);
+  EXPECT_THROW(store_spectra_h5(f, {{"wave", sp}}, {}, false), OutputError);
+  store_spectra_h5(f, {{"wave", sp}}, {}, true);
   EXPECT_EQ(entries(), 1U);
   const auto back = read_layer_h5(f, "wave");  // the layer itself is untouched
   EXPECT_TRUE((back.depth_um == mm.depth_um).all());
@@ -143,7 +143,13 @@ TEST_F(TiffStore, Float32RoundTripKeepsValuesAndPixelSize) {
   const auto f = dir_ / "m.tif";
   write_map_tiff(f, m, false);
   const auto r = read_map_tiff(f);
-  EXPECT_TRUE((r.depth_um == m.depth_um).all());
+  for (Eigen::Index i = 0; i < m.depth_um.size(); ++i) {
+    if (m.valid.data()[i]) {
+      EXPECT_EQ(r.depth_um.data()[i], m.depth_um.data()[i]);
+    } else {
+      EXPECT_TRUE(std::isnan(r.depth_um.data()[i]));  // the mask travels as NaN
+    }
+  }
   EXPECT_NEAR(r.pixel_size_um, 12.25, 1e-5);
   EXPECT_THROW(write_map_tiff(f, m, false), OutputError);
   EXPECT_NEAR(read_map_tiff(f, 20.0).pixel_size_um, 20.0, 0.0);  // explicit override
@@ -190,7 +196,7 @@ TEST_F(TiffStore, NonFiniteAndTinyMapsAreRejectedUnlessMasked) {
   LoadOptions o;
   o.check.mask_nonfinite = true;
   const auto got = load_maps((dir_ / "nan.tif").string(), o);
-  EXPECT_EQ(valid_count(got[0]), 17U * 23U - 2U);
+  EXPECT_EQ(valid_count(got[0]), 17U * 23U - 3U);  // NaN, Inf, and the masked pixel (as NaN)
   auto tiny = test::make_map(3, 10);
   write_map_tiff(dir_ / "tiny.tif", tiny, false);
   EXPECT_THROW(load_maps((dir_ / "tiny.tif").string()), InputError);

@@ -1,14 +1,18 @@
 // One test per fixed bug (tests/regression/); each names what went wrong.
 #include <gtest/gtest.h>
+#include <tiffio.h>
 
 #include "../lib/test_util.hpp"
+#include "layerscope/error.hpp"
+#include "layerscope/psd.hpp"
 #include "layerscope/stats.hpp"
+#include "layerscope/store.hpp"
+#include "layerscope/washboard.hpp"
 
 namespace layerscope {
 namespace {
 
 TEST(Regression, PercentilesRepeatedAtTheSameRankDoNotReorderEarlierResults) {
-  // Guard for the progressive nth_element in percentiles: equal and descending requests.
   auto m = test::make_map(4, 4);
   for (int i = 0; i < 16; ++i)
     m.depth_um.data()[i] = static_cast<float>(15 - i);
@@ -17,6 +21,73 @@ TEST(Regression, PercentilesRepeatedAtTheSameRankDoNotReorderEarlierResults) {
   EXPECT_DOUBLE_EQ(p[1].value_um, 7.5);
   EXPECT_DOUBLE_EQ(p[2].value_um, 0.0);
   EXPECT_DOUBLE_EQ(p[3].value_um, 15.0);
+}
+
+TEST(Regression, PsdCropIgnoresThinStripsWhenA4x4RegionExists) {
+  // Was: the largest-area rectangle (3 × 100) was chosen and then rejected as < 4 × 4.
+  auto m = test::white_noise(7, 100, 1);
+  for (int c = 0; c < 100; c += 5)
+    m.valid(3, c) = 0;
+  const auto psd = psd_2d(m);
+  EXPECT_GE(psd.ny, 4);
+  EXPECT_GE(psd.nx, 4);
+}
+
+TEST(Regression, DcStaysBelowTheBinsEvenWhenTheFirstEdgeIsZero) {
+  // Was: with linear bins starting at 0, the DC cell (non-zero under a Hann window) was counted in
+  // the first band.
+  const auto m = test::white_noise(32, 32, 2);
+  PsdOptions o;
+  o.window = Window::hann;
+  const auto psd = psd_2d(m, o);
+  const auto s = psd_radial_sum(psd, linear_bins(psd, 5.0));
+  EXPECT_EQ(s.below_cells, 1U);
+  EXPECT_EQ(s.below_variance_um2, psd.half[0]);
+}
+
+TEST(Regression, NinetyDegreeWedgesHoldEveryNonDcCell) {
+  // Was: tan(90°) = inf and inf · 0 = NaN dropped the axis cells.
+  const auto m = test::white_noise(24, 30, 3);
+  const auto psd = psd_2d(m);
+  const auto sp = psd_spectra(psd, log_bins(psd), 90.0);
+  EXPECT_NEAR(sp.spreading.total_variance_um2, psd.total_um2() - psd.half[0], 1e-12);
+  EXPECT_NEAR(sp.transverse.total_variance_um2, psd.total_um2() - psd.half[0], 1e-12);
+}
+
+TEST(Regression, WashboardAboveNyquistIsNotResolvable) {
+  // Was: resolvable = true with an empty band read as "no washboard".
+  const auto m = test::white_noise(64, 64, 4);
+  const auto d = detect_washboard(psd_2d(m), {0.1, 250.0, 15.0, 0.5, 1});  // f0 = 41.7 mm^-1
+  EXPECT_FALSE(d.resolvable);
+  EXPECT_NE(d.note.find("Nyquist"), std::string::npos);
+}
+
+TEST(Regression, InchResolutionIsNotTakenAsAPixelSize) {
+  // Was: a 72 dpi placeholder became a 352.8 µm pixel.
+  const auto f = fs::temp_directory_path() / "layerscope-regression-72dpi.tif";
+  TIFF* t = TIFFOpen(f.c_str(), "w");
+  ASSERT_NE(t, nullptr);
+  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 8);
+  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 8);
+  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 32);
+  TIFFSetField(t, TIFFTAG_SAMPLEFORMAT, SAMPLEFORMAT_IEEEFP);
+  TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
+  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+  TIFFSetField(t, TIFFTAG_XRESOLUTION, 72.0f);
+  TIFFSetField(t, TIFFTAG_YRESOLUTION, 72.0f);
+  TIFFSetField(t, TIFFTAG_RESOLUTIONUNIT, RESUNIT_INCH);
+  std::vector<float> row(8, 1.0f);
+  for (uint32_t r = 0; r < 8; ++r)
+    TIFFWriteScanline(t, row.data(), r, 0);
+  TIFFClose(t);
+  EXPECT_THROW(read_map_tiff(f), InputError);
+  EXPECT_EQ(read_map_tiff(f, 15.5).pixel_size_um, 15.5);
+  fs::remove(f);
+}
+
+TEST(Regression, HugeCdfGridIsAConfigErrorNotAnAllocationFailure) {
+  const auto m = test::white_noise(8, 8, 5);
+  EXPECT_THROW(empirical_cdf(m, {0.0, 1e-9, 2000000000}), ConfigError);
 }
 
 }  // namespace

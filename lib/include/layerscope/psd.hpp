@@ -117,7 +117,8 @@ Spectrum1D psd_wedge_sum(const Psd2D& psd, const SpectrumBins& bins, SpectrumReg
 /// Radial + both wedges in one pass over the half plane (what the CLI and benchmark use).
 struct PsdSpectra {
   Spectrum1D radial, spreading, transverse;
-  /// Noise-corrected total: variance − mean(σ²)(N − 1)/N (NaN without an uncertainty grid).
+  /// Noise-corrected total: variance − mean(σ²)(N − r)/N with r = 1 (mean) or 3 (plane removed);
+  /// NaN without an uncertainty grid.
   double noise_total_um2 = 0;
   double noise_corrected_variance_um2 = 0;
 };

@@ -63,6 +63,8 @@ Summary summarize(const LayerMap& map, const SummaryOptions& options = {});
 /// Percentiles (numpy "linear") of the valid pixels; p in percent.
 std::vector<Percentile> percentiles_linear(const LayerMap& map, const std::vector<double>& p);
 
+inline constexpr std::size_t kMaxCdfPoints = 1000000;
+
 /// A uniform grid of depths t_0 .. t_0 + (n−1)·step (µm).
 struct CdfGrid {
   double start_um = 0;

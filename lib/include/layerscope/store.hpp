@@ -41,9 +41,11 @@ void write_layers_h5(const fs::path& path, const std::vector<LayerMap>& maps, bo
 std::vector<std::string> list_layers_h5(const fs::path& path);
 LayerMap read_layer_h5(const fs::path& path, const std::string& layer);
 std::vector<LayerMap> read_layers_h5(const fs::path& path);
-/// Adds /layers/<layer>/psd/{radial,spreading_wedge,transverse_wedge} to an existing file
-/// (atomically: copy, modify, rename). Existing spectra are replaced only with `force`.
-void store_spectra_h5(const fs::path& path, const std::string& layer, const PsdSpectra& spectra,
+/// Adds /layers/<layer>/psd/{radial,spreading_wedge,transverse_wedge} for every given layer to
+/// an existing file in one atomic step (copy, modify, rename). Existing spectra are replaced only
+/// with `force`; without it, any existing one refuses the whole update.
+void store_spectra_h5(const fs::path& path,
+                      const std::vector<std::pair<std::string, PsdSpectra>>& spectra,
                       const std::map<std::string, std::string>& attrs, bool force);
 
 /// TIFF ------------------------------------------------------------------------------------
@@ -52,7 +54,8 @@ void store_spectra_h5(const fs::path& path, const std::string& layer, const PsdS
 /// description is not used, so metadata beyond the pixel size lives in HDF5 only.
 void write_map_tiff(const fs::path& path, const LayerMap& map, bool force);
 /// Reads a single-channel 32-bit float TIFF (first page). Pixel size from the resolution tags
-/// (cm, inch, or ImageJ unit=micron/um/mm/nm). `pixel_size_um` > 0 overrides the tags (and is
+/// (cm, or ImageJ unit=micron/um/mm/nm; inch is taken as a dpi placeholder, not a pixel size).
+/// Invalid pixels are written as NaN. `pixel_size_um` > 0 overrides the tags (and is
 /// required when the file has none: InputError otherwise).
 LayerMap read_map_tiff(const fs::path& path, double pixel_size_um = 0.0);
 

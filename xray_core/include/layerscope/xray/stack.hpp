@@ -1,0 +1,65 @@
+#pragma once
+/// Detector TIFF stacks: multi-page TIFF (classic or BigTIFF; 16-bit unsigned, or 32-bit float),
+/// or a folder / glob of single-frame TIFFs taken in natural order (frame2 before frame10). Frames
+/// are read page by page, so memory is O(one frame) whatever the number of frames.
+#include <array>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace layerscope::xray {
+
+struct StackFormat {
+  unsigned width = 0, height = 0;
+  int bits = 0;  ///< 16 or 32
+  bool is_float = false;
+  bool operator==(const StackFormat&) const = default;
+};
+
+/// The files behind a stack spec, in natural order.
+std::vector<std::string> stack_files(const std::string& spec);
+
+struct AccumulateOptions {
+  std::optional<std::array<int, 4>> crop;  ///< x0, y0, width, height
+  int binning = 1;
+  double saturation_dn = 65535;  ///< a raw pixel at or above this in any frame is saturated
+  /// Called after every frame with (frames done, frames total).
+  std::function<void(std::size_t, std::size_t)> progress;
+};
+
+/// Per-pixel sums of one stack (after crop and binning), in double precision.
+struct StackSums {
+  std::string role;  ///< "dark", "baseline", "sample" (for messages)
+  std::vector<std::string> files;
+  StackFormat format;              ///< of the raw frames
+  unsigned width = 0, height = 0;  ///< after crop and binning
+  std::size_t frames = 0;
+  std::vector<double> sum, sum_sq;
+  std::vector<std::uint8_t> saturated;  ///< 1 if any raw constituent pixel saturated in any frame
+  std::string first_datetime;           ///< TIFF DateTime of the first frame, if any
+  std::size_t saturated_pixels() const;
+  double mean(std::size_t i) const { return sum[i] / static_cast<double>(frames); }
+  /// Unbiased temporal variance of pixel i (0 for a single frame).
+  double variance(std::size_t i) const;
+};
+
+/// Reads and sums every frame of a stack. Throws InputError naming the file and frame for an empty
+/// stack, a non-TIFF or truncated file, or frames of different sizes or bit depths.
+StackSums accumulate_stack(const std::string& spec, const std::string& role,
+                           const AccumulateOptions& options);
+
+/// One frame (index counted over the whole stack) after crop and binning, in DN.
+std::vector<double> read_frame(const std::string& spec, const std::string& role, std::size_t index,
+                               const AccumulateOptions& options, unsigned& width, unsigned& height);
+
+/// Number of frames in a stack without reading pixel data.
+std::size_t count_frames(const std::string& spec, const std::string& role);
+
+/// Writes frames (row-major, width × height, uint16) as one multi-page TIFF; BigTIFF when the
+/// file would exceed 3.5 GB. `frame(i, buffer)` fills frame i.
+void write_stack_u16(const std::string& path, unsigned width, unsigned height, std::size_t frames,
+                     const std::function<void(std::size_t, std::vector<std::uint16_t>&)>& frame,
+                     const std::string& description);
+
+}  // namespace layerscope::xray

@@ -1,0 +1,94 @@
+#include "layerscope/xray/noise.hpp"
+
+#include <fmt/format.h>
+#include <gsl/gsl_fit.h>
+
+#include <cmath>
+
+#include "layerscope/error.hpp"
+
+namespace layerscope::xray {
+
+PhotonTransferFit photon_transfer(const std::string& dark, const std::vector<std::string>& flats,
+                                  const AccumulateOptions& options) {
+  if (flats.size() < 2) {
+    throw InputError(fmt::format("photon transfer needs flat stacks at ≥ 2 exposure levels; got {}",
+                                 flats.size()));
+  }
+  AccumulateOptions o = options;
+  o.progress = {};
+  const StackSums d = accumulate_stack(dark, "dark", o);
+  PhotonTransferFit fit;
+  std::vector<double> x, y;
+  for (const auto& f : flats) {
+    if (count_frames(f, "flat") < 2) {
+      throw InputError(fmt::format("flat stack {}: needs at least two frames", f));
+    }
+    unsigned w = 0, h = 0;
+    const auto f1 = read_frame(f, "flat", 0, o, w, h);
+    const auto f2 = read_frame(f, "flat", 1, o, w, h);
+    if (w != d.width || h != d.height) {
+      throw InputError(fmt::format("flat stack {}: frames are {}×{}, the dark stack's {}×{}", f, w,
+                                   h, d.width, d.height));
+    }
+    double mean = 0.0, dm = 0.0, dd = 0.0;
+    const std::size_t n = f1.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      mean += 0.5 * (f1[i] + f2[i]) - d.mean(i);
+      dm += f1[i] - f2[i];
+    }
+    mean /= static_cast<double>(n);
+    dm /= static_cast<double>(n);
+    for (std::size_t i = 0; i < n; ++i)
+      dd += (f1[i] - f2[i] - dm) * (f1[i] - f2[i] - dm);
+    const double var = dd / static_cast<double>(n - 1) / 2.0;
+    fit.points.push_back({f, mean, var});
+    x.push_back(mean);
+    y.push_back(var);
+  }
+  double c0 = 0, c1 = 0, cov00 = 0, cov01 = 0, cov11 = 0, sumsq = 0;
+  gsl_fit_linear(x.data(), 1, y.data(), 1, x.size(), &c0, &c1, &cov00, &cov01, &cov11, &sumsq);
+  fit.gain_dn_per_quantum = c1;
+  fit.intercept_dn2 = c0;
+  fit.read_noise_dn = c0 > 0 ? std::sqrt(c0) : 0.0;
+  fit.slope_stderr = std::sqrt(cov11);
+  double ym = 0.0, ss = 0.0;
+  for (double v : y)
+    ym += v / static_cast<double>(y.size());
+  for (double v : y)
+    ss += (v - ym) * (v - ym);
+  fit.r2 = ss > 0 ? 1.0 - sumsq / ss : 1.0;
+  if (!(c1 > 0)) {
+    throw AnalysisError(
+        fmt::format("photon transfer: fitted gain {} DN/quantum is not positive; are "
+                    "the exposure levels different?",
+                    c1));
+  }
+  return fit;
+}
+
+double gain_from_stacks(const StackSums& dark, const StackSums& flat,
+                        const std::vector<std::uint8_t>& good) {
+  if (flat.frames < 2 || dark.frames < 2) {
+    throw ConfigError(fmt::format(
+        "cannot estimate the detector gain: need ≥ 2 baseline and ≥ 2 dark frames (have {} and "
+        "{}); set noise.gain_dn_per_quantum (e.g. from `layerscope xray gain`)",
+        flat.frames, dark.frames));
+  }
+  double acc = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < flat.sum.size(); ++i) {
+    if (!good[i]) continue;
+    const double signal = flat.mean(i) - dark.mean(i);
+    if (!(signal > 0.0)) continue;
+    acc += (flat.variance(i) - dark.variance(i)) / signal;
+    ++n;
+  }
+  if (n == 0) throw AnalysisError("cannot estimate the detector gain: no good pixel");
+  const double k = acc / static_cast<double>(n);
+  if (!(k > 0.0))
+    throw AnalysisError(fmt::format("estimated gain {} DN/quantum is not positive", k));
+  return k;
+}
+
+}  // namespace layerscope::xray
