@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   cli::add_metrics(app);
   cli::add_psd(app);
   cli::add_washboard(app);
+  cli::add_xray(app);
   cli::add_demo(app);
   app.parse_complete_callback(
       [&] { spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info); });

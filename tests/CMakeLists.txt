@@ -15,6 +15,14 @@ target_compile_definitions(layerscope_lib_tests PRIVATE
 gtest_discover_tests(layerscope_lib_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
+add_executable(layerscope_xray_tests xray/test_xray.cpp)
+target_link_libraries(layerscope_xray_tests PRIVATE layerscope::xray layerscope::core layerscope_warnings
+                      GTest::gtest_main PkgConfig::XRL TIFF::TIFF)
+target_compile_definitions(layerscope_xray_tests PRIVATE
+  LAYERSCOPE_FIXTURES="${PROJECT_SOURCE_DIR}/fixtures")
+gtest_discover_tests(layerscope_xray_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+
 # CLI behaviour through CTest: each case runs the real binary (tests/cli/cases.sh).
 set(_cli ${CMAKE_CURRENT_SOURCE_DIR}/cli/cases.sh)
 set(_cli_cases
@@ -25,7 +33,9 @@ set(_cli_cases
   metrics_no_overwrite metrics_zero_pixel_size
   psd_csv_sums_to_variance psd_store_h5py psd_store_refuses_twice
   washboard_prediction washboard_detection washboard_bad_rpm
-  demo_writes_tables demo_refuses_existing)
+  demo_writes_tables demo_refuses_existing
+  xray_help xray_curve_matches_python xray_spectrum_csv xray_roundtrip_cli xray_bad_config
+  xray_missing_stack xray_gain_cli)
 foreach(_case IN LISTS _cli_cases)
   add_test(NAME cli.${_case} COMMAND bash ${_cli} ${_case})
   set_tests_properties(cli.${_case} PROPERTIES ENVIRONMENT

@@ -8,5 +8,6 @@ void add_metrics(CLI::App& app);
 void add_psd(CLI::App& app);
 void add_washboard(CLI::App& app);
 void add_demo(CLI::App& app);
+void add_xray(CLI::App& app);
 
 }  // namespace layerscope::cli

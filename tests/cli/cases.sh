@@ -208,6 +208,70 @@ demo_refuses_existing)
   expect_rc 0 "${ls_[@]}" demo --fixtures "$FIXTURES" --force
   no_file layerscope-demo/mine.txt
   only_entries 1 ;;
+xray_help)
+  expect_rc 0 "${ls_[@]}" xray --help
+  for sub in invert simulate spectrum curve gain; do
+    expect_rc 0 "${ls_[@]}" xray $sub --help
+    out_has "Usage"
+  done ;;
+xray_curve_matches_python)
+  expect_rc 0 "${ls_[@]}" xray curve -c "$FIXTURES/xray/ti64.toml" --step-um 20 --max-um 400 -o c.csv
+  "$PY" "$HELPERS/check_xray_curve.py" c.csv || fail "independent forward model" ;;
+xray_spectrum_csv)
+  expect_rc 0 "${ls_[@]}" xray spectrum -c "$FIXTURES/xray/ti64.toml" -o s.csv
+  "$PY" - s.csv <<'PY' || fail "spectrum"
+import sys, numpy as np
+d = np.genfromtxt([l for l in open(sys.argv[1]) if not l.startswith("#")], delimiter=",", names=True, dtype=None, encoding="utf-8")
+assert d["energy_kev"].max() <= 50.0 and (d["kind"] == "continuum").all()
+assert d["tube_photons"][d["energy_kev"] == 50.0][0] == 0.0
+assert (d["after_filters_photons"] <= d["tube_photons"]).all()
+PY
+  ;;
+xray_roundtrip_cli)
+  expect_rc 0 "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_1" -o . --seed 7
+  expect_rc 6 "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_1" -o .
+  expect_rc 0 "${ls_[@]}" xray invert -c "$FIXTURES/xray/ti64.toml" --dark dark.tif --baseline baseline.tif \
+    --sample sample.tif -o layer.h5 --tiff layer.tif
+  out_has "median uncertainty"
+  "$PY" - layer.h5 "$set_" <<'PY' || fail "inverted layer"
+import sys, h5py, numpy as np
+g = h5py.File(sys.argv[1])["layers/layer"]
+t = h5py.File(sys.argv[2])["layers/layer_1/depth"][...]
+d, s, v = g["depth"][...], g["uncertainty"][...], g["valid"][...].astype(bool)
+assert g.attrs["source"] == "xray" and g.attrs["material"] == "Ti-6Al-4V"
+assert "[powder]" in g.attrs["provenance_config"] and "sha256:" in g.attrs["provenance_input_checksums"]
+assert g["uncertainty"].attrs["units"] == "um"
+e = (d - t)[v]
+assert v.sum() == v.size, v.sum()
+assert abs(e.mean()) < 0.2, e.mean()
+r = np.sqrt((e ** 2).mean()) / np.sqrt((s[v] ** 2).mean())
+assert 0.8 < r < 1.2, r
+PY
+  expect_rc 0 "${ls_[@]}" metrics layer.h5 layer.tif
+  out_has "3*median(sigma)" ;;
+xray_bad_config)
+  printf '[powder]\ncomposition = { Ti = 1.0 }\ndensity_g_cm3 = 4.5\n[source]\nkvp = 50\n' > bad.toml
+  "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_2" -o . >/dev/null 2>&1 || fail "simulate"
+  expect_rc 4 "${ls_[@]}" xray invert -c bad.toml --dark dark.tif --baseline baseline.tif --sample sample.tif -o l.h5
+  err_has "bad.toml: unknown key 'source.kvp'"
+  no_file l.h5 ;;
+xray_missing_stack)
+  "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_2" -o . >/dev/null 2>&1 || fail "simulate"
+  expect_rc 3 "${ls_[@]}" xray invert -c "$FIXTURES/xray/ti64.toml" --dark dark.tif --baseline baseline.tif --sample nope.tif -o l.h5
+  err_has "nope.tif: no such file"
+  no_file l.h5
+  echo "text" > fake.tif
+  expect_rc 3 "${ls_[@]}" xray invert -c "$FIXTURES/xray/ti64.toml" --dark dark.tif --baseline fake.tif --sample sample.tif -o l.h5
+  err_has "fake.tif: not a readable TIFF"
+  no_file l.h5 ;;
+xray_gain_cli)
+  for lv in 40 400 4000 30000; do
+    mkdir "l$lv"
+    "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_1" -o "l$lv" --flat-level-dn $lv \
+      --baseline-frames 2 --sample-frames 1 --dark-frames 4 --seed $lv >/dev/null 2>&1 || fail "simulate $lv"
+  done
+  expect_rc 0 "${ls_[@]}" xray gain --dark l40/dark.tif --flats l40/baseline.tif l400/baseline.tif l4000/baseline.tif l30000/baseline.tif --json
+  "$PY" -c "import json,sys; j=json.load(open('$work/out')); assert abs(j['gain_dn_per_quantum']-2.0)<0.05, j; assert abs(j['read_noise_dn']-5.0)<0.5, j" || fail "gain" ;;
 *)
   fail "unknown case $case_name" ;;
 esac

@@ -46,12 +46,23 @@ PhotonTransferFit photon_transfer(const std::string& dark, const std::vector<std
     x.push_back(mean);
     y.push_back(var);
   }
-  double c0 = 0, c1 = 0, cov00 = 0, cov01 = 0, cov11 = 0, sumsq = 0;
-  gsl_fit_linear(x.data(), 1, y.data(), 1, x.size(), &c0, &c1, &cov00, &cov01, &cov11, &sumsq);
+  // Weighted least squares: a variance estimated from n pixels has a relative standard error of
+  // sqrt(2/n) whatever its size, so weights 1/var² keep the low levels (which fix σ_read²) in play.
+  std::vector<double> w(y.size());
+  for (std::size_t i = 0; i < y.size(); ++i)
+    w[i] = y[i] > 0 ? 1.0 / (y[i] * y[i]) : 0.0;
+  double c0 = 0, c1 = 0, cov00 = 0, cov01 = 0, cov11 = 0, chisq = 0;
+  gsl_fit_wlinear(x.data(), 1, w.data(), 1, y.data(), 1, x.size(), &c0, &c1, &cov00, &cov01, &cov11,
+                  &chisq);
+  double sumsq = 0.0;
+  for (std::size_t i = 0; i < y.size(); ++i)
+    sumsq += std::pow(y[i] - c0 - c1 * x[i], 2);
   fit.gain_dn_per_quantum = c1;
   fit.intercept_dn2 = c0;
   fit.read_noise_dn = c0 > 0 ? std::sqrt(c0) : 0.0;
-  fit.slope_stderr = std::sqrt(cov11);
+  // The weights are relative (1/var²), so scale the covariance by the reduced chi-square.
+  const double dof = x.size() > 2 ? static_cast<double>(x.size() - 2) : 1.0;
+  fit.slope_stderr = std::sqrt(cov11 * chisq / dof);
   double ym = 0.0, ss = 0.0;
   for (double v : y)
     ym += v / static_cast<double>(y.size());

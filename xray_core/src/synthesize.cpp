@@ -1,12 +1,11 @@
 #include "layerscope/xray/synthesize.hpp"
 
 #include <fmt/format.h>
-#include <gsl/gsl_randist.h>
-#include <gsl/gsl_rng.h>
 
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <random>
 
 #include "layerscope/error.hpp"
 #include "layerscope/store.hpp"
@@ -24,10 +23,6 @@ std::uint64_t splitmix64(std::uint64_t x) {
   x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
   return x ^ (x >> 31);
 }
-
-struct RngFree {
-  void operator()(gsl_rng* r) const { gsl_rng_free(r); }
-};
 
 }  // namespace
 
@@ -86,27 +81,24 @@ SimulationOutput simulate_stacks(const XrayConfig& c, const LayerMap& truth,
       write_stack_u16(
           tmp.string(), W, H, frames,
           [&](std::size_t f, std::vector<std::uint16_t>& buf) {
-#pragma omp parallel
-            {
-              std::unique_ptr<gsl_rng, RngFree> rng(gsl_rng_alloc(gsl_rng_mt19937));
-#pragma omp for schedule(static)
-              for (long y = 0; y < static_cast<long>(H); ++y) {
-                gsl_rng_set(rng.get(),
-                            splitmix64(sim.seed ^ (static_cast<std::uint64_t>(kind) << 60) ^
-                                       (static_cast<std::uint64_t>(f) << 24) ^
-                                       static_cast<std::uint64_t>(y)));
-                for (unsigned x = 0; x < W; ++x) {
-                  const std::size_t i = static_cast<std::size_t>(y) * W + x;
-                  double dn = sim.dark_offset_dn;
-                  if (kind > 0) {
-                    const double q = q0 * heel[x] * (kind == 2 ? rt[i] : 1.0);
-                    dn += sim.gain_dn_per_quantum *
-                          static_cast<double>(gsl_ran_poisson(rng.get(), q));
-                  }
-                  if (sim.read_noise_dn > 0)
-                    dn += gsl_ran_gaussian_ziggurat(rng.get(), sim.read_noise_dn);
-                  buf[i] = static_cast<std::uint16_t>(std::clamp(std::nearbyint(dn), 0.0, sat));
+#pragma omp parallel for schedule(static)
+            for (long y = 0; y < static_cast<long>(H); ++y) {
+              // One generator per (stack, frame, row): independent of the thread count.
+              std::mt19937_64 rng(splitmix64(sim.seed ^ (static_cast<std::uint64_t>(kind) << 60) ^
+                                             (static_cast<std::uint64_t>(f) << 24) ^
+                                             static_cast<std::uint64_t>(y)));
+              std::normal_distribution<double> read(
+                  0.0, sim.read_noise_dn > 0 ? sim.read_noise_dn : 1.0);
+              for (unsigned x = 0; x < W; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * W + x;
+                double dn = sim.dark_offset_dn;
+                if (kind > 0) {
+                  const double q = q0 * heel[x] * (kind == 2 ? rt[i] : 1.0);
+                  std::poisson_distribution<long> photons(q);
+                  dn += sim.gain_dn_per_quantum * static_cast<double>(photons(rng));
                 }
+                if (sim.read_noise_dn > 0) dn += read(rng);
+                buf[i] = static_cast<std::uint16_t>(std::clamp(std::nearbyint(dn), 0.0, sat));
               }
             }
             ++done;

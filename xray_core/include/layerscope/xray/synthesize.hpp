@@ -5,8 +5,10 @@
 ///   sample   DN = offset + K · Poisson(q0 · f(x, y) · R(t_true)) + N(0, σ_read)
 /// rounded to integers and clamped to [0, saturation] (pixels at saturation are then masked by
 /// the inversion). q0 = flat level / K effective quanta per frame; f a gentle ±5 % heel-effect
-/// gradient along x that the flat-field ratio cancels. Seeded (GSL mt19937 per frame and row):
-/// the same seed gives the same stacks for any thread count.
+/// gradient along x that the flat-field ratio cancels. Seeded (one std::mt19937_64 per stack,
+/// frame and row, with libstdc++'s Poisson and normal samplers; GSL's Poisson sampler was 5×
+/// slower at the ~10⁴ quanta of a flat): the same seed gives the same stacks for any thread count
+/// with the same standard library.
 #include <string>
 
 #include "layerscope/layer_map.hpp"
