@@ -40,7 +40,7 @@ struct InvertOptions {
   std::string config;
   std::vector<std::string> dark, baseline, sample;
   std::string output, tiff_output, name = "layer";
-  bool force = false;
+  bool force = false, no_checksums = false;
 };
 
 void run_invert(const InvertOptions& o) {
@@ -48,7 +48,8 @@ void run_invert(const InvertOptions& o) {
   const auto c = load_xray_config(o.config);
   InversionReport rep;
   Progress bar("reading frames", "frames");
-  auto map = invert_stacks(c, {o.dark, o.baseline, o.sample}, rep, std::ref(bar));
+  InversionInputs inputs{o.dark, o.baseline, o.sample, !o.no_checksums};
+  auto map = invert_stacks(c, inputs, rep, std::ref(bar));
   spdlog::info("{}", bar.summary());
   map.name = o.name;
   map.info.provenance["config_file"] = o.config;
@@ -194,6 +195,8 @@ void add_xray(CLI::App& app) {
                 "Also write the depth map as float32 TIFF (ImageJ-calibrated)");
   s->add_option("--name", inv->name, "Layer name in the HDF5 file")->capture_default_str();
   s->add_flag("--force", inv->force, "Overwrite existing outputs");
+  s->add_flag("--no-checksums", inv->no_checksums,
+              "Skip the SHA-256 of the input files in the provenance (faster on very long stacks)");
   s->callback([inv] { run_invert(*inv); });
 
   auto sim = std::make_shared<SimulateOptions>();

@@ -110,7 +110,7 @@ void put_dataset(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, c
       c = std::min<hsize_t>(c, dims.size() == 2 ? 256 : 65536);
     check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "chunking");
     check(H5Pset_shuffle(dcpl.get()), "shuffle filter");
-    check(H5Pset_deflate(dcpl.get(), 4), "deflate filter");
+    check(H5Pset_deflate(dcpl.get(), 1), "deflate filter");
   }
   H5 ds =
       checked(H5Dcreate2(loc, name, file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),

@@ -83,8 +83,9 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
       for (const auto& f : stack_files(spec))
         all_files.push_back(f);
   }
-  auto checksums = std::async(std::launch::async, [all_files] {
+  auto checksums = std::async(std::launch::async, [all_files, on = in.checksums] {
     std::string out;
+    if (!on) return std::string("not computed (--no-checksums)");
     for (const auto& f : all_files)
       out += sha256_file(f) + "  " + f + "\n";
     return out;
@@ -108,7 +109,13 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
         total += count_frames(spec, "input");
     }
   }
+  // Temporal variance: every dark frame (read noise, noisy pixels), the first 64 frames of each
+  // baseline block (photon-transfer gain: averaged over all pixels, 64 frames are plenty), none of
+  // the sample.
   auto read_all = [&](const std::vector<std::string>& specs, const std::string& role) {
+    ao.variance_frames = role == "dark"       ? static_cast<std::size_t>(-1)
+                         : role == "baseline" ? 64
+                                              : 0;
     std::vector<StackSums> out;
     for (std::size_t i = 0; i < specs.size(); ++i) {
       const std::string r = specs.size() > 1 ? fmt::format("{}[{}]", role, i) : role;
@@ -159,7 +166,7 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
     double m = 0.0, v = 0.0;
     for (const auto& d : darks) {
       m += d.sum[i];
-      v += d.variance(i) * static_cast<double>(d.frames - 1);
+      v += d.variance(i) * static_cast<double>(d.variance_frames > 0 ? d.variance_frames - 1 : 0);
     }
     dark_mean[i] = m / static_cast<double>(nd);
     dark_var[i] = dof ? v / static_cast<double>(dof) : 0.0;
@@ -252,7 +259,7 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
     const StackSums* blk = nullptr;
     std::size_t bi = 0;
     for (std::size_t b = 0; b < bases.size(); ++b) {
-      if (bases[b].frames >= 2) {
+      if (bases[b].variance_frames >= 2) {
         blk = &bases[b];
         bi = b;
         break;
@@ -265,7 +272,7 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
     }
     rep.gain_dn_per_quantum = gain_from_stacks(darks[mb[bi]], *blk, good);
     rep.gain_source = fmt::format("baseline stack {} (photon transfer, {} frames)",
-                                  blk->files.front(), blk->frames);
+                                  blk->files.front(), blk->variance_frames);
   }
   const double K = rep.gain_dn_per_quantum;
   const double Ns = static_cast<double>(ns), Nb = static_cast<double>(nb);

@@ -80,7 +80,7 @@ PhotonTransferFit photon_transfer(const std::string& dark, const std::vector<std
 
 double gain_from_stacks(const StackSums& dark, const StackSums& flat,
                         const std::vector<std::uint8_t>& good) {
-  if (flat.frames < 2 || dark.frames < 2) {
+  if (flat.variance_frames < 2 || dark.variance_frames < 2) {
     throw ConfigError(fmt::format(
         "cannot estimate the detector gain: need ≥ 2 baseline and ≥ 2 dark frames (have {} and "
         "{}); set noise.gain_dn_per_quantum (e.g. from `layerscope xray gain`)",

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdarg>
 #include <filesystem>
 #include <memory>
@@ -67,8 +68,9 @@ bool natural_less(const std::string& a, const std::string& b) {
 Tiff open(const std::string& file, const std::string& role) {
   handlers();
   tiff_error.clear();
-  // "m": no memory mapping, so reading a page touches only that page's buffer (O(frame) RSS).
-  Tiff t(TIFFOpen(file.c_str(), "rm"));
+  // "m": no memory mapping, so reading a page touches only that page's buffer (O(frame) RSS);
+  // "c": no strip chopping, so a one-strip frame is read with one read() instead of ~400.
+  Tiff t(TIFFOpen(file.c_str(), "rmc"));
   if (!t) {
     throw InputError(fmt::format("{} stack: {}: not a readable TIFF ({})", role, file,
                                  tiff_error.empty() ? "unknown error" : tiff_error));
@@ -147,22 +149,157 @@ std::size_t StackSums::saturated_pixels() const {
 }
 
 double StackSums::variance(std::size_t i) const {
-  if (frames < 2) return 0.0;
-  const double n = static_cast<double>(frames);
-  const double m = sum[i] / n;
+  if (variance_frames < 2) return 0.0;
+  const double n = static_cast<double>(variance_frames);
+  const double m = (sum_for_sq.empty() ? sum[i] : sum_for_sq[i]) / n;
   return std::max(0.0, (sum_sq[i] - n * m * m) / (n - 1.0));
 }
 
 namespace {
 
+/// Running per-pixel sums of one stack. Fast path for 16-bit frames without binning: integer
+/// accumulators (uint32 sums flushed to double every 65536 frames, uint64 sums of squares) read
+/// straight from the strip buffer, rows in parallel — the sums are exact, and the memory traffic
+/// per frame is about a third of a double-precision pass.
+class Accumulator {
+ public:
+  void start(const StackFormat& f, const AccumulateOptions& o, const std::string& file,
+             StackSums& s) {
+    b_ = static_cast<unsigned>(o.binning);
+    if (o.binning < 1) throw ConfigError("frames.binning must be ≥ 1");
+    x0_ = o.crop ? static_cast<unsigned>((*o.crop)[0]) : 0;
+    y0_ = o.crop ? static_cast<unsigned>((*o.crop)[1]) : 0;
+    const unsigned cw = o.crop ? static_cast<unsigned>((*o.crop)[2]) : f.width;
+    const unsigned ch = o.crop ? static_cast<unsigned>((*o.crop)[3]) : f.height;
+    if (x0_ + cw > f.width || y0_ + ch > f.height) {
+      throw ConfigError(fmt::format("frames.crop [{}, {}, {}, {}] exceeds the {}×{} frames of {}",
+                                    x0_, y0_, cw, ch, f.width, f.height, file));
+    }
+    s.width = cw / b_;
+    s.height = ch / b_;
+    if (s.width == 0 || s.height == 0) {
+      throw ConfigError(
+          fmt::format("frames.binning {} leaves no pixel of a {}×{} region", b_, cw, ch));
+    }
+    n_ = static_cast<std::size_t>(s.width) * s.height;
+    fast_ = !f.is_float && b_ == 1;
+    var_limit_ = o.variance_frames;
+    sat_ = o.saturation_dn;
+    s.sum.assign(n_, 0.0);
+    s.saturated.assign(n_, 0);
+    if (var_limit_ > 0) s.sum_sq.assign(n_, 0.0);
+    if (fast_) {
+      acc_.assign(n_, 0);
+      if (var_limit_ > 0) sq_.assign(n_, 0);
+    } else {
+      frame_.assign(n_, 0.0);
+    }
+  }
+
+  /// Adds `rows` consecutive raw rows starting at raw row y (only those inside the crop count).
+  void add_rows(StackSums& s, const unsigned char* data, std::size_t stride, unsigned y,
+                unsigned rows, bool is_float) {
+    const bool want_sq = s.frames < var_limit_;
+    const unsigned y_end = y0_ + s.height * b_;
+    const long lo = static_cast<long>(std::max(y, y0_)),
+               hi = static_cast<long>(std::min(y + rows, y_end));
+    if (lo >= hi) return;
+    const unsigned W = s.width;
+    if (fast_) {
+      const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
+#pragma omp parallel for schedule(static) if (hi - lo > 64)
+      for (long yy = lo; yy < hi; ++yy) {
+        const auto* src = reinterpret_cast<const std::uint16_t*>(
+                              data + static_cast<std::size_t>(yy - y) * stride) +
+                          x0_;
+        const std::size_t o = static_cast<std::size_t>(yy - y0_) * W;
+        std::uint32_t* acc = acc_.data() + o;
+        std::uint8_t* sat = s.saturated.data() + o;
+        if (want_sq) {
+          std::uint64_t* sq = sq_.data() + o;
+          for (unsigned x = 0; x < W; ++x) {
+            const std::uint32_t v = src[x];
+            acc[x] += v;
+            sq[x] += static_cast<std::uint64_t>(v * v);
+            sat[x] |= static_cast<std::uint8_t>(v >= sat16);
+          }
+        } else {
+          for (unsigned x = 0; x < W; ++x) {
+            const std::uint32_t v = src[x];
+            acc[x] += v;
+            sat[x] |= static_cast<std::uint8_t>(v >= sat16);
+          }
+        }
+      }
+      return;
+    }
+    for (long yy = lo; yy < hi; ++yy) {
+      const unsigned char* row = data + static_cast<std::size_t>(yy - y) * stride;
+      const std::size_t by = static_cast<std::size_t>(yy - y0_) / b_;
+      double* dst = frame_.data() + by * W;
+      std::uint8_t* sat = s.saturated.data() + by * W;
+      for (unsigned x = 0; x < W * b_; ++x) {
+        const double v = is_float ? reinterpret_cast<const float*>(row)[x0_ + x]
+                                  : reinterpret_cast<const std::uint16_t*>(row)[x0_ + x];
+        dst[x / b_] += v;
+        sat[x / b_] |= static_cast<std::uint8_t>(v >= sat_);
+      }
+    }
+  }
+
+  void end_frame(StackSums& s) {
+    const bool want_sq = s.frames < var_limit_;
+    if (!fast_) {
+      for (std::size_t i = 0; i < n_; ++i) {
+        s.sum[i] += frame_[i];
+        if (want_sq) s.sum_sq[i] += frame_[i] * frame_[i];
+        frame_[i] = 0.0;
+      }
+    }
+    ++s.frames;
+    if (fast_ && (s.frames % 65536 == 0)) flush(s);  // uint32 holds 65537 × 65535
+    if (want_sq && s.frames == var_limit_) close_variance(s);
+  }
+
+  void finish(StackSums& s) {
+    if (fast_) flush(s);
+    if (s.frames < var_limit_) close_variance(s);
+  }
+
+ private:
+  void flush(StackSums& s) {
+    for (std::size_t i = 0; i < n_; ++i) {
+      s.sum[i] += acc_[i];
+      acc_[i] = 0;
+    }
+  }
+  /// The variance frames are complete: fix sum_sq (and the matching sum) and stop squaring.
+  void close_variance(StackSums& s) {
+    if (variance_closed_) return;
+    variance_closed_ = true;
+    s.variance_frames = s.frames;
+    if (fast_) {
+      flush(s);
+      for (std::size_t i = 0; i < n_; ++i)
+        s.sum_sq[i] = static_cast<double>(sq_[i]);
+      sq_.clear();
+    }
+    if (var_limit_ != static_cast<std::size_t>(-1)) s.sum_for_sq = s.sum;
+  }
+
+  unsigned b_ = 1, x0_ = 0, y0_ = 0;
+  std::size_t n_ = 0, var_limit_ = 0;
+  double sat_ = 65535;
+  bool fast_ = false, variance_closed_ = false;
+  std::vector<std::uint32_t> acc_;
+  std::vector<std::uint64_t> sq_;
+  std::vector<double> frame_;
+};
+
 /// Adds up to `max_pages` pages of `t`, starting at its current directory, to `s`.
 void add_pages(TIFF* t, const std::string& file, const std::string& role,
                const AccumulateOptions& o, std::size_t max_pages, std::size_t total, StackSums& s,
-               std::vector<unsigned char>& row, std::vector<double>& binned,
-               std::size_t first_page) {
-  const int b = o.binning;
-  if (b < 1) throw ConfigError("frames.binning must be ≥ 1");
-  const auto ub = static_cast<unsigned>(b);
+               Accumulator& acc, std::vector<unsigned char>& buf, std::size_t first_page) {
   std::size_t page = first_page, done = 0;
   while (done < max_pages) {
     const std::string where =
@@ -172,77 +309,32 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
       s.format = f;
       char* dt = nullptr;
       if (TIFFGetField(t, TIFFTAG_DATETIME, &dt) && dt) s.first_datetime = dt;
+      acc.start(f, o, file, s);
     } else if (!(f == s.format)) {
       throw InputError(fmt::format("{}: frame is {}; the stack's first frame is {}", where,
                                    describe(f), describe(s.format)));
     }
-    const unsigned x0 = o.crop ? static_cast<unsigned>((*o.crop)[0]) : 0;
-    const unsigned y0 = o.crop ? static_cast<unsigned>((*o.crop)[1]) : 0;
-    const unsigned cw = o.crop ? static_cast<unsigned>((*o.crop)[2]) : f.width;
-    const unsigned ch = o.crop ? static_cast<unsigned>((*o.crop)[3]) : f.height;
-    if (x0 + cw > f.width || y0 + ch > f.height) {
-      throw ConfigError(fmt::format("frames.crop [{}, {}, {}, {}] exceeds the {}×{} frames of {}",
-                                    x0, y0, cw, ch, f.width, f.height, file));
-    }
-    if (s.sum.empty()) {
-      s.width = cw / ub;
-      s.height = ch / ub;
-      if (s.width == 0 || s.height == 0) {
-        throw ConfigError(
-            fmt::format("frames.binning {} leaves no pixel of a {}×{} region", b, cw, ch));
-      }
-      s.sum.assign(static_cast<std::size_t>(s.width) * s.height, 0.0);
-      s.sum_sq.assign(s.sum.size(), 0.0);
-      s.saturated.assign(s.sum.size(), 0);
-      binned.assign(s.sum.size(), 0.0);
-    }
     if (TIFFIsTiled(t))
       throw InputError(fmt::format("{}: tiled TIFF frames are not supported", where));
-    row.resize(static_cast<std::size_t>(TIFFScanlineSize(t)));
-    std::fill(binned.begin(), binned.end(), 0.0);
-    const unsigned used_h = s.height * ub, used_w = s.width * ub;
-    for (unsigned y = 0; y < y0 + used_h; ++y) {
+    uint32_t rps = f.height;
+    TIFFGetFieldDefaulted(t, TIFFTAG_ROWSPERSTRIP, &rps);
+    rps = std::min(rps, f.height);
+    const std::size_t stride = static_cast<std::size_t>(TIFFScanlineSize(t));
+    buf.resize(static_cast<std::size_t>(TIFFStripSize(t)));
+    for (uint32_t y = 0; y < f.height; y += rps) {
+      const unsigned rows = std::min(rps, f.height - y);
       tiff_error.clear();
-      if (TIFFReadScanline(t, row.data(), y, 0) < 0) {
-        throw InputError(fmt::format("{}: row {} unreadable: truncated or corrupt file ({})", where,
-                                     y, tiff_error));
+      const tstrip_t strip = TIFFComputeStrip(t, y, 0);
+      const tmsize_t got =
+          TIFFReadEncodedStrip(t, strip, buf.data(), static_cast<tmsize_t>(rows * stride));
+      if (got < static_cast<tmsize_t>(rows * stride)) {
+        throw InputError(fmt::format("{}: rows {}..{} unreadable: truncated or corrupt file ({})",
+                                     where, y, y + rows - 1,
+                                     tiff_error.empty() ? "short read" : tiff_error));
       }
-      if (y < y0) continue;
-      const std::size_t by = (y - y0) / ub;
-      double* dst = binned.data() + by * s.width;
-      std::uint8_t* sat = s.saturated.data() + by * s.width;
-      if (f.is_float) {
-        const float* src = reinterpret_cast<const float*>(row.data()) + x0;
-        for (unsigned x = 0; x < used_w; ++x) {
-          const double v = src[x];
-          dst[x / ub] += v;
-          sat[x / ub] |= static_cast<std::uint8_t>(v >= o.saturation_dn);
-        }
-      } else if (b == 1) {
-        const std::uint16_t* src = reinterpret_cast<const std::uint16_t*>(row.data()) + x0;
-        for (unsigned x = 0; x < used_w; ++x) {
-          const double v = src[x];
-          dst[x] = v;
-          sat[x] |= static_cast<std::uint8_t>(v >= o.saturation_dn);
-        }
-      } else {
-        const std::uint16_t* src = reinterpret_cast<const std::uint16_t*>(row.data()) + x0;
-        for (unsigned x = 0; x < used_w; ++x) {
-          const double v = src[x];
-          dst[x / ub] += v;
-          sat[x / ub] |= static_cast<std::uint8_t>(v >= o.saturation_dn);
-        }
-      }
+      acc.add_rows(s, buf.data(), stride, y, rows, f.is_float);
     }
-    double* sum = s.sum.data();
-    double* sq = s.sum_sq.data();
-    const double* v = binned.data();
-    const std::size_t n = s.sum.size();
-    for (std::size_t i = 0; i < n; ++i) {
-      sum[i] += v[i];
-      sq[i] += v[i] * v[i];
-    }
-    ++s.frames;
+    acc.end_frame(s);
     ++page;
     ++done;
     if (o.progress) o.progress(s.frames, total);
@@ -274,9 +366,10 @@ std::vector<double> read_frame(const std::string& spec, const std::string& role,
       AccumulateOptions one = options;
       one.progress = {};
       StackSums s;
-      std::vector<unsigned char> row;
-      std::vector<double> binned;
-      add_pages(t.get(), file, role, one, 1, 1, s, row, binned, index - seen);
+      Accumulator acc;
+      std::vector<unsigned char> buf;
+      add_pages(t.get(), file, role, one, 1, 1, s, acc, buf, index - seen);
+      acc.finish(s);
       width = s.width;
       height = s.height;
       return s.sum;
@@ -293,13 +386,14 @@ StackSums accumulate_stack(const std::string& spec, const std::string& role,
   s.role = role;
   s.files = stack_files(spec);
   const std::size_t total = o.progress ? count_frames(spec, role) : 0;
-  std::vector<unsigned char> row;
-  std::vector<double> binned;
+  Accumulator acc;
+  std::vector<unsigned char> buf;
   for (const auto& file : s.files) {
     Tiff t = open(file, role);
-    add_pages(t.get(), file, role, o, static_cast<std::size_t>(-1), total, s, row, binned, 0);
+    add_pages(t.get(), file, role, o, static_cast<std::size_t>(-1), total, s, acc, buf, 0);
   }
   if (s.frames == 0) throw InputError(fmt::format("{} stack: {}: no frame", role, spec));
+  acc.finish(s);
   return s;
 }
 

@@ -18,6 +18,9 @@ namespace layerscope::xray {
 
 struct InversionInputs {
   std::vector<std::string> dark, baseline, sample;  ///< one spec per block (periodic darks)
+  /// SHA-256 of every input file into the provenance (computed on a second thread while the
+  /// frames are read; at ~1.3 GB/s it is the slowest part for very long stacks).
+  bool checksums = true;
 };
 
 struct InversionReport {

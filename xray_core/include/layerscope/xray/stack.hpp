@@ -24,6 +24,9 @@ struct AccumulateOptions {
   std::optional<std::array<int, 4>> crop;  ///< x0, y0, width, height
   int binning = 1;
   double saturation_dn = 65535;  ///< a raw pixel at or above this in any frame is saturated
+  /// Temporal variance is accumulated over the first `variance_frames` frames only (sums of
+  /// squares cost memory traffic; the sample stack needs none, the gain estimate needs few).
+  std::size_t variance_frames = static_cast<std::size_t>(-1);
   /// Called after every frame with (frames done, frames total).
   std::function<void(std::size_t, std::size_t)> progress;
 };
@@ -35,12 +38,15 @@ struct StackSums {
   StackFormat format;              ///< of the raw frames
   unsigned width = 0, height = 0;  ///< after crop and binning
   std::size_t frames = 0;
-  std::vector<double> sum, sum_sq;
+  std::vector<double> sum;          ///< over all frames
+  std::vector<double> sum_sq;       ///< Σ v² over the first `variance_frames` frames
+  std::vector<double> sum_for_sq;   ///< Σ v over the same frames (empty when they are all frames)
+  std::size_t variance_frames = 0;  ///< frames behind sum_sq
   std::vector<std::uint8_t> saturated;  ///< 1 if any raw constituent pixel saturated in any frame
   std::string first_datetime;           ///< TIFF DateTime of the first frame, if any
   std::size_t saturated_pixels() const;
   double mean(std::size_t i) const { return sum[i] / static_cast<double>(frames); }
-  /// Unbiased temporal variance of pixel i (0 for a single frame).
+  /// Unbiased temporal variance of pixel i over the first variance_frames frames (0 if < 2).
   double variance(std::size_t i) const;
 };
 
