@@ -1,8 +1,13 @@
-// `layerscope demo`: the main job on the shipped fixtures. Until the X-ray and DEM pipelines
-// exist it analyses the shipped fixture layer set (three synthetic 12.4 × 2 mm maps) and writes
-// its tables; it does not pretend to invert X-ray stacks or run DEM.
+// `layerscope demo`: the main job on the shipped fixtures.
+//  1. X-ray: synthesises dark/baseline/sample stacks (10/52/52 frames) from the fixture truth map
+//     layer_1 with the Ti-6Al-4V configuration, and inverts them back to an effective-depth map
+//     with its uncertainty (the measured half of the mission, end to end).
+//  2. Metrics of the inverted layer beside the fixture layer set (three synthetic layers):
+//     summary, layer-set CDF band, spectra, washboard predicted vs found.
+// The DEM half (spreading simulations) is not implemented yet and is not pretended.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <iostream>
 #include <memory>
@@ -13,6 +18,9 @@
 #include "commands/tables.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/version.hpp"
+#include "layerscope/xray/config.hpp"
+#include "layerscope/xray/inversion.hpp"
+#include "layerscope/xray/synthesize.hpp"
 
 namespace layerscope::cli {
 namespace {
@@ -33,6 +41,40 @@ void write_text(const fs::path& p, const std::string& text) {
   emit(p.string(), false, text);
 }
 
+struct XrayPart {
+  LayerMap map;
+  xray::InversionReport report;
+  double bias_um = 0, rms_error_um = 0;
+};
+
+/// Simulate + invert in `dir`; compares the result with the truth it came from.
+XrayPart run_xray(const fs::path& fixtures, const LayerMap& truth, const fs::path& dir) {
+  const auto config = xray::load_xray_config((fixtures / "xray" / "ti64.toml").string());
+  xray::SimulationSettings
+      sim;  // 10 dark, 52 baseline, 52 sample frames, gain 2 DN/quantum, seed 1
+  fs::create_directory(dir);
+  const auto stacks = xray::simulate_stacks(config, truth, sim, dir.string(), false);
+  XrayPart x;
+  x.map = xray::invert_stacks(config, {{stacks.dark}, {stacks.baseline}, {stacks.sample}, true},
+                              x.report);
+  x.map.name = "xray_layer_1";
+  x.map.info.provenance["command_line"] = command_line();
+  x.map.info.provenance["simulation"] =
+      fmt::format("truth {}:{}, {} dark / {} baseline / {} sample frames, seed {}",
+                  truth.info.provenance.at("input_file"), truth.name, sim.dark_frames,
+                  sim.baseline_frames, sim.sample_frames, sim.seed);
+  double e = 0, e2 = 0;
+  std::size_t n = 0;
+  for (Eigen::Index i = 0; i < x.map.depth_um.size(); ++i) {
+    if (!x.map.valid.data()[i]) continue;
+    const double d = x.map.depth_um.data()[i] - truth.depth_um.data()[i];
+    e += d, e2 += d * d, ++n;
+  }
+  x.bias_um = n ? e / static_cast<double>(n) : std::nan("");
+  x.rms_error_um = n ? std::sqrt(e2 / static_cast<double>(n)) : std::nan("");
+  return x;
+}
+
 void run_demo(const DemoOptions& o) {
   const fs::path target = o.output;
   std::error_code ec;
@@ -40,56 +82,16 @@ void run_demo(const DemoOptions& o) {
     throw OutputError(
         fmt::format("{}: exists; refusing to overwrite it (use --force)", target.string()));
   }
-  const fs::path set_file = fixtures_dir(o) / "maps" / "ti64_set.h5";
-  auto maps = load_all({set_file.string()}, {});
-  std::vector<std::string> names;
-  for (const auto& m : maps)
-    names.push_back(m.name);
-
-  LayerSetOptions so;
-  const auto set = summarize_set(maps, names, so);
-  const ordered_json config = {{"command", "demo"},
-                               {"fixture", set_file.string()},
-                               {"summary",
-                                {{"coverage_k_sigma", so.summary.coverage.k_sigma},
-                                 {"percentiles", so.summary.percentiles}}},
-                               {"psd",
-                                {{"detrend", "mean"},
-                                 {"window", "none"},
-                                 {"bins", "log"},
-                                 {"bins_per_decade", 8},
-                                 {"wedge_half_angle_deg", 15.0}}},
-                               {"band_sigma", so.band_sigma}};
-  std::string psd_text = csv_preamble(config, maps) + spectra_csv_header();
-  ordered_json wb = ordered_json::array();
-  std::string wb_text;
-  for (std::size_t i = 0; i < maps.size(); ++i) {
-    const auto psd = psd_2d(maps[i]);
-    psd_text += spectra_csv_rows(names[i], psd_spectra(psd, log_bins(psd, 8), 15.0));
-    const auto& info = maps[i].info;
-    if (info.traverse_mm_s && info.roller_rpm && info.runout_um && set.layers[i].packing_fraction) {
-      WashboardInput in{*info.traverse_mm_s, *info.roller_rpm, *info.runout_um,
-                        *set.layers[i].packing_fraction, 3};
-      const auto pred = predict_washboard(in);
-      const auto det = detect_washboard(psd, in);
-      wb.push_back({{"layer", names[i]},
-                    {"prediction", washboard_json(in, pred)},
-                    {"detection", detection_json(det)}});
-      wb_text += fmt::format(
-          "  {:<10} predicted f0 {:.4g} mm^-1, variance {:.3g} um^2; found {:.3g} um^2 in the "
-          "spreading wedge (ratio {:.2f}, implied runout {:.3g} um TIR)\n",
-          names[i], pred.frequency_per_mm, pred.variance_um2, det.band_variance_um2,
-          det.ratio_measured_to_predicted, det.implied_runout_um);
-    }
-  }
-  const std::string table = summary_table(names, set.layers, &set);
-
-  // Build everything in a temporary directory beside the target, then swap it into place.
   const fs::path parent = target.has_parent_path() ? target.parent_path() : fs::path(".");
   if (!fs::is_directory(parent, ec)) {
     throw OutputError(
         fmt::format("{}: directory {} does not exist", target.string(), parent.string()));
   }
+  const fs::path fixtures = fixtures_dir(o);
+  const fs::path set_file = fixtures / "maps" / "ti64_set.h5";
+  auto maps = load_all({set_file.string()}, {});
+
+  // Everything is built in a temporary directory beside the target, then swapped into place.
   std::random_device rd;
   const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", target.filename().string(), rd());
   if (!fs::create_directory(tmp, ec)) {
@@ -97,15 +99,90 @@ void run_demo(const DemoOptions& o) {
         fmt::format("{}: cannot create a directory beside it: {}", target.string(), ec.message()));
   }
   try {
-    write_text(tmp / "summary.txt", table);
+    const XrayPart x = run_xray(fixtures, maps[0], tmp / "xray");
+    write_layers_h5(tmp / "xray_layer.h5", {x.map}, false);
+
+    std::vector<std::string> names;
+    for (const auto& m : maps)
+      names.push_back(m.name);
+    LayerSetOptions so;
+    const auto set = summarize_set(maps, names, so);
+    std::vector<Summary> all = set.layers;
+    std::vector<std::string> all_names = names;
+    all.push_back(summarize(x.map, so.summary));
+    all_names.push_back(x.map.name);
+    std::vector<const LayerMap*> all_maps;
+    for (const auto& m : maps)
+      all_maps.push_back(&m);
+    all_maps.push_back(&x.map);
+
+    const ordered_json config = {{"command", "demo"},
+                                 {"fixture", set_file.string()},
+                                 {"xray",
+                                  {{"config", (fixtures / "xray" / "ti64.toml").string()},
+                                   {"truth", "layer_1"},
+                                   {"frames", {{"dark", 10}, {"baseline", 52}, {"sample", 52}}},
+                                   {"seed", 1}}},
+                                 {"summary",
+                                  {{"coverage_k_sigma", so.summary.coverage.k_sigma},
+                                   {"percentiles", so.summary.percentiles}}},
+                                 {"psd",
+                                  {{"detrend", "mean"},
+                                   {"window", "none"},
+                                   {"bins", "log"},
+                                   {"bins_per_decade", 8},
+                                   {"wedge_half_angle_deg", 15.0}}},
+                                 {"band_sigma", so.band_sigma}};
+    std::vector<LayerMap> inputs = maps;
+    std::string psd_text = csv_preamble(config, inputs) + spectra_csv_header();
+    ordered_json wb = ordered_json::array();
+    std::string wb_text;
+    for (std::size_t i = 0; i < all_maps.size(); ++i) {
+      const auto psd = psd_2d(*all_maps[i]);
+      psd_text += spectra_csv_rows(all_names[i], psd_spectra(psd, log_bins(psd, 8), 15.0));
+      const auto& info = all_maps[i]->info;
+      if (info.traverse_mm_s && info.roller_rpm && info.runout_um && all[i].packing_fraction) {
+        WashboardInput in{*info.traverse_mm_s, *info.roller_rpm, *info.runout_um,
+                          *all[i].packing_fraction, 3};
+        const auto pred = predict_washboard(in);
+        const auto det = detect_washboard(psd, in);
+        wb.push_back({{"layer", all_names[i]},
+                      {"prediction", washboard_json(in, pred)},
+                      {"detection", detection_json(det)}});
+        wb_text += fmt::format(
+            "  {:<13} predicted f0 {:.4g} mm^-1, A^2/2 = {:.3g} um^2; found {:.3g} um^2 in the "
+            "spreading wedge (ratio {:.2f}, implied runout {:.3g} um TIR)\n",
+            all_names[i], pred.frequency_per_mm, pred.variance_um2, det.band_variance_um2,
+            det.ratio_measured_to_predicted, det.implied_runout_um);
+      }
+    }
+    const std::string table = summary_table(all_names, all, &set);
+    const std::string xray_text = fmt::format(
+        "X-ray (simulated Ti-6Al-4V stacks from layer_1, inverted): {} dark / {} baseline / {} "
+        "sample "
+        "frames, gain {:.3g} DN/quantum (estimated), beam mean energy {:.1f} keV\n"
+        "  recovered vs truth: bias {:+.3f} um, RMS error {:.3f} um; median stated uncertainty "
+        "{:.3f} um\n",
+        x.report.dark_frames, x.report.baseline_frames, x.report.sample_frames,
+        x.report.gain_dn_per_quantum, x.report.mean_energy_kev, x.bias_um, x.rms_error_um,
+        x.report.median_uncertainty_um);
+
+    write_text(tmp / "summary.txt", xray_text + "\n" + table);
     write_text(tmp / "summary.csv",
-               csv_preamble(config, maps) + summary_csv(names, set.layers, &set));
-    write_text(tmp / "cdf_band.csv", csv_preamble(config, maps) + cdf_csv(set, maps, names));
+               csv_preamble(config, inputs) + summary_csv(all_names, all, nullptr));
+    write_text(tmp / "set_summary.csv",
+               csv_preamble(config, inputs) + summary_csv(names, set.layers, &set));
+    write_text(tmp / "cdf_band.csv", csv_preamble(config, inputs) + cdf_csv(set, maps, names));
     write_text(tmp / "psd.csv", psd_text);
     ordered_json prov = {{"layerscope", version_json()},
                          {"command_line", command_line()},
                          {"config", config},
-                         {"washboard", wb}};
+                         {"washboard", wb},
+                         {"xray",
+                          {{"bias_um", jnum(x.bias_um)},
+                           {"rms_error_um", jnum(x.rms_error_um)},
+                           {"median_uncertainty_um", jnum(x.report.median_uncertainty_um)},
+                           {"gain_dn_per_quantum", x.report.gain_dn_per_quantum}}}};
     prov["inputs"] = ordered_json::array();
     for (const auto& m : maps) {
       prov["inputs"].push_back({{"layer", m.name},
@@ -134,18 +211,20 @@ void run_demo(const DemoOptions& o) {
         throw OutputError(
             fmt::format("{}: cannot move into place: {}", target.string(), ec.message()));
     }
+    std::cout << fmt::format(
+                     "layerscope demo: fixture layer set {} ({} layers) and one X-ray layer\n\n",
+                     set_file.string(), maps.size())
+              << xray_text << "\n"
+              << table << "\nwashboard (50 mm/s, 250 rpm, 20 mm roller, 15 um TIR):\n"
+              << wb_text
+              << fmt::format(
+                     "\nwrote {}/{{summary.txt, summary.csv, set_summary.csv, cdf_band.csv, "
+                     "psd.csv, provenance.json, xray_layer.h5, xray/*.tif}}\n",
+                     target.string());
   } catch (...) {
     fs::remove_all(tmp, ec);
     throw;
   }
-  std::cout << fmt::format("layerscope demo: fixture layer set {} ({} layers)\n\n",
-                           set_file.string(), maps.size())
-            << table << "\nwashboard (50 mm/s, 250 rpm, 15 um TIR):\n"
-            << wb_text
-            << fmt::format(
-                   "\nwrote {}/{{summary.txt, summary.csv, cdf_band.csv, psd.csv, "
-                   "provenance.json}}\n",
-                   target.string());
 }
 
 }  // namespace
@@ -154,8 +233,8 @@ void add_demo(CLI::App& app) {
   auto o = std::make_shared<DemoOptions>();
   auto* sub = app.add_subcommand(
       "demo",
-      "Main job on the shipped fixtures: metrics, CDF band, spectra and washboard of the "
-      "fixture layer set, written to ./layerscope-demo/");
+      "Main job on the shipped fixtures: simulate and invert an X-ray stack, then metrics, "
+      "CDF band, spectra and washboard of it and the fixture layer set (./layerscope-demo/)");
   sub->add_option(
       "--fixtures", o->fixtures,
       "Fixture directory (default: $LAYERSCOPE_FIXTURES or the source tree's fixtures/)");
