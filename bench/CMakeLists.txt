@@ -2,3 +2,5 @@
 add_executable(bench_metrics bench_metrics.cpp)
 target_link_libraries(bench_metrics PRIVATE layerscope::core layerscope_warnings benchmark::benchmark
                       OpenMP::OpenMP_CXX)
+add_executable(bench_stack_sum bench_stack_sum.cpp)
+target_link_libraries(bench_stack_sum PRIVATE layerscope::xray layerscope_warnings)

@@ -45,7 +45,18 @@ run_case() {  # name config frames
     "$t_inv" "$(echo "$bytes/1000000/$t_inv" | bc -l)" "$(echo "$frames/$t_inv" | bc -l)" \
     "$(( $(cat "$name/rss.txt") / 1024 ))" "$(echo "$t_inv/$t_cat" | bc -l)"
   echo "           $numpy_line"
+  echo "           $("$build/bench/bench_stack_sum" "${files[@]}")"
   grep "median uncertainty" "$name/invert.txt" | sed 's/^/           /'
+  /usr/bin/python3 - "$name/layer.h5" truth.h5 <<'PY'
+import sys, h5py, numpy as np
+g = h5py.File(sys.argv[1])["layers/layer"]
+t = h5py.File(sys.argv[2])["layers/truth/depth"][...]
+v = g["valid"][...].astype(bool)
+e = (g["depth"][...] - t)[v]
+s = g["uncertainty"][...][v]
+print(f"           full frame vs truth: bias {e.mean():+.4f} um, RMS error {np.sqrt((e**2).mean()):.4f} um, "
+      f"RMS stated sigma {np.sqrt((s**2).mean()):.4f} um, valid {v.sum()}/{v.size}")
+PY
 }
 run_case ti64_52 "$fixtures/xray/ti64.toml" 52
 run_case alsimg_520 "$fixtures/xray/alsimg.toml" 520

@@ -331,6 +331,57 @@ TEST_F(Stack, BadStacksNameTheFileAndFrame) {
   EXPECT_THROW(accumulate_stack(p("nothing-*.tif"), "sample", {}), InputError);
 }
 
+TEST_F(Stack, BigTiffReadsLikeClassicTiff) {
+  write_u16(p("classic.tif"), 16, 8, 3, 1234);
+  TIFF* t = TIFFOpen(p("big.tif").c_str(), "w8");  // BigTIFF container
+  ASSERT_NE(t, nullptr);
+  std::vector<std::uint16_t> row(16, 1234);
+  for (int f = 0; f < 3; ++f) {
+    TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 16);
+    TIFFSetField(t, TIFFTAG_IMAGELENGTH, 8);
+    TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 16);
+    TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
+    TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+    TIFFSetField(t, TIFFTAG_ROWSPERSTRIP, 2);  // several strips per frame
+    for (uint32_t r = 0; r < 8; ++r)
+      TIFFWriteScanline(t, row.data(), r, 0);
+    TIFFWriteDirectory(t);
+  }
+  TIFFClose(t);
+  const auto a = accumulate_stack(p("classic.tif"), "dark", {});
+  const auto b = accumulate_stack(p("big.tif"), "dark", {});
+  EXPECT_EQ(b.frames, 3U);
+  EXPECT_EQ(a.sum, b.sum);
+  EXPECT_DOUBLE_EQ(b.sum[7], 3 * 1234.0);
+}
+
+TEST_F(Stack, MixedBitDepthAcrossStacksIsRejected) {
+  write_u16(p("d.tif"), 8, 8, 2, 100);
+  TIFF* t = TIFFOpen(p("b32.tif").c_str(), "w");
+  ASSERT_NE(t, nullptr);
+  std::vector<float> row(8, 30000.0f);
+  for (int f = 0; f < 2; ++f) {
+    TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 8);
+    TIFFSetField(t, TIFFTAG_IMAGELENGTH, 8);
+    TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 32);
+    TIFFSetField(t, TIFFTAG_SAMPLEFORMAT, SAMPLEFORMAT_IEEEFP);
+    TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
+    TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+    for (uint32_t r = 0; r < 8; ++r)
+      TIFFWriteScanline(t, row.data(), r, 0);
+    TIFFWriteDirectory(t);
+  }
+  TIFFClose(t);
+  InversionReport rep;
+  try {
+    invert_stacks(ti64(), {{p("d.tif")}, {p("b32.tif")}, {p("b32.tif")}}, rep);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("32-bit"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("b32.tif"), std::string::npos) << e.what();
+  }
+}
+
 long peak_rss_kb() {
   std::ifstream s("/proc/self/status");
   std::string line;
@@ -459,6 +510,45 @@ TEST_F(RoundTripTest, BadPixelsAreMaskedAndCounted) {
   EXPECT_EQ(rep.masked.at("baseline_le_dark") + rep.masked.at("dead"), 1U);
   EXPECT_EQ(rep.masked.at("transmission_out_of_range"), 1U);
   EXPECT_EQ(rep.valid_pixels, 256U - 2U);
+}
+
+TEST_F(RoundTripTest, HotDarkPixelsAreMaskedAndCounted) {
+  const auto c = ti64();
+  SimulationSettings sim;
+  const auto s = simulate_stacks(c, truth_map(16, 16, 6), sim, dir_.string(), false);
+  const auto n = count_frames(s.dark, "x");
+  write_stack_u16(
+      s.dark + ".new", 16, 16, n,
+      [&](std::size_t k, std::vector<std::uint16_t>& buf) {
+        unsigned w, h;
+        const auto fr = read_frame(s.dark, "x", k, {}, w, h);
+        for (std::size_t i = 0; i < buf.size(); ++i)
+          buf[i] = static_cast<std::uint16_t>(fr[i]);
+        buf[9] = 900;  // a hot pixel: 800 DN above the offset, far beyond 10 MADs
+      },
+      "");
+  fs::rename(s.dark + ".new", s.dark);
+  InversionReport rep;
+  const auto map = invert_stacks(c, {{s.dark}, {s.baseline}, {s.sample}}, rep);
+  EXPECT_EQ(rep.masked.at("hot_dark"), 1U);
+  EXPECT_EQ(map.valid.data()[9], 0);
+}
+
+TEST_F(RoundTripTest, SameSeedGivesIdenticalStacks) {
+  const auto c = ti64();
+  const auto truth = truth_map(24, 20, 7);
+  SimulationSettings sim;
+  sim.seed = 99;
+  fs::create_directory(dir_ / "a");
+  fs::create_directory(dir_ / "b");
+  const auto a = simulate_stacks(c, truth, sim, p("a"), false);
+  const auto b = simulate_stacks(c, truth, sim, p("b"), false);
+  EXPECT_EQ(sha256_file(a.sample), sha256_file(b.sample));
+  EXPECT_EQ(sha256_file(a.dark), sha256_file(b.dark));
+  sim.seed = 100;
+  fs::create_directory(dir_ / "c");
+  const auto c2 = simulate_stacks(c, truth, sim, p("c"), false);
+  EXPECT_NE(sha256_file(a.sample), sha256_file(c2.sample));
 }
 
 TEST_F(RoundTripTest, StacksOfDifferentFormatsAreRejected) {

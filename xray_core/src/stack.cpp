@@ -1,8 +1,12 @@
 #include "layerscope/xray/stack.hpp"
 
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <glob.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <tiffio.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
@@ -247,6 +251,60 @@ class Accumulator {
     }
   }
 
+  bool fast() const {
+    return fast_;
+  }
+  std::size_t var_limit() const {
+    return var_limit_;
+  }
+
+  /// Adds a group of whole 16-bit frames lying in memory (a mapped file), tile by tile: the
+  /// accumulator tile stays in cache while every frame of the group is added to it, so memory
+  /// traffic is about the frame data alone. The first `squared` frames of the group also add to
+  /// the sums of squares.
+  void add_group(StackSums& s, const std::vector<const std::uint16_t*>& frames,
+                 std::size_t raw_width, std::size_t squared) {
+    const unsigned W = s.width, H = s.height;
+    const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
+    constexpr unsigned kTileRows = 4;
+    const long tiles = static_cast<long>((H + kTileRows - 1) / kTileRows);
+    const std::size_t G = frames.size();
+#pragma omp parallel for schedule(static)
+    for (long ty = 0; ty < tiles; ++ty) {
+      const unsigned y_lo = static_cast<unsigned>(ty) * kTileRows;
+      const unsigned y_hi = std::min(H, y_lo + kTileRows);
+      for (std::size_t g = 0; g < G; ++g) {
+        for (unsigned y = y_lo; y < y_hi; ++y) {
+          const std::uint16_t* src =
+              frames[g] + static_cast<std::size_t>(y + y0_) * raw_width + x0_;
+          const std::size_t o = static_cast<std::size_t>(y) * W;
+          std::uint32_t* acc = acc_.data() + o;
+          std::uint8_t* sat = s.saturated.data() + o;
+          if (g < squared) {
+            std::uint64_t* sq = sq_.data() + o;
+            for (unsigned x = 0; x < W; ++x) {
+              const std::uint32_t v = src[x];
+              acc[x] += v;
+              sq[x] += static_cast<std::uint64_t>(v * v);
+              sat[x] |= static_cast<std::uint8_t>(v >= sat16);
+            }
+          } else {
+            for (unsigned x = 0; x < W; ++x) {
+              const std::uint32_t v = src[x];
+              acc[x] += v;
+              sat[x] |= static_cast<std::uint8_t>(v >= sat16);
+            }
+          }
+        }
+      }
+    }
+    for (std::size_t g = 0; g < G; ++g) {
+      ++s.frames;
+      if (s.frames % 65536 == 0) flush(s);
+      if (s.frames == var_limit_) close_variance(s);
+    }
+  }
+
   void end_frame(StackSums& s) {
     const bool want_sq = s.frames < var_limit_;
     if (!fast_) {
@@ -350,6 +408,113 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
   }
 }
 
+/// Fast path for uncompressed, native-byte-order 16-bit frames without binning: the IFDs are read
+/// with libtiff, the pixel data through a read-only mapping of the file, in groups of frames whose
+/// pages are released (MADV_DONTNEED) once added, so the resident set stays bounded by one group
+/// whatever the number of frames. Returns false (nothing consumed) when the file does not qualify.
+bool accumulate_mapped(const std::string& file, const std::string& role, const AccumulateOptions& o,
+                       std::size_t total, StackSums& s, Accumulator& acc) {
+  if (o.binning != 1) return false;
+  std::vector<std::uint64_t> offsets;
+  StackFormat fmt0;
+  {
+    Tiff t = open(file, role);
+    if (TIFFIsByteSwapped(t.get()) || TIFFIsTiled(t.get())) return false;
+    std::size_t page = 0;
+    do {
+      uint16_t comp = COMPRESSION_NONE, planar = PLANARCONFIG_CONTIG;
+      TIFFGetFieldDefaulted(t.get(), TIFFTAG_COMPRESSION, &comp);
+      TIFFGetFieldDefaulted(t.get(), TIFFTAG_PLANARCONFIG, &planar);
+      const std::string where =
+          fmt::format("{} stack: {}: frame {} (page {})", role, file, s.frames + page, page);
+      const StackFormat f = format_of(t.get(), where);
+      if (comp != COMPRESSION_NONE || f.is_float || TIFFIsTiled(t.get())) return false;
+      if (page == 0) {
+        fmt0 = f;
+      } else if (!(f == fmt0)) {
+        return false;  // the general path reports the mismatch with its frame index
+      }
+      const uint64_t* off = nullptr;
+      const uint64_t* cnt = nullptr;
+      if (!TIFFGetField(t.get(), TIFFTAG_STRIPOFFSETS, &off) ||
+          !TIFFGetField(t.get(), TIFFTAG_STRIPBYTECOUNTS, &cnt)) {
+        return false;
+      }
+      const tstrip_t n = TIFFNumberOfStrips(t.get());
+      std::uint64_t bytes = 0;
+      for (tstrip_t k = 0; k < n; ++k) {
+        if (off[k] != off[0] + bytes) return false;  // strips must be contiguous
+        bytes += cnt[k];
+      }
+      if (bytes != 2ULL * f.width * f.height) return false;
+      offsets.push_back(off[0]);
+      ++page;
+      tiff_error.clear();
+      if (!TIFFReadDirectory(t.get())) {
+        if (!tiff_error.empty()) return false;
+        break;
+      }
+    } while (true);
+    if (s.sum.empty()) {
+      s.format = fmt0;
+      char* dt = nullptr;
+      TIFFSetDirectory(t.get(), 0);
+      if (TIFFGetField(t.get(), TIFFTAG_DATETIME, &dt) && dt) s.first_datetime = dt;
+      acc.start(fmt0, o, file, s);
+    } else if (!(fmt0 == s.format) || !acc.fast()) {
+      return false;
+    }
+  }
+  const int fd = ::open(file.c_str(), O_RDONLY);
+  if (fd < 0) return false;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    ::close(fd);
+    return false;
+  }
+  const auto size = static_cast<std::uint64_t>(st.st_size);
+  const std::uint64_t frame_bytes = 2ULL * fmt0.width * fmt0.height;
+  for (auto off : offsets) {
+    if (off + frame_bytes > size || off % 2 != 0) {
+      ::close(fd);
+      return false;  // truncated: the general path reports it with the frame index
+    }
+  }
+  const std::uint64_t pagesz = static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE));
+  constexpr std::size_t kGroup = 16;
+  std::size_t i = 0;
+  while (i < offsets.size()) {
+    std::size_t g = std::min(kGroup, offsets.size() - i);
+    std::size_t squared = 0;
+    if (s.frames < acc.var_limit()) {
+      g = std::min<std::size_t>(g, acc.var_limit() - s.frames);
+      squared = g;
+    }
+    // Map just this group's frames, page tables filled in one go (MAP_POPULATE), and unmap them
+    // afterwards: the resident set is bounded by one group whatever the number of frames.
+    const std::uint64_t lo = offsets[i] / pagesz * pagesz;
+    const std::uint64_t hi = offsets[i + g - 1] + frame_bytes;
+    void* map =
+        ::mmap(nullptr, hi - lo, PROT_READ, MAP_SHARED | MAP_POPULATE, fd, static_cast<off_t>(lo));
+    if (map == MAP_FAILED) {
+      ::close(fd);
+      throw InputError(fmt::format("{} stack: {}: cannot map frames {}..{}", role, file, s.frames,
+                                   s.frames + g - 1));
+    }
+    const auto* base = static_cast<const unsigned char*>(map) - lo;
+    std::vector<const std::uint16_t*> frames(g);
+    for (std::size_t k = 0; k < g; ++k) {
+      frames[k] = reinterpret_cast<const std::uint16_t*>(base + offsets[i + k]);
+    }
+    acc.add_group(s, frames, fmt0.width, squared);
+    ::munmap(map, hi - lo);
+    i += g;
+    if (o.progress) o.progress(s.frames, total);
+  }
+  ::close(fd);
+  return true;
+}
+
 }  // namespace
 
 std::vector<double> read_frame(const std::string& spec, const std::string& role, std::size_t index,
@@ -389,6 +554,7 @@ StackSums accumulate_stack(const std::string& spec, const std::string& role,
   Accumulator acc;
   std::vector<unsigned char> buf;
   for (const auto& file : s.files) {
+    if (accumulate_mapped(file, role, o, total, s, acc)) continue;
     Tiff t = open(file, role);
     add_pages(t.get(), file, role, o, static_cast<std::size_t>(-1), total, s, acc, buf, 0);
   }
