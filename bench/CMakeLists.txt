@@ -4,3 +4,6 @@ target_link_libraries(bench_metrics PRIVATE layerscope::core layerscope_warnings
                       OpenMP::OpenMP_CXX)
 add_executable(bench_stack_sum bench_stack_sum.cpp)
 target_link_libraries(bench_stack_sum PRIVATE layerscope::xray layerscope_warnings)
+add_executable(bench_dem bench_dem.cpp)
+target_link_libraries(bench_dem PRIVATE layerscope::dem layerscope_warnings benchmark::benchmark
+                      OpenMP::OpenMP_CXX)

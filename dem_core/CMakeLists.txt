@@ -1,5 +1,14 @@
-# Embedded DEM (issues: "Embedded DEM engine", "Roller spreading simulations"). Not implemented yet:
-# an empty target keeps the dependency graph of DESIGN.md; the CLI offers no `dem` subcommand yet.
-add_library(layerscope_dem INTERFACE)
+# Embedded DEM engine (issue "Embedded DEM engine"): particles, size distributions, composed
+# contact law, plane walls, cell lists with a Verlet skin, velocity-Verlet loop. Not yet: the
+# tessellated roller, blade and side walls, particle re-sorting, checkpoints, VTK output and the
+# spreading scenario; the CLI offers no `dem` subcommand until they exist.
+add_library(layerscope_dem
+  src/law.cpp
+  src/particles.cpp
+  src/size_distribution.cpp
+  src/simulation.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)
-target_link_libraries(layerscope_dem INTERFACE layerscope::core)
+target_include_directories(layerscope_dem PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(layerscope_dem
+  PUBLIC layerscope::core
+  PRIVATE layerscope_warnings fmt::fmt GSL::gsl OpenMP::OpenMP_CXX)

@@ -23,6 +23,12 @@ target_compile_definitions(layerscope_xray_tests PRIVATE
 gtest_discover_tests(layerscope_xray_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
+add_executable(layerscope_dem_tests dem/test_dem.cpp)
+target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::core layerscope_warnings
+                      GTest::gtest_main OpenMP::OpenMP_CXX)
+gtest_discover_tests(layerscope_dem_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+
 # CLI behaviour through CTest: each case runs the real binary (tests/cli/cases.sh).
 set(_cli ${CMAKE_CURRENT_SOURCE_DIR}/cli/cases.sh)
 set(_cli_cases

@@ -1,0 +1,88 @@
+#pragma once
+/// DEM simulation: spheres with the composed contact law, plane walls, periodic in y, gravity,
+/// cell lists with a Verlet skin, velocity-Verlet time loop with named phases (STYLE.md):
+///   first half kick and drift → move prescribed walls → neighbour update when the skin is
+///   exceeded → forces (pairs, then walls) → guard → second half kick → advance time.
+/// Pair forces are computed in parallel into per-pair slots and gathered per particle in a fixed
+/// order (no atomics), so results are bit-identical for any thread count.
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "layerscope/dem/contact/law.hpp"
+#include "layerscope/dem/particles.hpp"
+
+namespace layerscope::dem {
+
+/// Plane wall through `point` with unit `normal` pointing into the domain; prescribed velocity.
+struct PlaneWall {
+  Vec3 point, normal{0, 0, 1};
+  Vec3 velocity;
+  std::string name = "plane";
+};
+
+struct Domain {
+  double period_y_m = 1e-3;  ///< periodic width (y ∈ [0, L_y)); 0: not periodic
+  Vec3 gravity{0, 0, -9.81};
+};
+
+struct SimulationSettings {
+  double dt_s = 0;                      ///< 0: the critical time step of the law (A.10)
+  double skin_m = 2e-6;                 ///< Verlet skin; rebuild when a particle moved > skin/2
+  double overlap_limit_fraction = 0.5;  ///< guard: stop when overlap > fraction · min radius
+};
+
+struct PairContact {
+  std::uint32_t i = 0, j = 0;  ///< particle indices (i < j)
+  ContactHistory history;
+};
+
+class Simulation {
+ public:
+  Simulation(Particles particles, ContactLaw law, Domain domain, SimulationSettings settings = {});
+
+  void add_wall(const PlaneWall& w);
+  void step();
+  void run(std::size_t steps);
+
+  double time_s() const { return time_; }
+  std::uint64_t steps_done() const { return step_; }
+  double dt_s() const { return dt_; }
+  const Particles& particles() const { return p_; }
+  Particles& particles() { return p_; }
+  const ContactLaw& law() const { return law_; }
+  const std::vector<PairContact>& pairs() const { return pairs_; }
+  std::size_t neighbour_builds() const { return builds_; }
+  /// Kinetic (translational + rotational) energy (J).
+  double kinetic_energy() const;
+  /// Elastic energy of the normal springs, ½ k g² over overlapping pairs and wall contacts (J).
+  double spring_energy() const;
+  /// Minimum-image separation x_j − x_i.
+  Vec3 separation(std::size_t i, std::size_t j) const;
+  /// Forces only (no motion): recomputes F and M for the current state (for tests).
+  void compute_forces();
+
+ private:
+  void build_neighbours();
+  bool skin_exceeded() const;
+
+  Particles p_;
+  ContactLaw law_;
+  Domain dom_;
+  SimulationSettings set_;
+  std::vector<PlaneWall> walls_;
+  std::vector<std::vector<ContactHistory>> wall_history_;  // [wall][particle]
+  std::vector<PairContact> pairs_;
+  std::vector<ContactContribution> contrib_;
+  // CSR: for particle p, entries [start[p], start[p+1]) of (pair index, is_i).
+  std::vector<std::uint32_t> csr_start_, csr_pair_;
+  std::vector<std::uint8_t> csr_is_i_;
+  std::vector<double> x0_, y0_, z0_;  // positions at the last build
+  double dt_ = 0, time_ = 0, r_max_ = 0;
+  std::uint64_t step_ = 0;
+  std::size_t builds_ = 0;
+  bool forces_valid_ = false;
+};
+
+}  // namespace layerscope::dem

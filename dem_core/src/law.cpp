@@ -1,0 +1,200 @@
+#include "layerscope/dem/contact/law.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "layerscope/error.hpp"
+
+namespace layerscope::dem {
+
+namespace {
+constexpr double kPi = std::numbers::pi;
+
+/// Rotates a history spring into the tangent plane of n, keeping its length (PHYSICS.md A.4).
+void rotate_keep_length(Vec3& xi, const Vec3& n) {
+  const double old_len = norm(xi);
+  xi -= dot(xi, n) * n;
+  const double new_len = norm(xi);
+  if (new_len > 1e-14) xi = xi * (old_len / new_len);
+}
+
+void require(bool ok, const char* slot, const char* model, const char* key, double value,
+             const char* expected) {
+  if (!ok) {
+    throw ConfigError(
+        fmt::format("contact.{} ({}): {} = {}; expected {}", slot, model, key, value, expected));
+  }
+}
+}  // namespace
+
+double NormalLinear::damping(double m_eff) const {
+  if (restitution <= 0.0) return 2.0 * std::sqrt(stiffness_n_m * m_eff);
+  const double le = std::log(restitution);
+  return 2.0 * std::abs(le) * std::sqrt(stiffness_n_m * m_eff / (le * le + kPi * kPi));
+}
+
+double AdhesionVdWDMT::pull_off_n(double r_eff) const {
+  return 4.0 * kPi * surface_energy_j_m2 * r_eff;
+}
+
+double AdhesionVdWDMT::g0_m(double r_eff) const {
+  return std::sqrt(hamaker_j * r_eff / (6.0 * pull_off_n(r_eff)));
+}
+
+double AdhesionVdWDMT::force_n(double g, double r_eff) const {
+  if (g >= cutoff_m || surface_energy_j_m2 <= 0.0) return 0.0;
+  const double fpo = pull_off_n(r_eff);
+  if (g < 0.0) return fpo;
+  const double g0 = g0_m(r_eff);
+  if (shifted) return hamaker_j * r_eff / (6.0 * (g + g0) * (g + g0));
+  if (g < g0) return fpo;
+  return hamaker_j * r_eff / (6.0 * g * g);
+}
+
+void ContactLaw::validate() const {
+  require(normal.stiffness_n_m > 0, "normal", "linear", "stiffness_n_m", normal.stiffness_n_m,
+          "> 0");
+  require(normal.restitution >= 0 && normal.restitution <= 1, "normal", "linear", "restitution",
+          normal.restitution, "in [0, 1]");
+  require(normal.damping_reg_factor >= 0, "normal", "linear", "damping_reg_factor",
+          normal.damping_reg_factor, ">= 0");
+  require(tangential.poisson_ratio > -1 && tangential.poisson_ratio <= 0.5, "tangential", "linear",
+          "poisson_ratio", tangential.poisson_ratio, "in (-1, 0.5]");
+  require(tangential.friction >= 0, "tangential", "linear", "friction", tangential.friction,
+          ">= 0");
+  if (const auto* r = std::get_if<RollingCoulomb>(&rolling)) {
+    require(r->friction >= 0, "rolling", "coulomb", "friction", r->friction, ">= 0");
+  }
+  if (const auto* r = std::get_if<RollingViscous>(&rolling)) {
+    require(r->friction >= 0, "rolling", "viscous", "friction", r->friction, ">= 0");
+    require(r->young_modulus_pa > 0, "rolling", "viscous", "young_modulus_pa", r->young_modulus_pa,
+            "> 0");
+    require(r->max_velocity_m_s > 0, "rolling", "viscous", "max_velocity_m_s", r->max_velocity_m_s,
+            "> 0");
+  }
+  if (const auto* a = std::get_if<AdhesionVdWDMT>(&adhesion)) {
+    require(a->surface_energy_j_m2 >= 0, "adhesion", "vdw_dmt", "surface_energy_j_m2",
+            a->surface_energy_j_m2, ">= 0");
+    require(a->hamaker_j > 0, "adhesion", "vdw_dmt", "hamaker_j", a->hamaker_j, "> 0");
+    require(a->cutoff_m >= 0, "adhesion", "vdw_dmt", "cutoff_m", a->cutoff_m, ">= 0");
+  }
+}
+
+double ContactLaw::interaction_range_m() const {
+  if (const auto* a = std::get_if<AdhesionVdWDMT>(&adhesion)) return a->cutoff_m;
+  return 0.0;
+}
+
+ContactContribution ContactLaw::compute(const ContactGeometry& g, const ContactKinematics& k,
+                                        ContactHistory& h, double dt) const {
+  ContactContribution c;
+  const Vec3& n = g.n;
+  // Geometry: lever arms and relative velocity at the contact point (A.2).
+  const Vec3 r_ci = (g.r_i + 0.5 * g.gap) * n;
+  const Vec3 r_cj = -(g.r_j + 0.5 * g.gap) * n;
+  const Vec3 v_rel = (k.v_i + cross(k.w_i, r_ci)) - (k.v_j + cross(k.w_j, r_cj));
+  const double v_n = dot(v_rel, n);
+  const Vec3 v_t = v_rel - v_n * n;
+  c.in_contact = g.gap < 0.0;
+
+  // Adhesion (A.6): added separately; friction limits never see it.
+  if (const auto* a = std::get_if<AdhesionVdWDMT>(&adhesion)) {
+    const double r_eff = g.wall ? g.r_i : g.r_i * g.r_j / (g.r_i + g.r_j);
+    c.adhesion_force = a->force_n(g.gap, r_eff);
+    c.force_i += c.adhesion_force * n;
+  }
+  if (!c.in_contact) {
+    h = ContactHistory{};
+    return c;
+  }
+  // Normal spring and damping (A.3).
+  const double d_n = normal.damping(g.m_eff);
+  double s_reg = 1.0;
+  if (normal.damping_reg_factor > 0.0 && !g.wall) {
+    const double lim = normal.damping_reg_factor * std::min(g.r_i, g.r_j);
+    if (-g.gap < lim) s_reg = -g.gap / lim;
+  }
+  double f_n = normal.stiffness_n_m * g.gap - d_n * v_n * s_reg;
+  if (normal.tension_cutoff) f_n = std::min(f_n, 0.0);
+  c.normal_force = f_n;
+  c.force_i += f_n * n;
+  const double limit_n = std::abs(f_n);
+
+  // Tangential spring–dashpot with Coulomb cap (A.4).
+  if (tangential.friction > 0.0) {
+    const double k_t = tangential.kappa() * normal.stiffness_n_m;
+    Vec3& xi = h.tangential_spring;
+    rotate_keep_length(xi, n);
+    if (h.tangential_stick) xi += dt * v_t;
+    Vec3 f_t = -k_t * xi - d_n * v_t;
+    const double ft = norm(f_t), cap = tangential.friction * limit_n;
+    if (ft > cap) {
+      f_t = ft > 0.0 ? f_t * (cap / ft) : Vec3{};
+      xi = -(f_t + d_n * v_t) / k_t;
+      h.tangential_stick = false;
+    } else {
+      h.tangential_stick = true;
+    }
+    c.force_i += f_t;
+    c.torque_i += cross(r_ci, f_t);
+    c.torque_j += cross(f_t, r_cj);
+  }
+
+  // Rolling resistance (A.5).
+  if (const auto* rc = std::get_if<RollingCoulomb>(&rolling); rc && rc->friction > 0.0) {
+    const double r_r =
+        g.wall ? g.r_i + g.gap
+               : (g.r_i + 0.5 * g.gap) * (g.r_j + 0.5 * g.gap) / (g.r_i + g.r_j + g.gap);
+    const Vec3 v_r = g.wall ? -r_r * cross(k.w_i, n) : r_r * cross(k.w_j - k.w_i, n);
+    const double k_r = tangential.kappa() * normal.stiffness_n_m;
+    Vec3& xi = h.rolling_spring;
+    rotate_keep_length(xi, n);
+    if (h.rolling_stick) xi += dt * v_r;
+    Vec3 f_r = -k_r * xi - d_n * v_r;
+    const double fr = norm(f_r), cap = rc->friction * limit_n;
+    if (fr > cap) {
+      f_r = fr > 0.0 ? f_r * (cap / fr) : Vec3{};
+      xi = -(f_r + d_n * v_r) / k_r;
+      h.rolling_stick = false;
+    } else {
+      h.rolling_stick = true;
+    }
+    const Vec3 m_r = r_r * cross(f_r, n);
+    c.torque_i += m_r;
+    c.torque_j -= m_r;
+  } else if (const auto* rv = std::get_if<RollingViscous>(&rolling); rv && rv->friction > 0.0) {
+    const double r_r = g.wall ? g.r_i : g.r_i * g.r_j / (g.r_i + g.r_j);
+    const Vec3 v_r = cross(k.w_i, n) + (g.wall ? Vec3{} : cross(n, k.w_j));
+    const double nu = tangential.poisson_ratio;
+    const double d_r = rv->friction * (1.0 - normal.restitution) /
+                       (1.15344 * std::pow(rv->young_modulus_pa / (1.0 - nu * nu), 0.4) *
+                        std::pow(rv->max_velocity_m_s, 0.2)) *
+                       std::pow(0.5 * r_r, -0.2);
+    const Vec3 f_r = -d_r * f_n * v_r;
+    const Vec3 m_r = r_r * cross(f_r, n);
+    c.torque_i += m_r;
+    c.torque_j -= m_r;
+  }
+  return c;
+}
+
+double critical_time_step(const ContactLaw& law, double min_mass_kg) {
+  const double f = law.tangential.friction > 0.0 ? 0.22 : 0.34;
+  return 0.75 * f * std::sqrt(min_mass_kg / law.normal.stiffness_n_m);
+}
+
+double stiffness_for_contact_time(double tc, double e, double m_eff) {
+  const double le = e > 0 ? std::log(e) : 0.0;
+  return m_eff * (kPi * kPi + le * le) / (tc * tc);
+}
+
+double contact_time(const NormalLinear& n, double m_eff) {
+  const double w0 = std::sqrt(n.stiffness_n_m / m_eff);
+  const double zeta = n.damping(m_eff) / (2.0 * std::sqrt(n.stiffness_n_m * m_eff));
+  return kPi / (w0 * std::sqrt(1.0 - zeta * zeta));
+}
+
+}  // namespace layerscope::dem

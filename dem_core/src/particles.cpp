@@ -1,0 +1,38 @@
+#include "layerscope/dem/particles.hpp"
+
+#include <numbers>
+
+namespace layerscope::dem {
+
+std::int64_t Particles::add(const Vec3& p, double r, double rho, const Vec3& v) {
+  x.push_back(p.x), y.push_back(p.y), z.push_back(p.z);
+  vx.push_back(v.x), vy.push_back(v.y), vz.push_back(v.z);
+  for (auto* a : {&wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz})
+    a->push_back(0.0);
+  const double m = rho * 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  radius.push_back(r);
+  mass.push_back(m);
+  inertia.push_back(0.4 * m * r * r);
+  id.push_back(next_id_);
+  return next_id_++;
+}
+
+void Particles::compact(const std::vector<std::uint8_t>& keep) {
+  std::size_t o = 0;
+  for (std::size_t i = 0; i < size(); ++i) {
+    if (!keep[i]) continue;
+    for (auto* a : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &radius,
+                    &mass, &inertia}) {
+      (*a)[o] = (*a)[i];
+    }
+    id[o] = id[i];
+    ++o;
+  }
+  for (auto* a : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &radius,
+                  &mass, &inertia}) {
+    a->resize(o);
+  }
+  id.resize(o);
+}
+
+}  // namespace layerscope::dem

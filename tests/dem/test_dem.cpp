@@ -1,0 +1,312 @@
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "layerscope/dem/contact/law.hpp"
+#include "layerscope/dem/simulation.hpp"
+#include "layerscope/dem/size_distribution.hpp"
+#include "layerscope/error.hpp"
+
+namespace layerscope::dem {
+namespace {
+
+constexpr double kR = 13.4968e-6;  // median Ti-6Al-4V radius (Table S1)
+constexpr double kRho = 4430.0;
+const double kPi = std::numbers::pi;
+
+double sphere_mass(double r) {
+  return kRho * 4.0 / 3.0 * kPi * r * r * r;
+}
+
+ContactLaw seed_law() {
+  ContactLaw law;  // Table S1 defaults: k_N 0.34 N/m, e 0.4, ν 0.342, μ 0.4, μ_R 0.07
+  return law;
+}
+
+struct Collision {
+  double restitution, duration_s;
+};
+
+/// Head-on collision of two equal spheres (gravity off), measured from the simulation.
+Collision head_on(const ContactLaw& law, double approach_m_s) {
+  Particles p;
+  p.add({0, 0.5e-3, 0}, kR, kRho, {0.5 * approach_m_s, 0, 0});
+  p.add({2 * kR + 1e-7, 0.5e-3, 0}, kR, kRho, {-0.5 * approach_m_s, 0, 0});
+  const double m_eff = 0.5 * sphere_mass(kR);
+  Domain dom;
+  dom.gravity = {0, 0, 0};
+  SimulationSettings set;
+  set.dt_s = contact_time(law.normal, m_eff) / 2000.0;
+  Simulation sim(p, law, dom, set);
+  double in_contact = 0.0;
+  bool touched = false;
+  for (int s = 0; s < 400000; ++s) {
+    sim.step();
+    const double gap = norm(sim.separation(0, 1)) - 2 * kR;
+    if (gap < 0) {
+      in_contact += sim.dt_s();
+      touched = true;
+    } else if (touched) {
+      break;
+    }
+  }
+  const auto& q = sim.particles();
+  return {(q.vx[1] - q.vx[0]) / approach_m_s, in_contact};
+}
+
+TEST(ContactLaw, StiffnessRatioFromPoisson) {
+  EXPECT_NEAR(TangentialLinear{}.kappa(), 0.79373, 1e-5);  // PHYSICS.md A.12
+}
+
+TEST(Restitution, HeadOnPairMatchesTheLawWithAndWithoutTensionCutoff) {
+  ContactLaw law = seed_law();
+  // With the cut-off the effective restitution of e = 0.4 is 0.472 (PHYSICS.md A.3).
+  EXPECT_NEAR(head_on(law, 0.05).restitution, 0.472, 0.01 * 0.472);
+  law.normal.tension_cutoff = false;
+  EXPECT_NEAR(head_on(law, 0.05).restitution, 0.4, 0.01 * 0.4);
+  law.normal.restitution = 0.8;
+  EXPECT_NEAR(head_on(law, 0.05).restitution, 0.8, 0.01 * 0.8);
+}
+
+TEST(Restitution, ContactDurationIsPiOverTheDampedFrequency) {
+  ContactLaw law = seed_law();
+  law.normal.tension_cutoff = false;
+  const double m_eff = 0.5 * sphere_mass(kR);
+  const double k = law.normal.stiffness_n_m, d = law.normal.damping(m_eff);
+  const double w_d = std::sqrt(k / m_eff - d * d / (4 * m_eff * m_eff));  // independent closed form
+  EXPECT_NEAR(head_on(law, 0.05).duration_s, kPi / w_d, 0.01 * kPi / w_d);
+  // Seed-paper scale: ~27 µs for two median Ti particles (PHYSICS.md A.10).
+  EXPECT_NEAR(kPi / w_d, 27e-6, 1.5e-6);
+}
+
+TEST(Tangential, SticksBelowAndSlidesAtMuTimesTheNormalForce) {
+  ContactLaw law = seed_law();
+  law.rolling = std::monostate{};
+  const double gap = -0.1e-6;  // fixed overlap: f_n = k g = −0.034 µN
+  ContactGeometry g{{0, 0, -1}, gap, kR, 0.0, sphere_mass(kR), true};
+  ContactKinematics kin{{1e-4, 0, 0}, {}, {}, {}};
+  ContactHistory h;
+  const double dt = 1e-6, fn = std::abs(law.normal.stiffness_n_m * gap);
+  const double cap = law.tangential.friction * fn;
+  const double k_t = law.tangential.kappa() * law.normal.stiffness_n_m;
+  const double d_t = law.normal.damping(sphere_mass(kR));
+  int first_slip = -1;
+  for (int s = 0; s < 2000; ++s) {
+    const auto c = law.compute(g, kin, h, dt);
+    const double ft = std::hypot(c.force_i.x, c.force_i.y);
+    EXPECT_LE(ft, cap * (1 + 1e-12));
+    if (first_slip < 0 && !h.tangential_stick) first_slip = s;
+    if (first_slip < 0) {
+      // Sticking: spring + dashpot, the spring grown by v_t dt per step.
+      EXPECT_NEAR(ft, k_t * (s + 1) * dt * 1e-4 + d_t * 1e-4, 1e-9 * cap);
+    } else {
+      EXPECT_NEAR(ft, cap, 1e-9 * cap);  // sliding: held at the Coulomb limit
+    }
+  }
+  // The first slip comes where k_t ξ + d_t v_t reaches μ|f_n|.
+  const double expected = (cap - d_t * 1e-4) / (k_t * dt * 1e-4);
+  EXPECT_NEAR(first_slip, expected, 1.0);
+}
+
+TEST(Rolling, TorqueSaturatesAtMuRTimesNormalForceTimesRollingRadius) {
+  ContactLaw law = seed_law();
+  law.tangential.friction = 0.0;
+  const double gap = -0.2e-6;
+  ContactGeometry g{{0, 0, -1}, gap, kR, 0.0, sphere_mass(kR), true};
+  ContactKinematics kin{{}, {0, 50.0, 0}, {}, {}};
+  ContactHistory h;
+  double m = 0.0;
+  for (int s = 0; s < 5000; ++s)
+    m = norm(law.compute(g, kin, h, 1e-6).torque_i);
+  const double r_r = kR + gap;  // wall
+  EXPECT_NEAR(m, 0.07 * law.normal.stiffness_n_m * std::abs(gap) * r_r, 1e-12 * m);
+  // It resists the rotation.
+  EXPECT_LT(law.compute(g, kin, h, 1e-6).torque_i.y, 0.0);
+}
+
+TEST(Adhesion, PullOffAndRegularisationGap) {
+  AdhesionVdWDMT a;  // γ 0.1 mJ/m², A 4e-19 J
+  const double r_eff = 0.5 * kR;
+  EXPECT_NEAR(a.pull_off_n(r_eff), 4 * kPi * 0.1e-3 * r_eff, 1e-20);
+  EXPECT_NEAR(a.pull_off_n(r_eff), 8.48e-9, 0.05e-9);  // PHYSICS.md A.6: 8.5 nN
+  // g0 = sqrt(A/(24 π γ)) whatever the radius: 7.3 nm for 0.1 mJ/m².
+  EXPECT_NEAR(a.g0_m(5e-6), std::sqrt(4e-19 / (24 * kPi * 0.1e-3)), 1e-18);
+  EXPECT_NEAR(a.g0_m(5e-6), a.g0_m(22e-6), 1e-18);
+  EXPECT_NEAR(a.g0_m(5e-6), 7.28e-9, 0.02e-9);
+  // Shifted curve is continuous at contact and reaches zero at the cut-off.
+  EXPECT_NEAR(a.force_n(0.0, r_eff), a.pull_off_n(r_eff), 1e-12 * a.pull_off_n(r_eff));
+  EXPECT_EQ(a.force_n(2.5e-6, r_eff), 0.0);
+  a.shifted = false;
+  EXPECT_NEAR(a.force_n(0.5 * a.g0_m(r_eff), r_eff), a.pull_off_n(r_eff), 1e-20);
+  EXPECT_NEAR(a.force_n(a.g0_m(r_eff), r_eff), a.pull_off_n(r_eff), 1e-9 * a.pull_off_n(r_eff));
+}
+
+/// A sphere resting on a plane wall under adhesion, pulled up by a body force F (as gravity).
+double gap_after_pull(double fraction_of_pull_off) {
+  ContactLaw law = seed_law();
+  law.adhesion = AdhesionVdWDMT{};
+  const double f_po = std::get<AdhesionVdWDMT>(law.adhesion).pull_off_n(kR);  // wall: R* = R
+  Particles p;
+  p.add({0, 0.5e-3, kR}, kR, kRho);
+  Domain dom;
+  dom.gravity = {0, 0, fraction_of_pull_off * f_po / sphere_mass(kR)};
+  SimulationSettings set;
+  set.dt_s = 2e-7;
+  Simulation sim(p, law, dom, set);
+  sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  sim.run(20000);
+  return sim.particles().z[0] - kR;
+}
+
+TEST(Adhesion, RestingSphereNeedsExactlyThePullOffForceToLift) {
+  EXPECT_LT(gap_after_pull(0.99), 0.0);     // still in contact
+  EXPECT_GT(gap_after_pull(1.01), 2.5e-6);  // gone beyond the adhesion cut-off
+}
+
+TEST(Energy, ConservedWithoutDampingOver10000Steps) {
+  ContactLaw law;
+  law.normal.restitution = 1.0;  // d_N = 0
+  law.normal.tension_cutoff = false;
+  law.tangential.friction = 0.0;
+  law.rolling = std::monostate{};
+  Particles p;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-0.02, 0.02);
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) {
+      for (int c = 0; c < 3; ++c) {
+        p.add({a * 2.05 * kR, 0.1e-3 + b * 2.05 * kR, c * 2.05 * kR},
+              kR * (1 + 0.05 * ((a + b + c) % 3)), kRho, {u(rng), u(rng), u(rng)});
+      }
+    }
+  }
+  Domain dom;
+  dom.gravity = {0, 0, 0};
+  SimulationSettings set;
+  // Velocity Verlet: the energy error during a contact scales as (ω dt)²; dt = t_c/2000 keeps it
+  // near 3e-7 of the total.
+  set.dt_s = contact_time(law.normal, 0.5 * sphere_mass(kR)) / 2000.0;
+  Simulation sim(p, law, dom, set);
+  sim.compute_forces();
+  const double e0 = sim.kinetic_energy() + sim.spring_energy();
+  double worst = 0.0, most_spring = 0.0;
+  for (int s = 0; s < 10000; ++s) {
+    sim.step();
+    const double spring = sim.spring_energy();
+    most_spring = std::max(most_spring, spring);
+    worst = std::max(worst, std::abs(sim.kinetic_energy() + spring - e0) / e0);
+  }
+  EXPECT_GT(most_spring, 1e-3 * e0);  // collisions did happen
+  EXPECT_LT(worst, 1e-6);
+}
+
+TEST(Periodic, ContactsAcrossTheYBoundaryUseTheMinimumImage) {
+  ContactLaw law = seed_law();
+  Particles p;
+  const double ly = 1e-3;
+  p.add({0, 0.4 * kR, 0}, kR, kRho);
+  p.add({0, ly - 1.4 * kR, 0}, kR, kRho);  // image at y = −1.4 R: overlap 0.2 R
+  Domain dom;
+  dom.period_y_m = ly;
+  dom.gravity = {0, 0, 0};
+  Simulation sim(p, law, dom);
+  sim.compute_forces();
+  const double expected = law.normal.stiffness_n_m * 0.2 * kR;
+  EXPECT_NEAR(sim.particles().fy[0], expected, 1e-9 * expected);  // pushed to +y
+  EXPECT_NEAR(sim.particles().fy[1], -expected, 1e-9 * expected);
+  EXPECT_NEAR(sim.separation(0, 1).y, -1.8 * kR, 1e-15);
+}
+
+TEST(Threads, ResultsAreBitIdenticalForOneAndTwoThreads) {
+  auto run = [](int threads) {
+    omp_set_num_threads(threads);
+    ContactLaw law = seed_law();
+    law.adhesion = AdhesionVdWDMT{};
+    Particles p;
+    LogNormalRadius dist;
+    const auto r = dist.sample(200, 5);
+    for (int i = 0; i < 200; ++i) {
+      p.add({(i % 10) * 50e-6, 0.05e-3 + ((i / 10) % 5) * 50e-6, 30e-6 + (i / 50) * 50e-6},
+            r[static_cast<std::size_t>(i)], kRho);
+    }
+    Domain dom;
+    dom.period_y_m = 0.3e-3;
+    Simulation sim(p, law, dom);
+    sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+    sim.run(3000);
+    return sim.particles();
+  };
+  const auto a = run(1), b = run(2);
+  EXPECT_EQ(a.x, b.x);
+  EXPECT_EQ(a.z, b.z);
+  EXPECT_EQ(a.wy, b.wy);
+}
+
+TEST(Guard, RunawayOverlapStopsWithParticlesNamed) {
+  ContactLaw law = seed_law();
+  Particles p;
+  p.add({0, 0.5e-3, 0}, kR, kRho);
+  p.add({0.5 * kR, 0.5e-3, 0}, kR, kRho);  // 75 % overlap
+  Domain dom;
+  Simulation sim(p, law, dom);
+  try {
+    sim.step();
+    FAIL();
+  } catch (const AnalysisError& e) {
+    EXPECT_NE(std::string(e.what()).find("particles 0 and 1"), std::string::npos) << e.what();
+  }
+}
+
+TEST(TimeStep, CriticalStepOfTheSeedCase) {
+  // PHYSICS.md A.10: Ti-6Al-4V, R_min 10.1117 µm → 1.24 µs with tangential contact.
+  EXPECT_NEAR(critical_time_step(seed_law(), sphere_mass(10.1117e-6)), 1.24e-6, 0.01e-6);
+}
+
+TEST(LawValidation, MessagesNameSlotModelAndKey) {
+  ContactLaw law;
+  law.normal.restitution = 1.5;
+  try {
+    law.validate();
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("contact.normal (linear): restitution"),
+              std::string::npos);
+  }
+  law = ContactLaw{};
+  law.adhesion = AdhesionVdWDMT{0.1e-3, -1.0, 2.5e-6, true};
+  EXPECT_THROW(law.validate(), ConfigError);
+}
+
+TEST(SizeDistribution, ClampPutsTenPercentAtTheLowerCutoff) {
+  // R_min = 10.1117 µm is the 10th percentile (PHYSICS.md A.9): 10 % of the clamped draws sit on
+  // it.
+  LogNormalRadius d;
+  const auto r = d.sample(200000, 42);
+  const auto at_min = std::count(r.begin(), r.end(), d.min_m);
+  EXPECT_NEAR(static_cast<double>(at_min) / 200000.0, 0.100, 0.003);
+  EXPECT_NEAR(d.quantile_m(0.1), 10.1117e-6, 0.001e-6);
+  d.mode = CutoffMode::truncate;
+  const auto t = d.sample(20000, 42);
+  EXPECT_EQ(std::count_if(t.begin(), t.end(), [&](double x) { return x < d.min_m || x > d.max_m; }),
+            0);
+  EXPECT_EQ(d.sample(100, 7), d.sample(100, 7));  // seeded
+}
+
+TEST(SizeDistribution, FitReproducesTable1Ti64CoarseWithin1Percent) {
+  // Seed paper Table 1, Ti-6Al-4V 15–45 µm: D10 23.4, D50 31.5, D90 43.4 µm.
+  const auto f = fit_lognormal_d10_d50_d90(23.4, 31.5, 43.4);
+  EXPECT_NEAR(f.d10, 23.4, 0.01 * 23.4);
+  EXPECT_NEAR(f.d50, 31.5, 0.01 * 31.5);
+  EXPECT_NEAR(f.d90, 43.4, 0.01 * 43.4);
+  // Least squares in log space has the closed form σ = Σ z ln D / Σ z², ln D50 = mean ln D.
+  const double z = 1.2815515655446004;
+  EXPECT_NEAR(f.sigma, (std::log(43.4) - std::log(23.4)) / (2 * z), 1e-12);
+  EXPECT_NEAR(std::log(f.median_diameter), (std::log(23.4) + std::log(31.5) + std::log(43.4)) / 3,
+              1e-12);
+}
+
+}  // namespace
+}  // namespace layerscope::dem
