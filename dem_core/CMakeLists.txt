@@ -6,6 +6,7 @@ add_library(layerscope_dem
   src/law.cpp
   src/particles.cpp
   src/size_distribution.cpp
+  src/roller.cpp
   src/simulation.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)
 target_include_directories(layerscope_dem PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

@@ -39,6 +39,15 @@ void Simulation::add_wall(const PlaneWall& w) {
   forces_valid_ = false;
 }
 
+void Simulation::set_roller(const Roller& r) {
+  r.validate();
+  roller_ = r;
+  roller_history_.assign(p_.size(), {});
+  roller_f_.assign(p_.size(), {});
+  roller_t_.assign(p_.size(), {});
+  forces_valid_ = false;
+}
+
 Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
   Vec3 d{p_.x[j] - p_.x[i], p_.y[j] - p_.y[i], p_.z[j] - p_.z[i]};
   if (dom_.period_y_m > 0) d.y -= dom_.period_y_m * std::nearbyint(d.y / dom_.period_y_m);
@@ -217,14 +226,43 @@ void Simulation::compute_forces() {
       const auto c = law_.compute(g, kin, h, dt_);
       f += c.force_i, t += c.torque_i;
     }
+    if (roller_) {
+      Vec3 fr, tr;
+      const auto contacts = roller_contacts(*roller_, p_.position(i), p_.radius[i],
+                                            law_.interaction_range_m(), force_time_);
+      if (contacts.empty()) roller_history_[i] = {};
+      const Vec3 c0 = roller_->centre(force_time_);
+      for (std::size_t k = 0; k < contacts.size(); ++k) {
+        const auto& rc = contacts[k];
+        ContactHistory scratch;
+        ContactHistory& h = k == 0 ? roller_history_[i] : scratch;
+        ContactGeometry g{rc.n, rc.gap, p_.radius[i], 0.0, p_.mass[i], true};
+        ContactKinematics kin{
+            p_.velocity(i), p_.omega(i), roller_->velocity_at(rc.point, force_time_), {}};
+        const auto c = law_.compute(g, kin, h, dt_);
+        f += c.force_i, t += c.torque_i;
+        fr -= c.force_i;
+        tr += cross(Vec3{rc.point.x - c0.x, 0.0, rc.point.z - c0.z}, -c.force_i);
+      }
+      roller_f_[i] = fr;
+      roller_t_[i] = tr;
+    }
     p_.fx[i] = f.x, p_.fy[i] = f.y, p_.fz[i] = f.z;
     p_.tx[i] = t.x, p_.ty[i] = t.y, p_.tz[i] = t.z;
+  }
+  if (roller_) {
+    roller_force_ = {}, roller_torque_ = {};
+    for (std::size_t i = 0; i < n; ++i)
+      roller_force_ += roller_f_[i], roller_torque_ += roller_t_[i];
   }
   forces_valid_ = true;
 }
 
 void Simulation::step() {
-  if (!forces_valid_) compute_forces();
+  if (!forces_valid_) {
+    force_time_ = time_;
+    compute_forces();
+  }
   const std::size_t n = p_.size();
   const double h = 0.5 * dt_;
   // First half kick and drift.
@@ -297,6 +335,13 @@ double Simulation::spring_energy() const {
     for (std::size_t i = 0; i < p_.size(); ++i) {
       const double gap = dot(p_.position(i) - w.point, w.normal) - p_.radius[i];
       if (gap < 0) e += 0.5 * k * gap * gap;
+    }
+  }
+  if (roller_) {
+    for (std::size_t i = 0; i < p_.size(); ++i) {
+      for (const auto& rc : roller_contacts(*roller_, p_.position(i), p_.radius[i], 0.0, time_)) {
+        e += 0.5 * k * rc.gap * rc.gap;
+      }
     }
   }
   return e;

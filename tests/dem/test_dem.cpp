@@ -310,3 +310,78 @@ TEST(SizeDistribution, FitReproducesTable1Ti64CoarseWithin1Percent) {
 
 }  // namespace
 }  // namespace layerscope::dem
+
+namespace layerscope::dem {
+namespace {
+
+TEST(Roller, FacetsSitInsideTheCircleByTheSagitta) {
+  Roller ro;  // 10 mm diameter, 125 facets (seed paper)
+  ro.traverse_m_s = 0.0;
+  ro.centre_z_m = 0.0;
+  ro.phase_rad = -std::numbers::pi / 2 - std::numbers::pi / 125;  // a facet centred at the bottom
+  const double sag = 5e-3 * (1 - std::cos(std::numbers::pi / 125));
+  EXPECT_NEAR(sag, 1.58e-6, 0.01e-6);  // PHYSICS.md A.8
+  const double r = 10e-6;
+  // Sphere centre straight below the bottom facet's midpoint, 5 µm below the true circle.
+  const auto c = roller_contacts(ro, {0, 0, -5e-3 - r - 5e-6}, r, 1e-5, 0.0);
+  ASSERT_FALSE(c.empty());
+  EXPECT_FALSE(c[0].on_edge);
+  EXPECT_NEAR(c[0].gap, 5e-6 + sag, 1e-12);  // the chord lies inside the circle
+  EXPECT_NEAR(c[0].n.z, 1.0, 1e-12);
+}
+
+TEST(Roller, ContactVelocityIncludesOmegaCrossR) {
+  Roller ro;
+  ro.traverse_m_s = 0.05;
+  ro.omega_rad_s = -500.0 * 2 * std::numbers::pi / 60;  // 500 rpm counter-rotation
+  const Vec3 bottom{0, 0, -5e-3};
+  const Vec3 v = ro.velocity_at(bottom, 0.0);
+  // Lowest point moves in +x relative to the centre: v_T + ω R = 0.05 + 0.2618 m/s.
+  EXPECT_NEAR(v.x, 0.05 + 52.35987755982988 * 5e-3, 1e-12);
+  EXPECT_NEAR(v.z, 0.0, 1e-15);
+  EXPECT_NEAR(ro.velocity_at({5e-3, 0, 0}, 0.0).z, 52.35987755982988 * 5e-3,
+              1e-12);  // front point moves up
+}
+
+TEST(Roller, FacetEdgeCrossingKeepsTheTangentialHistory) {
+  // A particle held in place (its state restored after every step) under a turning roller: the
+  // facets slide past at 0.05 m/s, so the contact crosses a facet edge every 5 ms. The tangential
+  // spring, sliding at the Coulomb limit, must carry across each edge; a reset would drop it to
+  // one step's increment (v_t dt = 0.05 µm) instead of ~4 µm.
+  ContactLaw law = seed_law();
+  law.rolling = std::monostate{};
+  const double r = kR;
+  Particles p;
+  p.add({0, 0.5e-3, 0}, r, kRho);
+  Domain dom;
+  dom.gravity = {0, 0, 0};
+  SimulationSettings set;
+  set.dt_s = 1e-6;
+  Simulation sim(p, law, dom, set);
+  Roller ro;
+  ro.traverse_m_s = 0.0;
+  ro.omega_rad_s = 10.0;
+  ro.centre_z_m = r - 10e-6 + 5e-3;  // 10 µm into the circle (≥ 8.4 µm into any facet)
+  sim.set_roller(ro);
+  int last_facet = -1, crossings = 0;
+  double last_norm = 0, smallest_after_start = 1.0;
+  for (int s = 0; s < 12000; ++s) {
+    sim.step();
+    auto& q = sim.particles();
+    q.x[0] = 0, q.y[0] = 0.5e-3, q.z[0] = 0;
+    q.vx[0] = q.vy[0] = q.vz[0] = q.wx[0] = q.wy[0] = q.wz[0] = 0;
+    const auto c = roller_contacts(ro, q.position(0), r, 0.0, sim.time_s());
+    ASSERT_FALSE(c.empty());
+    const double xi = norm(sim.roller_history(0).tangential_spring);
+    if (s > 200) smallest_after_start = std::min(smallest_after_start, xi);
+    if (last_facet >= 0 && c[0].facet != last_facet) ++crossings;
+    last_facet = c[0].facet;
+    last_norm = xi;
+  }
+  EXPECT_GE(crossings, 2);
+  EXPECT_GT(last_norm, 1e-6);
+  EXPECT_GT(smallest_after_start, 1e-6);  // never restarted from zero
+}
+
+}  // namespace
+}  // namespace layerscope::dem

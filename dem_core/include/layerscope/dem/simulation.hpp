@@ -7,11 +7,13 @@
 /// order (no atomics), so results are bit-identical for any thread count.
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "layerscope/dem/contact/law.hpp"
 #include "layerscope/dem/particles.hpp"
+#include "layerscope/dem/roller.hpp"
 
 namespace layerscope::dem {
 
@@ -43,6 +45,17 @@ class Simulation {
   Simulation(Particles particles, ContactLaw law, Domain domain, SimulationSettings settings = {});
 
   void add_wall(const PlaneWall& w);
+  /// Adds the tessellated roller (at most one). Its contact history is kept per particle, so a
+  /// particle crossing a facet edge keeps its tangential and rolling springs; secondary contacts
+  /// of the same particle (two facets at once, rare) are evaluated without history.
+  void set_roller(const Roller& r);
+  /// Force (N) and torque about the roller centre (N·m) exerted by the particles on the roller
+  /// at the last force evaluation.
+  Vec3 roller_force() const { return roller_force_; }
+  Vec3 roller_torque() const { return roller_torque_; }
+  const ContactHistory& roller_history(std::size_t particle) const {
+    return roller_history_[particle];
+  }
   void step();
   void run(std::size_t steps);
 
@@ -73,6 +86,11 @@ class Simulation {
   SimulationSettings set_;
   std::vector<PlaneWall> walls_;
   std::vector<std::vector<ContactHistory>> wall_history_;  // [wall][particle]
+  std::optional<Roller> roller_;
+  std::vector<ContactHistory> roller_history_;  // [particle]
+  std::vector<Vec3> roller_f_, roller_t_;       // per particle, summed in order
+  Vec3 roller_force_, roller_torque_;
+  double force_time_ = 0;
   std::vector<PairContact> pairs_;
   std::vector<ContactContribution> contrib_;
   // CSR: for particle p, entries [start[p], start[p+1]) of (pair index, is_i).

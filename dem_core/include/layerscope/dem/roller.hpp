@@ -1,0 +1,44 @@
+#pragma once
+/// Rigid roller: a cylinder with its axis along y (spanning the periodic width), tessellated into
+/// N flat facets with nodes on the true circle (PHYSICS.md A.8). Prescribed kinematics: centre
+/// x(t) = x0 + v_T t, angular velocity Ω = ω e_y (ω < 0 is counter-rotation for travel in +x: the
+/// lowest point moves in +x relative to the centre). The wall velocity at a contact point is the
+/// rigid-body v_T e_x + Ω × (p − c) (equal to 4C's interpolation of nodal velocities, since the
+/// rigid field is linear on each facet).
+#include <vector>
+
+#include "layerscope/dem/vec.hpp"
+
+namespace layerscope::dem {
+
+struct Roller {
+  double radius_m = 5e-3;
+  int facets = 125;
+  double centre_x0_m = 0, centre_z_m = 0;
+  double traverse_m_s = 0.05;
+  double omega_rad_s = 0;  ///< about +y
+  double phase_rad = 0;    ///< rotation angle at t = 0
+
+  Vec3 centre(double t) const { return {centre_x0_m + traverse_m_s * t, 0.0, centre_z_m}; }
+  double angle(double t) const { return phase_rad + omega_rad_s * t; }
+  /// Velocity of the rigid roller at point p (y ignored).
+  Vec3 velocity_at(const Vec3& p, double t) const;
+  void validate() const;
+};
+
+/// A contact point between a sphere and the roller after de-duplication.
+struct RollerContact {
+  Vec3 point;  ///< closest point on the roller surface (y = particle's y)
+  Vec3 n;      ///< unit normal from the particle centre to the point
+  double gap = 0;
+  int facet = 0;
+  bool on_edge = false;  ///< closest point is a facet edge (a line along y)
+};
+
+/// Contacts of a sphere (centre x, radius r) with the tessellated roller at time t, gap < range,
+/// de-duplicated as in 4C (A.7): a shared edge seen from two facets is one contact, and an edge
+/// point inside the penetration circle of a face contact is dropped. Sorted deepest first.
+std::vector<RollerContact> roller_contacts(const Roller& roller, const Vec3& x, double r,
+                                           double range, double t);
+
+}  // namespace layerscope::dem
