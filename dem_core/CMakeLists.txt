@@ -7,9 +7,11 @@ add_library(layerscope_dem
   src/particles.cpp
   src/size_distribution.cpp
   src/roller.cpp
-  src/simulation.cpp)
+  src/simulation.cpp
+  src/checkpoint.cpp
+  src/vtk.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)
 target_include_directories(layerscope_dem PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(layerscope_dem
   PUBLIC layerscope::core
-  PRIVATE layerscope_warnings fmt::fmt GSL::gsl OpenMP::OpenMP_CXX)
+  PRIVATE layerscope_warnings fmt::fmt GSL::gsl hdf5::hdf5 OpenMP::OpenMP_CXX)

@@ -385,3 +385,88 @@ TEST(Roller, FacetEdgeCrossingKeepsTheTangentialHistory) {
 
 }  // namespace
 }  // namespace layerscope::dem
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "layerscope/dem/io/vtk.hpp"
+
+namespace layerscope::dem {
+namespace {
+
+Simulation small_heap(unsigned seed, std::vector<PlaneWall>& walls, std::optional<Roller>& roller) {
+  ContactLaw law = seed_law();
+  law.adhesion = AdhesionVdWDMT{};
+  Particles p;
+  const auto r = LogNormalRadius{}.sample(300, seed);
+  for (std::size_t k = 0; k < r.size(); ++k) {
+    p.add({(k % 15) * 46e-6 + 30e-6, 0.05e-3 + ((k / 15) % 4) * 46e-6, 30e-6 + (k / 60) * 46e-6},
+          r[k], kRho);
+  }
+  Domain dom;
+  dom.period_y_m = 0.2e-3;
+  Simulation sim(p, law, dom);
+  walls = {{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}};
+  Roller ro;
+  ro.centre_x0_m = -5e-3 + 0.1e-3;
+  ro.centre_z_m = 5e-3 + 60e-6;
+  ro.traverse_m_s = 0.05;
+  ro.omega_rad_s = -52.36;
+  roller = ro;
+  for (const auto& w : walls)
+    sim.add_wall(w);
+  sim.set_roller(ro);
+  return sim;
+}
+
+TEST(Checkpoint, ResumedRunIsBitIdenticalToTheUninterruptedRun) {
+  std::vector<PlaneWall> walls;
+  std::optional<Roller> roller;
+  Simulation a = small_heap(3, walls, roller);
+  a.run(4000);
+  const auto file = (std::filesystem::temp_directory_path() / "layerscope-dem-ckpt.h5").string();
+  std::filesystem::remove(file);
+  a.save_checkpoint(file, "# test config", false);
+  EXPECT_THROW(a.save_checkpoint(file, "", false), OutputError);  // no silent overwrite
+  a.run(4000);
+  Simulation b =
+      Simulation::load_checkpoint(file, a.law(), Domain{0.2e-3, {0, 0, -9.81}}, {}, walls, roller);
+  EXPECT_EQ(b.steps_done(), 4000U);
+  b.run(4000);
+  EXPECT_EQ(a.particles().x, b.particles().x);
+  EXPECT_EQ(a.particles().z, b.particles().z);
+  EXPECT_EQ(a.particles().wy, b.particles().wy);
+  EXPECT_EQ(a.roller_force().x, b.roller_force().x);
+  EXPECT_GT(a.pairs().size(), 0U);
+  std::filesystem::remove(file);
+}
+
+TEST(Vtk, SnapshotIsWellFormedAndDecodes) {
+  Particles p;
+  p.add({1e-3, 2e-3, 3e-3}, 10e-6, kRho, {0.1, 0, 0});
+  p.add({4e-3, 5e-3, 6e-3}, 20e-6, kRho);
+  const auto dir = std::filesystem::temp_directory_path();
+  const auto f = (dir / "layerscope-snap.vtp").string();
+  std::filesystem::remove(f);
+  write_vtp(f, p, 0.5, false);
+  std::stringstream ss;
+  ss << std::ifstream(f).rdbuf();
+  const std::string s = ss.str();
+  EXPECT_NE(s.find("NumberOfPoints=\"2\""), std::string::npos);
+  EXPECT_NE(s.find("Name=\"radius\""), std::string::npos);
+  EXPECT_EQ(base64(reinterpret_cast<const unsigned char*>("Man"), 3), "TWFu");  // RFC 4648
+  EXPECT_EQ(base64(reinterpret_cast<const unsigned char*>("Ma"), 2), "TWE=");
+  PvdSeries series{{{0.0, "a.vtp"}, {0.5, "layerscope-snap.vtp"}}};
+  const auto pvd = (dir / "layerscope-series.pvd").string();
+  std::filesystem::remove(pvd);
+  series.write(pvd, false);
+  std::stringstream ps;
+  ps << std::ifstream(pvd).rdbuf();
+  EXPECT_NE(ps.str().find("timestep=\"0.5\""), std::string::npos);
+  std::filesystem::remove(f);
+  std::filesystem::remove(pvd);
+}
+
+}  // namespace
+}  // namespace layerscope::dem

@@ -76,6 +76,18 @@ class Simulation {
   /// Forces only (no motion): recomputes F and M for the current state (for tests).
   void compute_forces();
 
+  /// Writes the whole dynamic state (particles with forces, pair list with histories, wall and
+  /// roller histories, wall poses, neighbour reference positions, time, step) to HDF5, atomically.
+  /// `config` (the resolved configuration text) is stored as an attribute.
+  void save_checkpoint(const std::string& path, const std::string& config, bool force) const;
+  /// Rebuilds a simulation from a checkpoint written by save_checkpoint with the same law,
+  /// domain, settings and walls (walls are added by the caller before `resume`... see .cpp).
+  /// Continuing it gives results bit-identical to the uninterrupted run.
+  static Simulation load_checkpoint(const std::string& path, ContactLaw law, Domain domain,
+                                    SimulationSettings settings,
+                                    const std::vector<PlaneWall>& walls,
+                                    const std::optional<Roller>& roller);
+
  private:
   void build_neighbours();
   bool skin_exceeded() const;

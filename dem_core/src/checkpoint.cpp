@@ -1,0 +1,221 @@
+// Checkpoints of a Simulation in HDF5 (C API, as the result store in lib/).
+#include <fmt/format.h>
+#include <hdf5.h>
+
+#include "layerscope/dem/simulation.hpp"
+#include "layerscope/error.hpp"
+#include "layerscope/store.hpp"
+#include "layerscope/version.hpp"
+
+namespace layerscope::dem {
+
+namespace {
+
+struct Id {
+  hid_t id;
+  herr_t (*close)(hid_t);
+  ~Id() {
+    if (id >= 0) close(id);
+  }
+};
+
+void put(hid_t loc, const char* name, hid_t mem, hid_t file_type, const void* data, std::size_t n,
+         std::size_t width = 1) {
+  const hsize_t dims[2] = {n, width};
+  Id sp{H5Screate_simple(width > 1 ? 2 : 1, dims, nullptr), H5Sclose};
+  Id ds{H5Dcreate2(loc, name, file_type, sp.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose};
+  if (ds.id < 0 || (n > 0 && H5Dwrite(ds.id, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0)) {
+    throw OutputError(fmt::format("checkpoint: writing dataset {} failed", name));
+  }
+}
+void put_d(hid_t loc, const char* name, const std::vector<double>& v, std::size_t width = 1) {
+  put(loc, name, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, v.data(), v.size() / width, width);
+}
+template <class T>
+void get(hid_t loc, const char* name, hid_t mem, std::vector<T>& v, std::size_t n,
+         std::size_t width, const std::string& file) {
+  v.assign(n * width, T{});
+  Id ds{H5Dopen2(loc, name, H5P_DEFAULT), H5Dclose};
+  if (ds.id < 0) throw InputError(fmt::format("{}: checkpoint lacks dataset '{}'", file, name));
+  if (n > 0 && H5Dread(ds.id, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0) {
+    throw InputError(fmt::format("{}: checkpoint dataset '{}' unreadable", file, name));
+  }
+}
+std::size_t length(hid_t loc, const char* name) {
+  Id ds{H5Dopen2(loc, name, H5P_DEFAULT), H5Dclose};
+  if (ds.id < 0) return 0;
+  Id sp{H5Dget_space(ds.id), H5Sclose};
+  hsize_t dims[2] = {0, 0};
+  H5Sget_simple_extent_dims(sp.id, dims, nullptr);
+  return dims[0];
+}
+void attr_d(hid_t loc, const char* name, double v) {
+  Id sp{H5Screate(H5S_SCALAR), H5Sclose};
+  Id a{H5Acreate2(loc, name, H5T_IEEE_F64LE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+  H5Awrite(a.id, H5T_NATIVE_DOUBLE, &v);
+}
+double attr_d(hid_t loc, const char* name, const std::string& file) {
+  Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
+  double v = 0;
+  if (a.id < 0 || H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) < 0) {
+    throw InputError(fmt::format("{}: checkpoint lacks attribute '{}'", file, name));
+  }
+  return v;
+}
+void attr_s(hid_t loc, const char* name, const std::string& v) {
+  Id t{H5Tcopy(H5T_C_S1), H5Tclose};
+  H5Tset_size(t.id, H5T_VARIABLE);
+  H5Tset_cset(t.id, H5T_CSET_UTF8);
+  Id sp{H5Screate(H5S_SCALAR), H5Sclose};
+  Id a{H5Acreate2(loc, name, t.id, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+  const char* p = v.c_str();
+  H5Awrite(a.id, t.id, &p);
+}
+
+std::vector<double> pack(const std::vector<ContactHistory>& h) {
+  std::vector<double> v;
+  v.reserve(h.size() * 8);
+  for (const auto& c : h) {
+    for (double x : {c.tangential_spring.x, c.tangential_spring.y, c.tangential_spring.z,
+                     c.rolling_spring.x, c.rolling_spring.y, c.rolling_spring.z,
+                     c.tangential_stick ? 1.0 : 0.0, c.rolling_stick ? 1.0 : 0.0}) {
+      v.push_back(x);
+    }
+  }
+  return v;
+}
+std::vector<ContactHistory> unpack(const std::vector<double>& v) {
+  std::vector<ContactHistory> h(v.size() / 8);
+  for (std::size_t k = 0; k < h.size(); ++k) {
+    const double* d = v.data() + 8 * k;
+    h[k].tangential_spring = {d[0], d[1], d[2]};
+    h[k].rolling_spring = {d[3], d[4], d[5]};
+    h[k].tangential_stick = d[6] != 0.0;
+    h[k].rolling_stick = d[7] != 0.0;
+  }
+  return h;
+}
+
+}  // namespace
+
+void Simulation::save_checkpoint(const std::string& path, const std::string& config,
+                                 bool force) const {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  write_atomically(path, force, [&](const fs::path& tmp) {
+    Id f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
+    if (f.id < 0) throw OutputError(fmt::format("{}: cannot create checkpoint", path));
+    attr_s(f.id, "format", "layerscope-dem-checkpoint/1");
+    attr_s(f.id, "layerscope_version", fmt::format("{} ({})", kVersion, kGitRevision));
+    attr_s(f.id, "config", config);
+    attr_d(f.id, "time_s", time_);
+    attr_d(f.id, "step", static_cast<double>(step_));
+    attr_d(f.id, "dt_s", dt_);
+    attr_d(f.id, "force_time_s", force_time_);
+    attr_d(f.id, "neighbour_builds", static_cast<double>(builds_));
+    Id g{H5Gcreate2(f.id, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
+    const char* names[] = {"x",  "y",  "z",  "vx", "vy", "vz", "wx",     "wy",   "wz",
+                           "fx", "fy", "fz", "tx", "ty", "tz", "radius", "mass", "inertia"};
+    const std::vector<double>* arrays[] = {
+        &p_.x,  &p_.y,  &p_.z,  &p_.vx, &p_.vy, &p_.vz, &p_.wx,     &p_.wy,   &p_.wz,
+        &p_.fx, &p_.fy, &p_.fz, &p_.tx, &p_.ty, &p_.tz, &p_.radius, &p_.mass, &p_.inertia};
+    for (std::size_t k = 0; k < 18; ++k)
+      put_d(g.id, names[k], *arrays[k]);
+    put(g.id, "id", H5T_NATIVE_INT64, H5T_STD_I64LE, p_.id.data(), p_.id.size());
+    put_d(g.id, "x_ref", x0_);
+    put_d(g.id, "y_ref", y0_);
+    put_d(g.id, "z_ref", z0_);
+    Id pg{H5Gcreate2(f.id, "pairs", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
+    std::vector<std::uint32_t> ij;
+    std::vector<ContactHistory> hist;
+    for (const auto& pc : pairs_)
+      ij.push_back(pc.i), ij.push_back(pc.j), hist.push_back(pc.history);
+    put(pg.id, "ij", H5T_NATIVE_UINT32, H5T_STD_U32LE, ij.data(), pairs_.size(), 2);
+    put_d(pg.id, "history", pack(hist), 8);
+    Id wg{H5Gcreate2(f.id, "walls", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
+    std::vector<double> poses;
+    for (const auto& w : walls_)
+      poses.insert(poses.end(), {w.point.x, w.point.y, w.point.z});
+    put_d(wg.id, "points", poses, 3);
+    for (std::size_t w = 0; w < walls_.size(); ++w) {
+      put_d(wg.id, fmt::format("history_{}", w).c_str(), pack(wall_history_[w]), 8);
+    }
+    if (roller_) put_d(wg.id, "roller_history", pack(roller_history_), 8);
+  });
+}
+
+Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, Domain domain,
+                                       SimulationSettings settings,
+                                       const std::vector<PlaneWall>& walls,
+                                       const std::optional<Roller>& roller) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  if (H5Fis_hdf5(path.c_str()) <= 0)
+    throw InputError(fmt::format("{}: not an HDF5 checkpoint", path));
+  Id f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  Id g{H5Gopen2(f.id, "particles", H5P_DEFAULT), H5Gclose};
+  if (g.id < 0)
+    throw InputError(fmt::format("{}: no /particles group: not a layerscope DEM checkpoint", path));
+  const std::size_t n = length(g.id, "x");
+  Particles p;
+  const char* names[] = {"x",  "y",  "z",  "vx", "vy", "vz", "wx",     "wy",   "wz",
+                         "fx", "fy", "fz", "tx", "ty", "tz", "radius", "mass", "inertia"};
+  std::vector<double>* arrays[] = {&p.x,  &p.y,  &p.z,  &p.vx,     &p.vy,   &p.vz,
+                                   &p.wx, &p.wy, &p.wz, &p.fx,     &p.fy,   &p.fz,
+                                   &p.tx, &p.ty, &p.tz, &p.radius, &p.mass, &p.inertia};
+  for (std::size_t k = 0; k < 18; ++k)
+    get(g.id, names[k], H5T_NATIVE_DOUBLE, *arrays[k], n, 1, path);
+  get(g.id, "id", H5T_NATIVE_INT64, p.id, n, 1, path);
+  settings.dt_s = attr_d(f.id, "dt_s", path);
+  Simulation sim(std::move(p), std::move(law), domain, settings);
+  for (const auto& w : walls)
+    sim.add_wall(w);
+  if (roller) sim.set_roller(*roller);
+  get(g.id, "x_ref", H5T_NATIVE_DOUBLE, sim.x0_, n, 1, path);
+  get(g.id, "y_ref", H5T_NATIVE_DOUBLE, sim.y0_, n, 1, path);
+  get(g.id, "z_ref", H5T_NATIVE_DOUBLE, sim.z0_, n, 1, path);
+  Id pg{H5Gopen2(f.id, "pairs", H5P_DEFAULT), H5Gclose};
+  const std::size_t np = length(pg.id, "ij");
+  std::vector<std::uint32_t> ij;
+  std::vector<double> hist;
+  get(pg.id, "ij", H5T_NATIVE_UINT32, ij, np, 2, path);
+  get(pg.id, "history", H5T_NATIVE_DOUBLE, hist, np, 8, path);
+  const auto h = unpack(hist);
+  sim.pairs_.resize(np);
+  for (std::size_t k = 0; k < np; ++k)
+    sim.pairs_[k] = {ij[2 * k], ij[2 * k + 1], h[k]};
+  sim.contrib_.assign(np, {});
+  // CSR as build_neighbours makes it.
+  sim.csr_start_.assign(n + 1, 0);
+  for (const auto& pc : sim.pairs_)
+    ++sim.csr_start_[pc.i + 1], ++sim.csr_start_[pc.j + 1];
+  for (std::size_t i = 0; i < n; ++i)
+    sim.csr_start_[i + 1] += sim.csr_start_[i];
+  sim.csr_pair_.assign(sim.csr_start_[n], 0);
+  sim.csr_is_i_.assign(sim.csr_start_[n], 0);
+  std::vector<std::uint32_t> fill(sim.csr_start_.begin(), sim.csr_start_.end() - 1);
+  for (std::uint32_t k = 0; k < np; ++k) {
+    sim.csr_pair_[fill[sim.pairs_[k].i]] = k, sim.csr_is_i_[fill[sim.pairs_[k].i]++] = 1;
+    sim.csr_pair_[fill[sim.pairs_[k].j]] = k, sim.csr_is_i_[fill[sim.pairs_[k].j]++] = 0;
+  }
+  Id wg{H5Gopen2(f.id, "walls", H5P_DEFAULT), H5Gclose};
+  std::vector<double> poses;
+  get(wg.id, "points", H5T_NATIVE_DOUBLE, poses, sim.walls_.size(), 3, path);
+  for (std::size_t w = 0; w < sim.walls_.size(); ++w) {
+    sim.walls_[w].point = {poses[3 * w], poses[3 * w + 1], poses[3 * w + 2]};
+    std::vector<double> wh;
+    get(wg.id, fmt::format("history_{}", w).c_str(), H5T_NATIVE_DOUBLE, wh, n, 8, path);
+    sim.wall_history_[w] = unpack(wh);
+  }
+  if (roller) {
+    std::vector<double> rh;
+    get(wg.id, "roller_history", H5T_NATIVE_DOUBLE, rh, n, 8, path);
+    sim.roller_history_ = unpack(rh);
+  }
+  sim.time_ = attr_d(f.id, "time_s", path);
+  sim.step_ = static_cast<std::uint64_t>(attr_d(f.id, "step", path));
+  sim.force_time_ = attr_d(f.id, "force_time_s", path);
+  sim.builds_ = static_cast<std::size_t>(attr_d(f.id, "neighbour_builds", path));
+  sim.forces_valid_ = true;  // forces of the saved state were restored with the particles
+  return sim;
+}
+
+}  // namespace layerscope::dem
