@@ -470,3 +470,91 @@ TEST(Vtk, SnapshotIsWellFormedAndDecodes) {
 
 }  // namespace
 }  // namespace layerscope::dem
+
+namespace layerscope::dem {
+namespace {
+
+/// Spheres of the seed distribution rained onto the substrate from a loose lattice inside a box
+/// (x walls, periodic y) and settled; returns the simulation.
+Simulation settle(double surface_energy, double box_x_m, double column_x_m, int n, unsigned seed,
+                  int steps) {
+  ContactLaw law = seed_law();
+  if (surface_energy > 0) law.adhesion = AdhesionVdWDMT{surface_energy, 4e-19, 2.5e-6, true};
+  const auto r = LogNormalRadius{}.sample(static_cast<std::size_t>(n), seed);
+  Particles p;
+  const double a = 2.1 * 22e-6;
+  const int nx = std::max(1, static_cast<int>(column_x_m / a)), ny = 4;
+  const double x0 = 0.5 * (box_x_m - nx * a);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> jitter(-1e-6, 1e-6);
+  // Alternate layers are offset by half a cell (one column fewer) so that spheres fall into the
+  // gaps below instead of stacking into friction-held columns.
+  int k = 0;
+  for (int l = 0; k < n; ++l) {
+    const double off = (l % 2) * 0.5 * a;
+    for (int j = 0; j < ny && k < n; ++j) {
+      for (int i = 0; i < nx - (l % 2) && k < n; ++i, ++k) {
+        p.add({x0 + (i + 0.5) * a + off + jitter(rng), (j + 0.5) * a + off + jitter(rng),
+               (l + 0.5) * a + 1e-6},
+              r[static_cast<std::size_t>(k)], kRho, {jitter(rng) * 1e4, jitter(rng) * 1e4, 0.0});
+      }
+    }
+  }
+  Domain dom;
+  dom.period_y_m = ny * a;
+  Simulation sim(p, law, dom);
+  sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  sim.add_wall({{0, 0, 0}, {1, 0, 0}, {}, "x_lo"});
+  sim.add_wall({{box_x_m, 0, 0}, {-1, 0, 0}, {}, "x_hi"});
+  sim.run(static_cast<std::size_t>(steps));
+  return sim;
+}
+
+TEST(Packing, PouredNonCohesiveBedSettlesTo055To064) {
+  // 900 spheres in a 0.5 mm wide box; packing measured in the bed's core (away from walls,
+  // floor and free surface) as sphere volume with centres inside / core volume.
+  const double box = 0.5e-3;
+  auto sim = settle(0.0, box, box, 900, 11, 40000);
+  const auto& p = sim.particles();
+  std::vector<double> zs(p.z.begin(), p.z.end());
+  std::sort(zs.begin(), zs.end());
+  const double top = zs[zs.size() * 95 / 100];  // free surface, robust to a stray particle
+  const double zlo = 60e-6, zhi = top - 60e-6, xlo = 60e-6, xhi = box - 60e-6;
+  ASSERT_GT(zhi, zlo + 60e-6);
+  double vol = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.z[i] > zlo && p.z[i] < zhi && p.x[i] > xlo && p.x[i] < xhi) {
+      vol += 4.0 / 3.0 * kPi * std::pow(p.radius[i], 3);
+    }
+  }
+  const double phi = vol / ((zhi - zlo) * (xhi - xlo) * 4 * 2.1 * 22e-6);
+  EXPECT_GT(phi, 0.55);
+  EXPECT_LT(phi, 0.64);
+  RecordProperty("packing_fraction", std::to_string(phi));
+  // At rest.
+  EXPECT_LT(sim.kinetic_energy(), 1e-15);
+}
+
+/// Heap angle (degrees) from the heap's height and the half-width of its base.
+double heap_angle(const Simulation& sim, double box) {
+  const auto& p = sim.particles();
+  double top = 0, lo = box, hi = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    top = std::max(top, p.z[i] + p.radius[i]);
+    if (p.z[i] < 30e-6) lo = std::min(lo, p.x[i]), hi = std::max(hi, p.x[i]);
+  }
+  return std::atan(top / (0.5 * (hi - lo))) * 180.0 / kPi;
+}
+
+TEST(Repose, HeapAngleGrowsWithSurfaceEnergy) {
+  // A narrow column released in a wide box spreads into a heap; cohesion keeps it steeper.
+  const double box = 1.6e-3;
+  const double a0 = heap_angle(settle(0.02e-3, box, 0.2e-3, 600, 5, 40000), box);
+  const double a1 = heap_angle(settle(2.56e-3, box, 0.2e-3, 600, 5, 40000), box);
+  RecordProperty("angle_low_gamma_deg", std::to_string(a0));
+  RecordProperty("angle_high_gamma_deg", std::to_string(a1));
+  EXPECT_GT(a1, a0 + 5.0) << "0.02 mJ/m2: " << a0 << " deg, 2.56 mJ/m2: " << a1 << " deg";
+}
+
+}  // namespace
+}  // namespace layerscope::dem
