@@ -7,7 +7,7 @@ add_executable(layerscope_lib_tests
   lib/test_washboard.cpp
   lib/test_store.cpp
   regression/test_regressions.cpp)
-target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope_warnings
+target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope::dem layerscope_warnings
                       GTest::gtest_main fmt::fmt PkgConfig::FFTW3 TIFF::TIFF hdf5::hdf5
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_compile_definitions(layerscope_lib_tests PRIVATE

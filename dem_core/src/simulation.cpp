@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <unordered_map>
@@ -172,8 +173,18 @@ void Simulation::build_neighbours() {
   ++builds_;
 }
 
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+}  // namespace
+
 void Simulation::compute_forces() {
+  auto t0 = Clock::now();
   if (skin_exceeded()) build_neighbours();
+  times_.neighbours += since(t0);
+  t0 = Clock::now();
   const std::size_t n = p_.size();
   const auto np = static_cast<std::ptrdiff_t>(pairs_.size());
 #pragma omp parallel for schedule(static)
@@ -198,6 +209,8 @@ void Simulation::compute_forces() {
     ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
     out = law_.compute(g, kin, pc.history, dt_);
   }
+  times_.pairs += since(t0);
+  t0 = Clock::now();
   const auto nn = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
@@ -265,6 +278,7 @@ void Simulation::step() {
   }
   const std::size_t n = p_.size();
   const double h = 0.5 * dt_;
+  auto t0 = Clock::now();
   // First half kick and drift.
   for (std::size_t i = 0; i < n; ++i) {
     const double im = 1.0 / p_.mass[i], iI = 1.0 / p_.inertia[i];
@@ -272,11 +286,14 @@ void Simulation::step() {
     p_.wx[i] += h * p_.tx[i] * iI, p_.wy[i] += h * p_.ty[i] * iI, p_.wz[i] += h * p_.tz[i] * iI;
     p_.x[i] += dt_ * p_.vx[i], p_.y[i] += dt_ * p_.vy[i], p_.z[i] += dt_ * p_.vz[i];
   }
-  // Move prescribed walls.
+  // Move prescribed walls (the roller's pose is a function of the time of the forces).
   for (auto& w : walls_)
     w.point += dt_ * w.velocity;
+  force_time_ = time_ + dt_;
+  times_.integration += since(t0);
   // Neighbour update (inside compute_forces when the skin is exceeded), forces.
   compute_forces();
+  t0 = Clock::now();
   // Guard: NaN or runaway overlap stops the run with step, particle and contact named.
   const double lim = set_.overlap_limit_fraction;
   for (std::size_t k = 0; k < pairs_.size(); ++k) {
@@ -308,6 +325,7 @@ void Simulation::step() {
   }
   time_ += dt_;
   ++step_;
+  times_.integration += since(t0);
 }
 
 void Simulation::run(std::size_t steps) {

@@ -92,3 +92,34 @@ TEST(Regression, HugeCdfGridIsAConfigErrorNotAnAllocationFailure) {
 
 }  // namespace
 }  // namespace layerscope
+
+#include "layerscope/dem/simulation.hpp"
+
+namespace layerscope::dem {
+namespace {
+
+TEST(Regression, RollerPoseFollowsTheSimulatedTime) {
+  // Was: the roller was evaluated at t = 0 for ever (its pose never advanced), so a roller moving
+  // towards a particle never reached it.
+  ContactLaw law;
+  Particles p;
+  const double r = 13.5e-6;
+  p.add({0.5e-3, 0.5e-3, r}, r, 4430.0);
+  Domain dom;
+  Simulation sim(p, law, dom);
+  sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  Roller ro;
+  // Lowest point 10 µm above the substrate; at the particle's top (27 µm) the roller surface lies
+  // 0.41 mm ahead of the centre, so a centre at x = 0 is about 0.07 mm behind the particle.
+  ro.centre_x0_m = 0.0;
+  ro.centre_z_m = 5e-3 + 10e-6;
+  ro.traverse_m_s = 0.05;
+  sim.set_roller(ro);
+  sim.run(10);
+  EXPECT_EQ(sim.roller_force().x, 0.0);     // not touching yet
+  sim.run(10000);                           // 12 ms: the roller has advanced 0.6 mm
+  EXPECT_GT(sim.particles().x[0], 0.6e-3);  // the particle was pushed ahead in +x
+}
+
+}  // namespace
+}  // namespace layerscope::dem

@@ -67,6 +67,11 @@ class Simulation {
   const ContactLaw& law() const { return law_; }
   const std::vector<PairContact>& pairs() const { return pairs_; }
   std::size_t neighbour_builds() const { return builds_; }
+  /// Wall-clock seconds spent per phase since construction.
+  struct PhaseTimes {
+    double pairs = 0, walls = 0, neighbours = 0, integration = 0;
+  };
+  const PhaseTimes& phase_times() const { return times_; }
   /// Kinetic (translational + rotational) energy (J).
   double kinetic_energy() const;
   /// Elastic energy of the normal springs, ½ k g² over overlapping pairs and wall contacts (J).
@@ -113,6 +118,7 @@ class Simulation {
   std::uint64_t step_ = 0;
   std::size_t builds_ = 0;
   bool forces_valid_ = false;
+  PhaseTimes times_;
 };
 
 }  // namespace layerscope::dem
