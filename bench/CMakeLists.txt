@@ -7,3 +7,5 @@ target_link_libraries(bench_stack_sum PRIVATE layerscope::xray layerscope_warnin
 add_executable(bench_dem bench_dem.cpp)
 target_link_libraries(bench_dem PRIVATE layerscope::dem layerscope_warnings benchmark::benchmark
                       OpenMP::OpenMP_CXX)
+add_executable(bench_dem_seed bench_dem_seed.cpp)
+target_link_libraries(bench_dem_seed PRIVATE layerscope::dem layerscope_warnings OpenMP::OpenMP_CXX)

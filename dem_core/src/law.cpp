@@ -99,6 +99,7 @@ ContactContribution ContactLaw::compute(const ContactGeometry& g, const ContactK
   const double v_n = dot(v_rel, n);
   const Vec3 v_t = v_rel - v_n * n;
   c.in_contact = g.gap < 0.0;
+  c.gap = g.gap;
 
   // Adhesion (A.6): added separately; friction limits never see it.
   if (const auto* a = std::get_if<AdhesionVdWDMT>(&adhesion)) {

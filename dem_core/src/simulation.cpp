@@ -58,13 +58,17 @@ Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
 bool Simulation::skin_exceeded() const {
   if (x0_.size() != p_.size()) return true;
   const double lim2 = 0.25 * set_.skin_m * set_.skin_m;
-  for (std::size_t i = 0; i < p_.size(); ++i) {
+  const auto n = static_cast<std::ptrdiff_t>(p_.size());
+  bool moved = false;
+#pragma omp parallel for schedule(static) reduction(|| : moved)
+  for (std::ptrdiff_t k = 0; k < n; ++k) {
+    const auto i = static_cast<std::size_t>(k);
     double dy = p_.y[i] - y0_[i];
     if (dom_.period_y_m > 0) dy -= dom_.period_y_m * std::nearbyint(dy / dom_.period_y_m);
     const double dx = p_.x[i] - x0_[i], dz = p_.z[i] - z0_[i];
-    if (dx * dx + dy * dy + dz * dz > lim2) return true;
+    moved = moved || (dx * dx + dy * dy + dz * dz > lim2);
   }
-  return false;
+  return moved;
 }
 
 void Simulation::build_neighbours() {
@@ -268,6 +272,7 @@ void Simulation::compute_forces() {
     for (std::size_t i = 0; i < n; ++i)
       roller_force_ += roller_f_[i], roller_torque_ += roller_t_[i];
   }
+  times_.walls += since(t0);  // per-particle gather of pair forces + substrate + roller
   forces_valid_ = true;
 }
 
@@ -280,6 +285,7 @@ void Simulation::step() {
   const double h = 0.5 * dt_;
   auto t0 = Clock::now();
   // First half kick and drift.
+#pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     const double im = 1.0 / p_.mass[i], iI = 1.0 / p_.inertia[i];
     p_.vx[i] += h * p_.fx[i] * im, p_.vy[i] += h * p_.fy[i] * im, p_.vz[i] += h * p_.fz[i] * im;
@@ -296,12 +302,20 @@ void Simulation::step() {
   t0 = Clock::now();
   // Guard: NaN or runaway overlap stops the run with step, particle and contact named.
   const double lim = set_.overlap_limit_fraction;
-  for (std::size_t k = 0; k < pairs_.size(); ++k) {
-    const auto& c = contrib_[k];
-    if (!c.in_contact) continue;
-    const auto i = pairs_[k].i, j = pairs_[k].j;
-    const double gap = norm(separation(i, j)) - p_.radius[i] - p_.radius[j];
-    if (-gap > lim * std::min(p_.radius[i], p_.radius[j])) {
+  const auto np = static_cast<std::ptrdiff_t>(pairs_.size());
+  std::ptrdiff_t bad = np;  // first offending pair, whatever the thread count
+#pragma omp parallel for schedule(static) reduction(min : bad)
+  for (std::ptrdiff_t k = 0; k < np; ++k) {
+    const auto& c = contrib_[static_cast<std::size_t>(k)];
+    const auto& pc = pairs_[static_cast<std::size_t>(k)];
+    if (c.in_contact && -c.gap > lim * std::min(p_.radius[pc.i], p_.radius[pc.j]))
+      bad = std::min(bad, k);
+  }
+  if (bad < np) {
+    const auto i = pairs_[static_cast<std::size_t>(bad)].i,
+               j = pairs_[static_cast<std::size_t>(bad)].j;
+    const double gap = contrib_[static_cast<std::size_t>(bad)].gap;
+    {
       throw AnalysisError(
           fmt::format("DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more "
                       "than {} of the "
@@ -309,8 +323,18 @@ void Simulation::step() {
                       step_ + 1, time_ + dt_, p_.id[i], p_.id[j], -gap, lim));
     }
   }
-  for (std::size_t i = 0; i < n; ++i) {
+  const auto nn = static_cast<std::ptrdiff_t>(n);
+  std::ptrdiff_t nonfinite = nn;
+#pragma omp parallel for schedule(static) reduction(min : nonfinite)
+  for (std::ptrdiff_t k = 0; k < nn; ++k) {
+    const auto i = static_cast<std::size_t>(k);
     if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i] + p_.fx[i] + p_.fy[i] + p_.fz[i])) {
+      nonfinite = std::min(nonfinite, k);
+    }
+  }
+  if (nonfinite < nn) {
+    const auto i = static_cast<std::size_t>(nonfinite);
+    {
       throw AnalysisError(
           fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite "
                       "position or force",
@@ -318,6 +342,7 @@ void Simulation::step() {
     }
   }
   // Second half kick.
+#pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     const double im = 1.0 / p_.mass[i], iI = 1.0 / p_.inertia[i];
     p_.vx[i] += h * p_.fx[i] * im, p_.vy[i] += h * p_.fy[i] * im, p_.vz[i] += h * p_.fz[i] * im;

@@ -88,6 +88,7 @@ struct ContactContribution {
   Vec3 torque_i, torque_j;
   double normal_force = 0;  ///< f_n (≤ 0 repulsive), before adhesion
   double adhesion_force = 0;
+  double gap = 0;  ///< g of the evaluated contact
   bool in_contact = false;
 };
 
