@@ -10,28 +10,11 @@
 
 #include "layerscope/error.hpp"
 #include "layerscope/store.hpp"
+#include "layerscope/tiff_errors.hpp"
 #include "layerscope/version.hpp"
 
 namespace layerscope {
 namespace {
-
-thread_local std::string tiff_last_error;
-
-void tiff_error_handler(const char* module, const char* fmt_str, va_list ap) {
-  char buf[512];
-  std::vsnprintf(buf, sizeof buf, fmt_str, ap);
-  tiff_last_error = module ? fmt::format("{}: {}", module, buf) : std::string(buf);
-}
-void tiff_warning_handler(const char*, const char*, va_list) {}
-
-void install_tiff_handlers() {
-  static const bool once = [] {
-    TIFFSetErrorHandler(tiff_error_handler);
-    TIFFSetWarningHandler(tiff_warning_handler);
-    return true;
-  }();
-  (void)once;
-}
 
 struct TiffClose {
   void operator()(TIFF* t) const { TIFFClose(t); }
@@ -59,17 +42,42 @@ std::optional<double> imagej_unit_um(const std::string& desc) {
 
 }  // namespace
 
+namespace {
+thread_local std::string g_tiff_error;
+void on_tiff_error(const char* module, const char* fmt_str, va_list ap) {
+  char buf[512];
+  std::vsnprintf(buf, sizeof buf, fmt_str, ap);
+  g_tiff_error = module ? fmt::format("{}: {}", module, buf) : std::string(buf);
+}
+void on_tiff_warning(const char*, const char*, va_list) {}
+}  // namespace
+
+void tiff_errors_reset() {
+  static const bool once = [] {
+    TIFFSetErrorHandler(on_tiff_error);
+    TIFFSetWarningHandler(on_tiff_warning);
+    return true;
+  }();
+  (void)once;
+  g_tiff_error.clear();
+}
+
+const std::string& tiff_last_error() {
+  return g_tiff_error;
+}
+
 void write_map_tiff(const fs::path& path, const LayerMap& map, bool force) {
-  install_tiff_handlers();
+  tiff_errors_reset();
   if (!(map.pixel_size_um > 0.0)) {
     throw InputError(
         fmt::format("{}: pixel size {} µm; expected > 0", path.string(), map.pixel_size_um));
   }
   write_atomically(path, force, [&](const fs::path& tmp) {
-    tiff_last_error.clear();
+    tiff_errors_reset();
     TiffPtr t(TIFFOpen(tmp.c_str(), "w"));
     if (!t)
-      throw OutputError(fmt::format("{}: cannot create TIFF ({})", path.string(), tiff_last_error));
+      throw OutputError(
+          fmt::format("{}: cannot create TIFF ({})", path.string(), tiff_last_error()));
     const auto ny = static_cast<uint32_t>(map.rows()), nx = static_cast<uint32_t>(map.cols());
     TIFFSetField(t.get(), TIFFTAG_IMAGEWIDTH, nx);
     TIFFSetField(t.get(), TIFFTAG_IMAGELENGTH, ny);
@@ -106,7 +114,7 @@ void write_map_tiff(const fs::path& path, const LayerMap& map, bool force) {
       }
       if (TIFFWriteScanline(t.get(), row.data(), r, 0) < 0) {
         throw OutputError(
-            fmt::format("{}: writing row {} failed ({})", path.string(), r, tiff_last_error));
+            fmt::format("{}: writing row {} failed ({})", path.string(), r, tiff_last_error()));
       }
     }
     if (!TIFFFlush(t.get())) throw OutputError(fmt::format("{}: flush failed", path.string()));
@@ -114,13 +122,13 @@ void write_map_tiff(const fs::path& path, const LayerMap& map, bool force) {
 }
 
 LayerMap read_map_tiff(const fs::path& path, double fallback_pixel_size_um) {
-  install_tiff_handlers();
+  tiff_errors_reset();
   const std::string p = path.string();
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw InputError(fmt::format("{}: no such file", p));
-  tiff_last_error.clear();
+  tiff_errors_reset();
   TiffPtr t(TIFFOpen(path.c_str(), "r"));
-  if (!t) throw InputError(fmt::format("{}: not a readable TIFF ({})", p, tiff_last_error));
+  if (!t) throw InputError(fmt::format("{}: not a readable TIFF ({})", p, tiff_last_error()));
   uint32_t nx = 0, ny = 0;
   uint16_t spp = 1, bps = 0, fmtv = SAMPLEFORMAT_UINT, planar = PLANARCONFIG_CONTIG;
   TIFFGetField(t.get(), TIFFTAG_IMAGEWIDTH, &nx);
@@ -151,7 +159,7 @@ LayerMap read_map_tiff(const fs::path& path, double fallback_pixel_size_um) {
       for (uint32_t x0 = 0; x0 < nx; x0 += tw) {
         if (TIFFReadTile(t.get(), tile.data(), x0, y0, 0, 0) < 0) {
           throw InputError(
-              fmt::format("{}: tile at ({}, {}) unreadable ({})", p, x0, y0, tiff_last_error));
+              fmt::format("{}: tile at ({}, {}) unreadable ({})", p, x0, y0, tiff_last_error()));
         }
         for (uint32_t y = y0; y < std::min(ny, y0 + th); ++y) {
           for (uint32_t x = x0; x < std::min(nx, x0 + tw); ++x) {
@@ -165,7 +173,7 @@ LayerMap read_map_tiff(const fs::path& path, double fallback_pixel_size_um) {
       if (TIFFReadScanline(t.get(), m.depth_um.data() + static_cast<std::ptrdiff_t>(r) * nx, r, 0) <
           0) {
         throw InputError(fmt::format("{}: row {} unreadable, file truncated or corrupt ({})", p, r,
-                                     tiff_last_error));
+                                     tiff_last_error()));
       }
     }
   }

@@ -16,28 +16,13 @@
 #include <memory>
 
 #include "layerscope/error.hpp"
+#include "layerscope/tiff_errors.hpp"
 
 namespace layerscope::xray {
 
 namespace fs = std::filesystem;
 
 namespace {
-
-thread_local std::string tiff_error;
-void on_error(const char* module, const char* f, va_list ap) {
-  char buf[512];
-  std::vsnprintf(buf, sizeof buf, f, ap);
-  tiff_error = module ? fmt::format("{}: {}", module, buf) : std::string(buf);
-}
-void on_warning(const char*, const char*, va_list) {}
-void handlers() {
-  static const bool once = [] {
-    TIFFSetErrorHandler(on_error);
-    TIFFSetWarningHandler(on_warning);
-    return true;
-  }();
-  (void)once;
-}
 
 struct Close {
   void operator()(TIFF* t) const { TIFFClose(t); }
@@ -70,14 +55,13 @@ bool natural_less(const std::string& a, const std::string& b) {
 }
 
 Tiff open(const std::string& file, const std::string& role) {
-  handlers();
-  tiff_error.clear();
+  tiff_errors_reset();
   // "m": no memory mapping, so reading a page touches only that page's buffer (O(frame) RSS);
   // "c": no strip chopping, so a one-strip frame is read with one read() instead of ~400.
   Tiff t(TIFFOpen(file.c_str(), "rmc"));
   if (!t) {
     throw InputError(fmt::format("{} stack: {}: not a readable TIFF ({})", role, file,
-                                 tiff_error.empty() ? "unknown error" : tiff_error));
+                                 tiff_last_error().empty() ? "unknown error" : tiff_last_error()));
   }
   return t;
 }
@@ -161,6 +145,25 @@ double StackSums::variance(std::size_t i) const {
 
 namespace {
 
+/// One row of 16-bit pixels into the integer sums (and squares when `sq` is given).
+inline void add_row_u16(const std::uint16_t* src, unsigned w, std::uint32_t* acc, std::uint64_t* sq,
+                        std::uint8_t* sat, unsigned sat16) {
+  if (sq) {
+    for (unsigned x = 0; x < w; ++x) {
+      const std::uint32_t v = src[x];
+      acc[x] += v;
+      sq[x] += static_cast<std::uint64_t>(v * v);
+      sat[x] |= static_cast<std::uint8_t>(v >= sat16);
+    }
+  } else {
+    for (unsigned x = 0; x < w; ++x) {
+      const std::uint32_t v = src[x];
+      acc[x] += v;
+      sat[x] |= static_cast<std::uint8_t>(v >= sat16);
+    }
+  }
+}
+
 /// Running per-pixel sums of one stack. Fast path for 16-bit frames without binning: integer
 /// accumulators (uint32 sums flushed to double every 65536 frames, uint64 sums of squares) read
 /// straight from the strip buffer, rows in parallel — the sums are exact, and the memory traffic
@@ -219,21 +222,7 @@ class Accumulator {
         const std::size_t o = static_cast<std::size_t>(yy - y0_) * W;
         std::uint32_t* acc = acc_.data() + o;
         std::uint8_t* sat = s.saturated.data() + o;
-        if (want_sq) {
-          std::uint64_t* sq = sq_.data() + o;
-          for (unsigned x = 0; x < W; ++x) {
-            const std::uint32_t v = src[x];
-            acc[x] += v;
-            sq[x] += static_cast<std::uint64_t>(v * v);
-            sat[x] |= static_cast<std::uint8_t>(v >= sat16);
-          }
-        } else {
-          for (unsigned x = 0; x < W; ++x) {
-            const std::uint32_t v = src[x];
-            acc[x] += v;
-            sat[x] |= static_cast<std::uint8_t>(v >= sat16);
-          }
-        }
+        add_row_u16(src, W, acc, want_sq ? sq_.data() + o : nullptr, sat, sat16);
       }
       return;
     }
@@ -280,21 +269,7 @@ class Accumulator {
           const std::size_t o = static_cast<std::size_t>(y) * W;
           std::uint32_t* acc = acc_.data() + o;
           std::uint8_t* sat = s.saturated.data() + o;
-          if (g < squared) {
-            std::uint64_t* sq = sq_.data() + o;
-            for (unsigned x = 0; x < W; ++x) {
-              const std::uint32_t v = src[x];
-              acc[x] += v;
-              sq[x] += static_cast<std::uint64_t>(v * v);
-              sat[x] |= static_cast<std::uint8_t>(v >= sat16);
-            }
-          } else {
-            for (unsigned x = 0; x < W; ++x) {
-              const std::uint32_t v = src[x];
-              acc[x] += v;
-              sat[x] |= static_cast<std::uint8_t>(v >= sat16);
-            }
-          }
+          add_row_u16(src, W, acc, g < squared ? sq_.data() + o : nullptr, sat, sat16);
         }
       }
     }
@@ -381,14 +356,14 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
     buf.resize(static_cast<std::size_t>(TIFFStripSize(t)));
     for (uint32_t y = 0; y < f.height; y += rps) {
       const unsigned rows = std::min(rps, f.height - y);
-      tiff_error.clear();
+      tiff_errors_reset();
       const tstrip_t strip = TIFFComputeStrip(t, y, 0);
       const tmsize_t got =
           TIFFReadEncodedStrip(t, strip, buf.data(), static_cast<tmsize_t>(rows * stride));
       if (got < static_cast<tmsize_t>(rows * stride)) {
         throw InputError(fmt::format("{}: rows {}..{} unreadable: truncated or corrupt file ({})",
                                      where, y, y + rows - 1,
-                                     tiff_error.empty() ? "short read" : tiff_error));
+                                     tiff_last_error().empty() ? "short read" : tiff_last_error()));
       }
       acc.add_rows(s, buf.data(), stride, y, rows, f.is_float);
     }
@@ -397,11 +372,11 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
     ++done;
     if (o.progress) o.progress(s.frames, total);
     if (done == max_pages) break;
-    tiff_error.clear();
+    tiff_errors_reset();
     if (!TIFFReadDirectory(t)) {
-      if (!tiff_error.empty()) {
+      if (!tiff_last_error().empty()) {
         throw InputError(fmt::format("{} stack: {}: damaged page directory after page {} ({})",
-                                     role, file, page - 1, tiff_error));
+                                     role, file, page - 1, tiff_last_error()));
       }
       break;
     }
@@ -449,9 +424,9 @@ bool accumulate_mapped(const std::string& file, const std::string& role, const A
       if (bytes != 2ULL * f.width * f.height) return false;
       offsets.push_back(off[0]);
       ++page;
-      tiff_error.clear();
+      tiff_errors_reset();
       if (!TIFFReadDirectory(t.get())) {
-        if (!tiff_error.empty()) return false;
+        if (!tiff_last_error().empty()) return false;
         break;
       }
     } while (true);
@@ -566,10 +541,10 @@ StackSums accumulate_stack(const std::string& spec, const std::string& role,
 void write_stack_u16(const std::string& path, unsigned width, unsigned height, std::size_t frames,
                      const std::function<void(std::size_t, std::vector<std::uint16_t>&)>& frame,
                      const std::string& description) {
-  handlers();
+  tiff_errors_reset();
   const double bytes = 2.0 * width * height * static_cast<double>(frames);
   Tiff t(TIFFOpen(path.c_str(), bytes > 3.5e9 ? "w8" : "w"));
-  if (!t) throw OutputError(fmt::format("{}: cannot create ({})", path, tiff_error));
+  if (!t) throw OutputError(fmt::format("{}: cannot create ({})", path, tiff_last_error()));
   std::vector<std::uint16_t> buf(static_cast<std::size_t>(width) * height);
   for (std::size_t i = 0; i < frames; ++i) {
     frame(i, buf);
@@ -588,7 +563,8 @@ void write_stack_u16(const std::string& path, unsigned width, unsigned height, s
       TIFFSetField(t.get(), TIFFTAG_IMAGEDESCRIPTION, description.c_str());
     if (TIFFWriteEncodedStrip(t.get(), 0, buf.data(), static_cast<tmsize_t>(buf.size() * 2)) < 0 ||
         !TIFFWriteDirectory(t.get())) {
-      throw OutputError(fmt::format("{}: writing frame {} failed ({})", path, i, tiff_error));
+      throw OutputError(
+          fmt::format("{}: writing frame {} failed ({})", path, i, tiff_last_error()));
     }
   }
 }
