@@ -21,6 +21,25 @@ void rotate_keep_length(Vec3& xi, const Vec3& n) {
   if (new_len > 1e-14) xi = xi * (old_len / new_len);
 }
 
+/// Spring–dashpot with a Coulomb cap and 4C's history update (A.4, reused by A.5): rotate the
+/// spring into the tangent plane keeping its length, grow it by dt·v if it stuck last step, trial
+/// force −k ξ − d v, and on slip cap it and reset the spring consistently.
+Vec3 capped_spring(Vec3& xi, bool& stick, const Vec3& n, const Vec3& v, double k, double d,
+                   double cap, double dt) {
+  rotate_keep_length(xi, n);
+  if (stick) xi += dt * v;
+  Vec3 f = -k * xi - d * v;
+  const double fm = norm(f);
+  if (fm > cap) {
+    f = fm > 0.0 ? f * (cap / fm) : Vec3{};
+    xi = -(f + d * v) / k;
+    stick = false;
+  } else {
+    stick = true;
+  }
+  return f;
+}
+
 void require(bool ok, const char* slot, const char* model, const char* key, double value,
              const char* expected) {
   if (!ok) {
@@ -127,18 +146,8 @@ ContactContribution ContactLaw::compute(const ContactGeometry& g, const ContactK
   // Tangential spring–dashpot with Coulomb cap (A.4).
   if (tangential.friction > 0.0) {
     const double k_t = tangential.kappa() * normal.stiffness_n_m;
-    Vec3& xi = h.tangential_spring;
-    rotate_keep_length(xi, n);
-    if (h.tangential_stick) xi += dt * v_t;
-    Vec3 f_t = -k_t * xi - d_n * v_t;
-    const double ft = norm(f_t), cap = tangential.friction * limit_n;
-    if (ft > cap) {
-      f_t = ft > 0.0 ? f_t * (cap / ft) : Vec3{};
-      xi = -(f_t + d_n * v_t) / k_t;
-      h.tangential_stick = false;
-    } else {
-      h.tangential_stick = true;
-    }
+    const Vec3 f_t = capped_spring(h.tangential_spring, h.tangential_stick, n, v_t, k_t, d_n,
+                                   tangential.friction * limit_n, dt);
     c.force_i += f_t;
     c.torque_i += cross(r_ci, f_t);
     c.torque_j += cross(f_t, r_cj);
@@ -151,18 +160,8 @@ ContactContribution ContactLaw::compute(const ContactGeometry& g, const ContactK
                : (g.r_i + 0.5 * g.gap) * (g.r_j + 0.5 * g.gap) / (g.r_i + g.r_j + g.gap);
     const Vec3 v_r = g.wall ? -r_r * cross(k.w_i, n) : r_r * cross(k.w_j - k.w_i, n);
     const double k_r = tangential.kappa() * normal.stiffness_n_m;
-    Vec3& xi = h.rolling_spring;
-    rotate_keep_length(xi, n);
-    if (h.rolling_stick) xi += dt * v_r;
-    Vec3 f_r = -k_r * xi - d_n * v_r;
-    const double fr = norm(f_r), cap = rc->friction * limit_n;
-    if (fr > cap) {
-      f_r = fr > 0.0 ? f_r * (cap / fr) : Vec3{};
-      xi = -(f_r + d_n * v_r) / k_r;
-      h.rolling_stick = false;
-    } else {
-      h.rolling_stick = true;
-    }
+    const Vec3 f_r = capped_spring(h.rolling_spring, h.rolling_stick, n, v_r, k_r, d_n,
+                                   rc->friction * limit_n, dt);
     const Vec3 m_r = r_r * cross(f_r, n);
     c.torque_i += m_r;
     c.torque_j -= m_r;
