@@ -7,6 +7,7 @@ add_library(layerscope_dem
   src/particles.cpp
   src/size_distribution.cpp
   src/roller.cpp
+  src/walls.cpp
   src/simulation.cpp
   src/checkpoint.cpp
   src/vtk.cpp)

@@ -140,13 +140,15 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
       put_d(wg.id, fmt::format("history_{}", w).c_str(), pack(wall_history_[w]), 8);
     }
     if (roller_) put_d(wg.id, "roller_history", pack(roller_history_), 8);
+    if (blade_) put_d(wg.id, "blade_history", pack(blade_history_), 8);
   });
 }
 
 Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, Domain domain,
                                        SimulationSettings settings,
                                        const std::vector<PlaneWall>& walls,
-                                       const std::optional<Roller>& roller) {
+                                       const std::optional<Roller>& roller,
+                                       const std::optional<Blade>& blade) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   if (H5Fis_hdf5(path.c_str()) <= 0)
     throw InputError(fmt::format("{}: not an HDF5 checkpoint", path));
@@ -169,6 +171,7 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   for (const auto& w : walls)
     sim.add_wall(w);
   if (roller) sim.set_roller(*roller);
+  if (blade) sim.set_blade(*blade);
   get(g.id, "x_ref", H5T_NATIVE_DOUBLE, sim.x0_, n, 1, path);
   get(g.id, "y_ref", H5T_NATIVE_DOUBLE, sim.y0_, n, 1, path);
   get(g.id, "z_ref", H5T_NATIVE_DOUBLE, sim.z0_, n, 1, path);
@@ -209,6 +212,11 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     std::vector<double> rh;
     get(wg.id, "roller_history", H5T_NATIVE_DOUBLE, rh, n, 8, path);
     sim.roller_history_ = unpack(rh);
+  }
+  if (blade) {
+    std::vector<double> bh;
+    get(wg.id, "blade_history", H5T_NATIVE_DOUBLE, bh, n, 8, path);
+    sim.blade_history_ = unpack(bh);
   }
   sim.time_ = attr_d(f.id, "time_s", path);
   sim.step_ = static_cast<std::uint64_t>(attr_d(f.id, "step", path));

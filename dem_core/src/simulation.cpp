@@ -49,6 +49,13 @@ void Simulation::set_roller(const Roller& r) {
   forces_valid_ = false;
 }
 
+void Simulation::set_blade(const Blade& b) {
+  b.validate();
+  blade_ = b;
+  blade_history_.assign(p_.size(), {});
+  forces_valid_ = false;
+}
+
 Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
   Vec3 d{p_.x[j] - p_.x[i], p_.y[j] - p_.y[i], p_.z[j] - p_.z[i]};
   if (dom_.period_y_m > 0) d.y -= dom_.period_y_m * std::nearbyint(d.y / dom_.period_y_m);
@@ -263,6 +270,18 @@ void Simulation::compute_forces() {
       }
       roller_f_[i] = fr;
       roller_t_[i] = tr;
+    }
+    if (blade_) {
+      const auto bc = blade_->contact(p_.position(i), p_.radius[i], force_time_);
+      auto& h = blade_history_[i];
+      if (!bc || bc->gap >= law_.interaction_range_m()) {
+        h = {};
+      } else {
+        ContactGeometry g{bc->n, bc->gap, p_.radius[i], 0.0, p_.mass[i], true};
+        ContactKinematics kin{p_.velocity(i), p_.omega(i), blade_->velocity(), {}};
+        const auto c = law_.compute(g, kin, h, dt_);
+        f += c.force_i, t += c.torque_i;
+      }
     }
     p_.fx[i] = f.x, p_.fy[i] = f.y, p_.fz[i] = f.z;
     p_.tx[i] = t.x, p_.ty[i] = t.y, p_.tz[i] = t.z;

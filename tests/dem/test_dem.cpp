@@ -558,3 +558,48 @@ TEST(Repose, HeapAngleGrowsWithSurfaceEnergy) {
 
 }  // namespace
 }  // namespace layerscope::dem
+
+namespace layerscope::dem {
+namespace {
+
+TEST(Blade, SharpAndRoundedEdgesGiveTheClosestPoint) {
+  Blade b;  // x ∈ [0, 0.2] mm, z ∈ [0.1, 5] mm
+  b.traverse_m_s = 0.0;
+  // Behind the blade (x < 0): the normal from the particle to the blade is +x.
+  auto c = b.contact({-20e-6, 0, 1e-3}, 10e-6, 0.0);
+  ASSERT_TRUE(c.has_value());
+  EXPECT_NEAR(c->gap, 10e-6, 1e-15);
+  EXPECT_NEAR(c->n.x, 1.0, 1e-15);
+  // Below the bottom-left corner: distance to the corner point.
+  c = b.contact({-30e-6, 0, 60e-6}, 10e-6, 0.0);
+  EXPECT_NEAR(c->gap, std::hypot(30e-6, 40e-6) - 10e-6, 1e-15);
+  // Rounded edge of 20 µm: distance to the inner corner (20, 120) µm minus 20 µm.
+  b.edge_radius_m = 20e-6;
+  c = b.contact({-30e-6, 0, 60e-6}, 10e-6, 0.0);
+  EXPECT_NEAR(c->gap, std::hypot(50e-6, 60e-6) - 20e-6 - 10e-6, 1e-15);
+  // Moving: at t = 1 ms a 50 mm/s blade has advanced 50 µm.
+  b.edge_radius_m = 0;
+  b.traverse_m_s = 0.05;
+  c = b.contact({-50e-6, 0, 1e-3}, 10e-6, 1e-3);  // face now at x = 50 µm: 100 µm away
+  EXPECT_NEAR(c->gap, 100e-6 - 10e-6, 1e-12);
+  EXPECT_THROW((Blade{0, 1e-5, 0, 1e-3, 1e-5, 0}.validate()), ConfigError);
+}
+
+TEST(Blade, PushesAParticleAlongTheSubstrate) {
+  ContactLaw law = seed_law();
+  Particles p;
+  p.add({0.3e-3, 0.5e-3, kR}, kR, kRho);
+  Domain dom;
+  Simulation sim(p, law, dom);
+  sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  Blade b;  // bottom 10 µm above the substrate, front at x = 0.2 mm, 50 mm/s
+  b.z_min_m = 10e-6;
+  sim.set_blade(b);
+  sim.run(8000);  // ~10 ms: the front travels 0.5 mm
+  EXPECT_GT(sim.particles().x[0], 0.3e-3 + 0.1e-3);
+  // Ahead of the blade's front face, never through it.
+  EXPECT_GT(sim.particles().x[0] - kR, 0.05 * sim.time_s() + 0.2e-3 - 1e-6);
+}
+
+}  // namespace
+}  // namespace layerscope::dem

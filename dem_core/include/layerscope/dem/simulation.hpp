@@ -14,6 +14,7 @@
 #include "layerscope/dem/contact/law.hpp"
 #include "layerscope/dem/particles.hpp"
 #include "layerscope/dem/roller.hpp"
+#include "layerscope/dem/walls.hpp"
 
 namespace layerscope::dem {
 
@@ -49,6 +50,8 @@ class Simulation {
   /// particle crossing a facet edge keeps its tangential and rolling springs; secondary contacts
   /// of the same particle (two facets at once, rare) are evaluated without history.
   void set_roller(const Roller& r);
+  /// Adds a rigid blade (at most one; a spreader is a roller or a blade, both are allowed).
+  void set_blade(const Blade& b);
   /// Force (N) and torque about the roller centre (N·m) exerted by the particles on the roller
   /// at the last force evaluation.
   Vec3 roller_force() const { return roller_force_; }
@@ -91,7 +94,8 @@ class Simulation {
   static Simulation load_checkpoint(const std::string& path, ContactLaw law, Domain domain,
                                     SimulationSettings settings,
                                     const std::vector<PlaneWall>& walls,
-                                    const std::optional<Roller>& roller);
+                                    const std::optional<Roller>& roller,
+                                    const std::optional<Blade>& blade = std::nullopt);
 
  private:
   void build_neighbours();
@@ -105,7 +109,9 @@ class Simulation {
   std::vector<std::vector<ContactHistory>> wall_history_;  // [wall][particle]
   std::optional<Roller> roller_;
   std::vector<ContactHistory> roller_history_;  // [particle]
-  std::vector<Vec3> roller_f_, roller_t_;       // per particle, summed in order
+  std::optional<Blade> blade_;
+  std::vector<ContactHistory> blade_history_;  // [particle]
+  std::vector<Vec3> roller_f_, roller_t_;      // per particle, summed in order
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
   std::vector<PairContact> pairs_;
