@@ -10,6 +10,7 @@ add_executable(layerscope_lib_tests
 target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope::dem layerscope_warnings
                       GTest::gtest_main fmt::fmt PkgConfig::FFTW3 TIFF::TIFF hdf5::hdf5
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+target_include_directories(layerscope_lib_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(layerscope_lib_tests PRIVATE
   LAYERSCOPE_FIXTURES="${PROJECT_SOURCE_DIR}/fixtures")
 gtest_discover_tests(layerscope_lib_tests DISCOVERY_TIMEOUT 60
@@ -18,6 +19,7 @@ gtest_discover_tests(layerscope_lib_tests DISCOVERY_TIMEOUT 60
 add_executable(layerscope_xray_tests xray/test_xray.cpp)
 target_link_libraries(layerscope_xray_tests PRIVATE layerscope::xray layerscope::core layerscope_warnings
                       GTest::gtest_main PkgConfig::XRL TIFF::TIFF)
+target_include_directories(layerscope_xray_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(layerscope_xray_tests PRIVATE
   LAYERSCOPE_FIXTURES="${PROJECT_SOURCE_DIR}/fixtures")
 gtest_discover_tests(layerscope_xray_tests DISCOVERY_TIMEOUT 60

@@ -603,3 +603,20 @@ TEST(Blade, PushesAParticleAlongTheSubstrate) {
 
 }  // namespace
 }  // namespace layerscope::dem
+
+namespace layerscope::dem {
+namespace {
+
+TEST(Particles, CompactKeepsOrderIdsAndMassOfTheSurvivors) {
+  Particles p;
+  for (int i = 0; i < 5; ++i) p.add({i * 1e-4, 0, 0}, (10 + i) * 1e-6, kRho);
+  p.compact({1, 0, 1, 0, 1});
+  ASSERT_EQ(p.size(), 3U);
+  EXPECT_EQ(p.id, (std::vector<std::int64_t>{0, 2, 4}));
+  EXPECT_DOUBLE_EQ(p.x[1], 2e-4);
+  EXPECT_DOUBLE_EQ(p.mass[2], sphere_mass(14e-6));
+  EXPECT_EQ(p.add({}, 1e-5, kRho), 5);  // ids are never reused
+}
+
+}  // namespace
+}  // namespace layerscope::dem

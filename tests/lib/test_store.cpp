@@ -6,6 +6,7 @@
 #include "layerscope/error.hpp"
 #include "layerscope/store.hpp"
 #include "test_util.hpp"
+#include "tiff_test_util.hpp"
 
 namespace layerscope {
 namespace {
@@ -157,17 +158,7 @@ TEST_F(TiffStore, Float32RoundTripKeepsValuesAndPixelSize) {
 
 TEST_F(TiffStore, SixteenBitTiffIsRejectedWithWhatWasExpected) {
   const auto f = dir_ / "u16.tif";
-  TIFF* t = TIFFOpen(f.c_str(), "w");
-  ASSERT_NE(t, nullptr);
-  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 8);
-  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 8);
-  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 16);
-  TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
-  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
-  std::vector<uint16_t> row(8, 100);
-  for (uint32_t r = 0; r < 8; ++r)
-    TIFFWriteScanline(t, row.data(), r, 0);
-  TIFFClose(t);
+  test::write_test_tiff(f.string(), {8, 8, 16, 1, 0, 100, {}, RESUNIT_NONE, "w"});
   try {
     read_map_tiff(f, 15.5);
     FAIL();

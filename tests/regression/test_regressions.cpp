@@ -8,6 +8,7 @@
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/washboard.hpp"
+#include "tiff_test_util.hpp"
 
 namespace layerscope {
 namespace {
@@ -65,21 +66,7 @@ TEST(Regression, WashboardAboveNyquistIsNotResolvable) {
 TEST(Regression, InchResolutionIsNotTakenAsAPixelSize) {
   // Was: a 72 dpi placeholder became a 352.8 µm pixel.
   const auto f = fs::temp_directory_path() / "layerscope-regression-72dpi.tif";
-  TIFF* t = TIFFOpen(f.c_str(), "w");
-  ASSERT_NE(t, nullptr);
-  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 8);
-  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 8);
-  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 32);
-  TIFFSetField(t, TIFFTAG_SAMPLEFORMAT, SAMPLEFORMAT_IEEEFP);
-  TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
-  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
-  TIFFSetField(t, TIFFTAG_XRESOLUTION, 72.0f);
-  TIFFSetField(t, TIFFTAG_YRESOLUTION, 72.0f);
-  TIFFSetField(t, TIFFTAG_RESOLUTIONUNIT, RESUNIT_INCH);
-  std::vector<float> row(8, 1.0f);
-  for (uint32_t r = 0; r < 8; ++r)
-    TIFFWriteScanline(t, row.data(), r, 0);
-  TIFFClose(t);
+  test::write_test_tiff(f.string(), {8, 8, 32, 1, 0, 1.0, 72.0f, RESUNIT_INCH, "w"});
   EXPECT_THROW(read_map_tiff(f), InputError);
   EXPECT_EQ(read_map_tiff(f, 15.5).pixel_size_um, 15.5);
   fs::remove(f);

@@ -15,6 +15,7 @@
 #include "layerscope/xray/spectrum.hpp"
 #include "layerscope/xray/stack.hpp"
 #include "layerscope/xray/synthesize.hpp"
+#include "tiff_test_util.hpp"
 
 namespace layerscope::xray {
 namespace {
@@ -333,21 +334,8 @@ TEST_F(Stack, BadStacksNameTheFileAndFrame) {
 
 TEST_F(Stack, BigTiffReadsLikeClassicTiff) {
   write_u16(p("classic.tif"), 16, 8, 3, 1234);
-  TIFF* t = TIFFOpen(p("big.tif").c_str(), "w8");  // BigTIFF container
-  ASSERT_NE(t, nullptr);
-  std::vector<std::uint16_t> row(16, 1234);
-  for (int f = 0; f < 3; ++f) {
-    TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 16);
-    TIFFSetField(t, TIFFTAG_IMAGELENGTH, 8);
-    TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 16);
-    TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
-    TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
-    TIFFSetField(t, TIFFTAG_ROWSPERSTRIP, 2);  // several strips per frame
-    for (uint32_t r = 0; r < 8; ++r)
-      TIFFWriteScanline(t, row.data(), r, 0);
-    TIFFWriteDirectory(t);
-  }
-  TIFFClose(t);
+  // BigTIFF container, several strips per frame.
+  test::write_test_tiff(p("big.tif"), {16, 8, 16, 3, 2, 1234, {}, RESUNIT_NONE, "w8"});
   const auto a = accumulate_stack(p("classic.tif"), "dark", {});
   const auto b = accumulate_stack(p("big.tif"), "dark", {});
   EXPECT_EQ(b.frames, 3U);
@@ -357,21 +345,7 @@ TEST_F(Stack, BigTiffReadsLikeClassicTiff) {
 
 TEST_F(Stack, MixedBitDepthAcrossStacksIsRejected) {
   write_u16(p("d.tif"), 8, 8, 2, 100);
-  TIFF* t = TIFFOpen(p("b32.tif").c_str(), "w");
-  ASSERT_NE(t, nullptr);
-  std::vector<float> row(8, 30000.0f);
-  for (int f = 0; f < 2; ++f) {
-    TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 8);
-    TIFFSetField(t, TIFFTAG_IMAGELENGTH, 8);
-    TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 32);
-    TIFFSetField(t, TIFFTAG_SAMPLEFORMAT, SAMPLEFORMAT_IEEEFP);
-    TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
-    TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
-    for (uint32_t r = 0; r < 8; ++r)
-      TIFFWriteScanline(t, row.data(), r, 0);
-    TIFFWriteDirectory(t);
-  }
-  TIFFClose(t);
+  test::write_test_tiff(p("b32.tif"), {8, 8, 32, 2, 0, 30000, {}, RESUNIT_NONE, "w"});
   InversionReport rep;
   try {
     invert_stacks(ti64(), {{p("d.tif")}, {p("b32.tif")}, {p("b32.tif")}}, rep);
