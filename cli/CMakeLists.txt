@@ -6,9 +6,10 @@ add_executable(layerscope
   commands/psd.cpp
   commands/washboard.cpp
   commands/demo.cpp
-  commands/xray.cpp)
+  commands/xray.cpp
+  commands/dem.cpp)
 target_include_directories(layerscope PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::reports layerscope_warnings
+target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::dem layerscope::reports layerscope_warnings
                                          CLI11::CLI11 fmt::fmt spdlog::spdlog
                                          nlohmann_json::nlohmann_json)
 install(TARGETS layerscope RUNTIME DESTINATION bin)

@@ -1,6 +1,7 @@
 // layerscope command-line entry point. The only place where exceptions become exit codes:
 //   0 success, 1 internal error, 2 usage error, 3 input error, 4 configuration error,
-//   5 analysis error, 6 output error (exists without --force, cannot write).
+//   5 analysis error, 6 output error (exists without --force, cannot write), 7 interrupted
+//   after writing a checkpoint (continue with --resume).
 #include <fmt/format.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -33,6 +34,7 @@ int main(int argc, char** argv) {
   cli::add_psd(app);
   cli::add_washboard(app);
   cli::add_xray(app);
+  cli::add_dem(app);
   cli::add_demo(app);
   app.parse_complete_callback(
       [&] { spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info); });
@@ -59,6 +61,9 @@ int main(int argc, char** argv) {
   } catch (const OutputError& e) {
     spdlog::error("{}", e.what());
     return 6;
+  } catch (const Interrupted& e) {
+    spdlog::warn("{}", e.what());
+    return 7;
   } catch (const std::exception& e) {
     spdlog::error("internal error: {}", e.what());
     return 1;

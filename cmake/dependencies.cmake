@@ -30,21 +30,8 @@ layerscope_require(GSL_FOUND libgsl-dev)
 pkg_check_modules(XRL QUIET IMPORTED_TARGET libxrl)
 layerscope_require(XRL_FOUND libxrl-dev)
 
-# Debian splits OpenCV: the component -dev packages ship headers and libraries but the CMake
-# config lives in the heavy libopencv-dev meta package, so the three parts we use are found
-# directly and wrapped in imported targets.
-find_path(LAYERSCOPE_OPENCV_INCLUDE opencv2/core.hpp PATH_SUFFIXES opencv4)
-layerscope_require(LAYERSCOPE_OPENCV_INCLUDE libopencv-core-dev)
-foreach(_cv core imgproc imgcodecs)
-  find_library(LAYERSCOPE_OPENCV_${_cv} opencv_${_cv})
-  layerscope_require(LAYERSCOPE_OPENCV_${_cv} libopencv-${_cv}-dev)
-  if(NOT TARGET layerscope_opencv::${_cv})
-    add_library(layerscope_opencv::${_cv} UNKNOWN IMPORTED)
-    set_target_properties(layerscope_opencv::${_cv} PROPERTIES
-      IMPORTED_LOCATION ${LAYERSCOPE_OPENCV_${_cv}}
-      INTERFACE_INCLUDE_DIRECTORIES ${LAYERSCOPE_OPENCV_INCLUDE})
-  endif()
-endforeach()
+find_package(ZLIB QUIET)
+layerscope_require(ZLIB_FOUND zlib1g-dev)
 
 find_package(CLI11 QUIET CONFIG)
 layerscope_require(CLI11_FOUND libcli11-dev)

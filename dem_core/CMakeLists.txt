@@ -1,7 +1,6 @@
-# Embedded DEM engine (issue "Embedded DEM engine"): particles, size distributions, composed
-# contact law, plane walls, cell lists with a Verlet skin, velocity-Verlet loop. Not yet: the
-# tessellated roller, blade and side walls, particle re-sorting, checkpoints, VTK output and the
-# spreading scenario; the CLI offers no `dem` subcommand until they exist.
+# Embedded DEM engine and the spreading scenario (PHYSICS.md A, B): particles, size distributions,
+# composed contact law, walls (plane, tessellated roller, blade), cell lists with a Verlet skin,
+# velocity Verlet, checkpoints, VTK output, effective-depth ray casting, particle readers, spreading.
 add_library(layerscope_dem
   src/law.cpp
   src/particles.cpp
@@ -10,9 +9,14 @@ add_library(layerscope_dem
   src/walls.cpp
   src/simulation.cpp
   src/checkpoint.cpp
-  src/vtk.cpp)
+  src/vtk.cpp
+  src/depth.cpp
+  src/dump.cpp
+  src/spread_config.cpp
+  src/spread.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)
 target_include_directories(layerscope_dem PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(layerscope_dem
   PUBLIC layerscope::core
-  PRIVATE layerscope_warnings fmt::fmt GSL::gsl hdf5::hdf5 OpenMP::OpenMP_CXX)
+  PRIVATE layerscope_warnings fmt::fmt GSL::gsl hdf5::hdf5 PkgConfig::TOMLPP ZLIB::ZLIB spdlog::spdlog
+          OpenMP::OpenMP_CXX)

@@ -5,7 +5,6 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config git ca-certificates
-  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
   libfftw3-dev libhdf5-dev hdf5-tools libeigen3-dev libgsl-dev libxrl-dev
   libtiff-dev libcli11-dev libtomlplusplus-dev libfmt-dev libspdlog-dev
   nettle-dev nlohmann-json3-dev googletest libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev

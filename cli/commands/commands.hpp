@@ -9,5 +9,6 @@ void add_psd(CLI::App& app);
 void add_washboard(CLI::App& app);
 void add_demo(CLI::App& app);
 void add_xray(CLI::App& app);
+void add_dem(CLI::App& app);
 
 }  // namespace layerscope::cli

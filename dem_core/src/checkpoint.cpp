@@ -98,8 +98,8 @@ std::vector<ContactHistory> unpack(const std::vector<double>& v) {
 
 }  // namespace
 
-void Simulation::save_checkpoint(const std::string& path, const std::string& config,
-                                 bool force) const {
+void Simulation::save_checkpoint(const std::string& path, const std::string& config, bool force,
+                                 const CheckpointExtra& extra) const {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   write_atomically(path, force, [&](const fs::path& tmp) {
     Id f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
@@ -141,6 +141,13 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     }
     if (roller_) put_d(wg.id, "roller_history", pack(roller_history_), 8);
     if (blade_) put_d(wg.id, "blade_history", pack(blade_history_), 8);
+    Id sg{H5Gcreate2(f.id, "scenario", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
+    for (const auto& [k, v] : extra.numbers)
+      attr_d(sg.id, k.c_str(), v);
+    for (const auto& [k, v] : extra.texts)
+      attr_s(sg.id, k.c_str(), v);
+    for (const auto& [k, v] : extra.arrays)
+      put_d(sg.id, k.c_str(), v);
   });
 }
 
@@ -186,19 +193,7 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   for (std::size_t k = 0; k < np; ++k)
     sim.pairs_[k] = {ij[2 * k], ij[2 * k + 1], h[k]};
   sim.contrib_.assign(np, {});
-  // CSR as build_neighbours makes it.
-  sim.csr_start_.assign(n + 1, 0);
-  for (const auto& pc : sim.pairs_)
-    ++sim.csr_start_[pc.i + 1], ++sim.csr_start_[pc.j + 1];
-  for (std::size_t i = 0; i < n; ++i)
-    sim.csr_start_[i + 1] += sim.csr_start_[i];
-  sim.csr_pair_.assign(sim.csr_start_[n], 0);
-  sim.csr_is_i_.assign(sim.csr_start_[n], 0);
-  std::vector<std::uint32_t> fill(sim.csr_start_.begin(), sim.csr_start_.end() - 1);
-  for (std::uint32_t k = 0; k < np; ++k) {
-    sim.csr_pair_[fill[sim.pairs_[k].i]] = k, sim.csr_is_i_[fill[sim.pairs_[k].i]++] = 1;
-    sim.csr_pair_[fill[sim.pairs_[k].j]] = k, sim.csr_is_i_[fill[sim.pairs_[k].j]++] = 0;
-  }
+  sim.build_csr();
   Id wg{H5Gopen2(f.id, "walls", H5P_DEFAULT), H5Gclose};
   std::vector<double> poses;
   get(wg.id, "points", H5T_NATIVE_DOUBLE, poses, sim.walls_.size(), 3, path);
@@ -224,6 +219,68 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   sim.builds_ = static_cast<std::size_t>(attr_d(f.id, "neighbour_builds", path));
   sim.forces_valid_ = true;  // forces of the saved state were restored with the particles
   return sim;
+}
+
+namespace {
+herr_t collect_attr(hid_t loc, const char* name, const H5A_info_t*, void* data) {
+  auto* out = static_cast<CheckpointExtra*>(data);
+  Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
+  Id t{H5Aget_type(a.id), H5Tclose};
+  if (H5Tget_class(t.id) == H5T_STRING) {
+    char* p = nullptr;
+    Id mt{H5Tcopy(H5T_C_S1), H5Tclose};
+    H5Tset_size(mt.id, H5T_VARIABLE);
+    H5Tset_cset(mt.id, H5T_CSET_UTF8);
+    if (H5Aread(a.id, mt.id, &p) >= 0 && p) {
+      out->texts[name] = p;
+      H5free_memory(p);
+    }
+  } else {
+    double v = 0;
+    if (H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) >= 0) out->numbers[name] = v;
+  }
+  return 0;
+}
+herr_t collect_dataset(hid_t loc, const char* name, const H5L_info_t*, void* data) {
+  auto* out = static_cast<CheckpointExtra*>(data);
+  std::vector<double> v;
+  get(loc, name, H5T_NATIVE_DOUBLE, v, length(loc, name), 1, "checkpoint");
+  out->arrays[name] = std::move(v);
+  return 0;
+}
+}  // namespace
+
+CheckpointExtra Simulation::read_checkpoint_extra(const std::string& path) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  if (H5Fis_hdf5(path.c_str()) <= 0)
+    throw InputError(fmt::format("{}: not an HDF5 checkpoint", path));
+  Id f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  CheckpointExtra out;
+  Id g{H5Gopen2(f.id, "scenario", H5P_DEFAULT), H5Gclose};
+  if (g.id < 0) return out;
+  hsize_t idx = 0;
+  H5Aiterate2(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_attr, &out);
+  idx = 0;
+  H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_dataset, &out);
+  return out;
+}
+
+std::string Simulation::read_checkpoint_config(const std::string& path) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  if (H5Fis_hdf5(path.c_str()) <= 0)
+    throw InputError(fmt::format("{}: not an HDF5 checkpoint", path));
+  Id f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  Id a{H5Aopen(f.id, "config", H5P_DEFAULT), H5Aclose};
+  if (a.id < 0) throw InputError(fmt::format("{}: checkpoint has no config", path));
+  Id mt{H5Tcopy(H5T_C_S1), H5Tclose};
+  H5Tset_size(mt.id, H5T_VARIABLE);
+  H5Tset_cset(mt.id, H5T_CSET_UTF8);
+  char* p = nullptr;
+  if (H5Aread(a.id, mt.id, &p) < 0 || !p)
+    throw InputError(fmt::format("{}: checkpoint config unreadable", path));
+  std::string s = p;
+  H5free_memory(p);
+  return s;
 }
 
 }  // namespace layerscope::dem

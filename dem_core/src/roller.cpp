@@ -13,13 +13,16 @@ namespace layerscope::dem {
 Vec3 Roller::velocity_at(const Vec3& p, double t) const {
   const Vec3 c = centre(t);
   const Vec3 d{p.x - c.x, 0.0, p.z - c.z};
-  return Vec3{traverse_m_s, 0.0, 0.0} + cross(Vec3{0.0, omega_rad_s, 0.0}, d);
+  return Vec3{translation_m_s(t), 0.0, 0.0} + cross(Vec3{0.0, omega_at(t), 0.0}, d);
 }
 
 void Roller::validate() const {
   if (!(radius_m > 0))
     throw ConfigError(fmt::format("roller.radius_m = {}; expected > 0", radius_m));
   if (facets < 3) throw ConfigError(fmt::format("roller.facets = {}; expected >= 3", facets));
+  if (std::isfinite(stop_x_m) && traverse_m_s != 0 && (stop_x_m - centre_x0_m) / traverse_m_s < 0)
+    throw ConfigError(
+        fmt::format("roller: stop x {} m lies behind the start {} m", stop_x_m, centre_x0_m));
 }
 
 std::vector<RollerContact> roller_contacts(const Roller& ro, const Vec3& x, double r, double range,

@@ -167,7 +167,14 @@ void Simulation::build_neighbours() {
   }
   pairs_ = std::move(pairs);
   contrib_.assign(pairs_.size(), {});
+  build_csr();
+  x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
+  ++builds_;
+}
+
+void Simulation::build_csr() {
   // CSR of pair memberships per particle, in pair order.
+  const std::size_t n = p_.size();
   csr_start_.assign(n + 1, 0);
   for (const auto& pc : pairs_)
     ++csr_start_[pc.i + 1], ++csr_start_[pc.j + 1];
@@ -180,8 +187,53 @@ void Simulation::build_neighbours() {
     csr_pair_[fill[pairs_[k].i]] = k, csr_is_i_[fill[pairs_[k].i]++] = 1;
     csr_pair_[fill[pairs_[k].j]] = k, csr_is_i_[fill[pairs_[k].j]++] = 0;
   }
-  x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
-  ++builds_;
+}
+
+bool Simulation::remove_wall(const std::string& name) {
+  for (std::size_t w = 0; w < walls_.size(); ++w) {
+    if (walls_[w].name == name) {
+      walls_.erase(walls_.begin() + static_cast<std::ptrdiff_t>(w));
+      wall_history_.erase(wall_history_.begin() + static_cast<std::ptrdiff_t>(w));
+      return true;
+    }
+  }
+  return false;
+}
+
+std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) {
+  const std::size_t n = p_.size();
+  if (keep.size() != n)
+    throw ConfigError("remove_particles: mask size differs from particle count");
+  std::vector<std::uint32_t> new_index(n, UINT32_MAX);
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (keep[i]) new_index[i] = static_cast<std::uint32_t>(m++);
+  if (m == n) return 0;
+  if (m == 0) throw AnalysisError("every particle has left the domain");
+  auto squeeze = [&](auto& v) {
+    if (v.size() != n) return;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < n; ++i)
+      if (keep[i]) v[k++] = v[i];
+    v.resize(m);
+  };
+  p_.compact(keep);
+  for (auto& h : wall_history_)
+    squeeze(h);
+  squeeze(roller_history_), squeeze(roller_f_), squeeze(roller_t_), squeeze(blade_history_);
+  squeeze(x0_), squeeze(y0_), squeeze(z0_);
+  // The index map is monotonic, so the (i, j) order of the pair list is preserved.
+  std::size_t k = 0;
+  for (std::size_t q = 0; q < pairs_.size(); ++q) {
+    const auto& pc = pairs_[q];
+    if (!keep[pc.i] || !keep[pc.j]) continue;
+    pairs_[k] = {new_index[pc.i], new_index[pc.j], pc.history};
+    contrib_[k] = contrib_[q];
+    ++k;
+  }
+  pairs_.resize(k), contrib_.resize(k);
+  build_csr();
+  return n - m;
 }
 
 namespace {
@@ -278,7 +330,7 @@ void Simulation::compute_forces() {
         h = {};
       } else {
         ContactGeometry g{bc->n, bc->gap, p_.radius[i], 0.0, p_.mass[i], true};
-        ContactKinematics kin{p_.velocity(i), p_.omega(i), blade_->velocity(), {}};
+        ContactKinematics kin{p_.velocity(i), p_.omega(i), blade_->velocity(force_time_), {}};
         const auto c = law_.compute(g, kin, h, dt_);
         f += c.force_i, t += c.torque_i;
       }

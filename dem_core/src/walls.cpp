@@ -20,7 +20,7 @@ void Blade::validate() const {
 
 std::optional<Blade::Contact> Blade::contact(const Vec3& x, double r, double t) const {
   (void)r;
-  const double dx = traverse_m_s * t;
+  const double dx = shift(t);
   const double x0 = x_min_m + edge_radius_m + dx, x1 = x_max_m - edge_radius_m + dx;
   const double z0 = z_min_m + edge_radius_m, z1 = z_max_m - edge_radius_m;
   const Vec3 q{std::clamp(x.x, x0, x1), x.y, std::clamp(x.z, z0, z1)};  // on the inner box

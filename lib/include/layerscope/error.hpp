@@ -27,4 +27,10 @@ struct OutputError : Error {
   using Error::Error;
 };
 
+/// A long run stopped on request (signal, step or wall-time limit) after writing a checkpoint;
+/// `--resume` continues it.
+struct Interrupted : Error {
+  using Error::Error;
+};
+
 }  // namespace layerscope

@@ -5,6 +5,9 @@
 /// lowest point moves in +x relative to the centre). The wall velocity at a contact point is the
 /// rigid-body v_T e_x + Ω × (p − c) (equal to 4C's interpolation of nodal velocities, since the
 /// rigid field is linear on each facet).
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <vector>
 
 #include "layerscope/dem/vec.hpp"
@@ -18,9 +21,22 @@ struct Roller {
   double traverse_m_s = 0.05;
   double omega_rad_s = 0;  ///< about +y
   double phase_rad = 0;    ///< rotation angle at t = 0
+  /// The traverse ends when the centre reaches this x: the roller is then parked there (no
+  /// translation, no rotation); infinite: never.
+  double stop_x_m = std::numeric_limits<double>::infinity();
 
-  Vec3 centre(double t) const { return {centre_x0_m + traverse_m_s * t, 0.0, centre_z_m}; }
-  double angle(double t) const { return phase_rad + omega_rad_s * t; }
+  /// Time at which the traverse ends (infinite if never).
+  double stop_time_s() const {
+    if (!(traverse_m_s != 0) || !std::isfinite(stop_x_m))
+      return std::numeric_limits<double>::infinity();
+    return std::max(0.0, (stop_x_m - centre_x0_m) / traverse_m_s);
+  }
+  Vec3 centre(double t) const {
+    return {centre_x0_m + traverse_m_s * std::min(t, stop_time_s()), 0.0, centre_z_m};
+  }
+  double translation_m_s(double t) const { return t < stop_time_s() ? traverse_m_s : 0.0; }
+  double angle(double t) const { return phase_rad + omega_rad_s * std::min(t, stop_time_s()); }
+  double omega_at(double t) const { return t < stop_time_s() ? omega_rad_s : 0.0; }
   /// Velocity of the rigid roller at point p (y ignored).
   Vec3 velocity_at(const Vec3& p, double t) const;
   void validate() const;

@@ -7,6 +7,7 @@
 /// order (no atomics), so results are bit-identical for any thread count.
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -36,6 +37,14 @@ struct SimulationSettings {
   double overlap_limit_fraction = 0.5;  ///< guard: stop when overlap > fraction · min radius
 };
 
+/// Extra named state a driver (e.g. the spreading scenario) stores in a checkpoint beside the
+/// simulation: numbers as attributes and arrays as datasets under /scenario.
+struct CheckpointExtra {
+  std::map<std::string, double> numbers;
+  std::map<std::string, std::vector<double>> arrays;
+  std::map<std::string, std::string> texts;
+};
+
 struct PairContact {
   std::uint32_t i = 0, j = 0;  ///< particle indices (i < j)
   ContactHistory history;
@@ -59,6 +68,13 @@ class Simulation {
   const ContactHistory& roller_history(std::size_t particle) const {
     return roller_history_[particle];
   }
+  /// Removes a plane wall by name (e.g. a settling wall); false if there is none by that name.
+  bool remove_wall(const std::string& name);
+  /// Removes the particles with keep[i] == 0 between steps (lost particles). Pair histories,
+  /// wall and roller histories and neighbour lists of the others are kept, so the run goes on
+  /// exactly as it would have; returns the number removed.
+  std::size_t remove_particles(const std::vector<std::uint8_t>& keep);
+  const std::vector<PlaneWall>& walls() const { return walls_; }
   void step();
   void run(std::size_t steps);
 
@@ -87,7 +103,11 @@ class Simulation {
   /// Writes the whole dynamic state (particles with forces, pair list with histories, wall and
   /// roller histories, wall poses, neighbour reference positions, time, step) to HDF5, atomically.
   /// `config` (the resolved configuration text) is stored as an attribute.
-  void save_checkpoint(const std::string& path, const std::string& config, bool force) const;
+  void save_checkpoint(const std::string& path, const std::string& config, bool force,
+                       const CheckpointExtra& extra = {}) const;
+  /// The driver state stored by save_checkpoint, and the config text.
+  static CheckpointExtra read_checkpoint_extra(const std::string& path);
+  static std::string read_checkpoint_config(const std::string& path);
   /// Rebuilds a simulation from a checkpoint written by save_checkpoint with the same law,
   /// domain, settings and walls (walls are added by the caller before `resume`... see .cpp).
   /// Continuing it gives results bit-identical to the uninterrupted run.
@@ -99,6 +119,7 @@ class Simulation {
 
  private:
   void build_neighbours();
+  void build_csr();
   bool skin_exceeded() const;
 
   Particles p_;

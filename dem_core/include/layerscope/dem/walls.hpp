@@ -3,6 +3,8 @@
 /// edges (the Minkowski sum of an inner box and a cylinder of radius edge_radius_m, so 0 gives a
 /// sharp box and a thin box with a large radius gives a rounded-edge blade). Prescribed
 /// translation; no rotation. Contact: closest point of the rounded box to the sphere centre.
+#include <algorithm>
+#include <limits>
 #include <optional>
 
 #include "layerscope/dem/vec.hpp"
@@ -13,7 +15,10 @@ struct Blade {
   double x_min_m = 0, x_max_m = 0.2e-3;  ///< outer extent at t = 0 (including the rounding)
   double z_min_m = 100e-6, z_max_m = 5e-3;
   double edge_radius_m = 0;
-  double traverse_m_s = 0.05;  ///< along +x
+  double traverse_m_s = 0.05;                                     ///< along +x
+  double stop_shift_m = std::numeric_limits<double>::infinity();  ///< traverse ends after this
+
+  double shift(double t) const { return std::min(traverse_m_s * t, stop_shift_m); }
 
   void validate() const;
   /// Closest surface point to x, the unit normal from x to it and the gap (< 0: overlap), at time
@@ -23,7 +28,9 @@ struct Blade {
     double gap = 0;
   };
   std::optional<Contact> contact(const Vec3& x, double r, double t) const;
-  Vec3 velocity() const { return {traverse_m_s, 0, 0}; }
+  Vec3 velocity(double t) const {
+    return {traverse_m_s * t < stop_shift_m ? traverse_m_s : 0.0, 0, 0};
+  }
 };
 
 }  // namespace layerscope::dem

@@ -1,0 +1,56 @@
+#pragma once
+/// Readers of particle positions from other DEM codes and from our own files, for ray casting:
+/// - LAMMPS / LIGGGHTS text dumps ("ITEM:" headers; columns from the ATOMS header in any order;
+///   x|xu|xs, y.., z..; radius or diameter; keyed by atom id; several snapshots per file; a file
+///   series; gzip-compressed files are read transparently through zlib);
+/// - CSV of x, y, z, r (header optional; r may be named radius, or diameter/d);
+/// - layerscope HDF5 particle state (/particles/{x,y,z,radius} in m: spread outputs, settled
+///   heaps, checkpoints).
+/// Errors name the file and line (InputError).
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "layerscope/dem/depth.hpp"
+
+namespace layerscope::dem {
+
+struct ParticleSnapshot {
+  SphereSet spheres;  ///< metres, sorted by id when ids are known
+  std::vector<std::int64_t> id;
+  bool has_box = false;
+  std::array<double, 3> box_lo{}, box_hi{};  ///< metres
+  std::array<bool, 3> periodic{};            ///< from the dump's boundary flags ("pp")
+  std::optional<long long> timestep;
+  std::optional<double> time_s;
+  std::string source;                               ///< "file (timestep N)"
+  std::string units;                                ///< length unit used ("si", "micro", "mm" ...)
+  std::string format;                               ///< "lammps", "csv" or "layerscope-h5"
+  std::optional<double> nominal_period_y_m;         ///< layerscope files: the simulation's period
+  std::optional<std::array<double, 2>> window_x_m;  ///< layerscope files: the analysis window
+};
+
+/// Metres per unit for a length-unit name: m|si, cm|cgs, mm, um|µm|micro, nm|nano,
+/// angstrom|real|metal. ConfigError for anything else.
+double length_unit_m(const std::string& name);
+
+/// Reads the snapshot with `timestep` (or, when empty, the largest timestep found) from one or
+/// more LAMMPS/LIGGGHTS text dump files. Lengths are converted with the dump's "ITEM: UNITS"
+/// when present; `units` must then agree with it, and is required when the dump has none.
+ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
+                                  std::optional<long long> timestep,
+                                  const std::optional<std::string>& units);
+
+ParticleSnapshot read_particle_csv(const std::string& file, const std::string& units);
+
+ParticleSnapshot read_particle_h5(const std::string& file);
+
+/// Picks the reader by content: HDF5 signature → layerscope HDF5; a first line starting with
+/// "ITEM:" (after gunzip) → LAMMPS; otherwise CSV (which needs `units`).
+ParticleSnapshot read_particles(const std::vector<std::string>& files,
+                                std::optional<long long> timestep,
+                                const std::optional<std::string>& units);
+
+}  // namespace layerscope::dem

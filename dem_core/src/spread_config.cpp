@@ -1,0 +1,302 @@
+// Spreading configuration: presets, TOML reading, resolved TOML text.
+#include <fmt/format.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "layerscope/config_reader.hpp"
+#include "layerscope/dem/spread.hpp"
+#include "layerscope/error.hpp"
+
+namespace layerscope::dem {
+
+namespace {
+constexpr double kUm = 1e-6, kMm = 1e-3;
+
+void need(bool ok, const std::string& key, double v, const char* expected) {
+  if (!ok)
+    throw ConfigError(fmt::format("spread config: '{}' = {}; expected {}", key, v, expected));
+}
+
+std::string material_key(const std::string& m) {
+  if (m == "Ti-6Al-4V" || m == "ti64" || m == "Ti64") return "Ti-6Al-4V";
+  if (m == "Al-10Si-Mg" || m == "alsimg" || m == "AlSi10Mg") return "Al-10Si-Mg";
+  return {};
+}
+}  // namespace
+
+SpreadConfig spread_preset(const std::string& name) {
+  SpreadConfig c;
+  c.preset = name;
+  if (name == "seed") return c;  // the struct defaults are the seed paper's case (Table S1)
+  if (name == "quick") {
+    // A few thousand particles on a short, narrow bed at 50 mm/s: about a minute on two cores.
+    c.count = 3000;
+    c.bed_length_m = 2.0 * kMm;
+    c.width_m = 0.25 * kMm;
+    c.heap_length_m = 1.0 * kMm;
+    c.window_m = 1.0 * kMm;
+    c.dt_fraction = 1.0;
+    c.settle_max_time_s = 0.1;
+    c.rest_max_time_s = 0.02;
+    c.layer_name = "dem_quick";
+    return c;
+  }
+  throw ConfigError(fmt::format("unknown spread preset '{}'; expected seed or quick", name));
+}
+
+void SpreadConfig::resolve() {
+  const std::string m = material_key(material);
+  if (!m.empty()) material = m;
+  need(density_kg_m3 > 0, "material.density_kg_m3", density_kg_m3, "> 0");
+  need(surface_energy_mj_m2 >= 0, "material.surface_energy_mj_m2", surface_energy_mj_m2, "≥ 0");
+  if (surface_energy_mj_m2 > 0) {
+    AdhesionVdWDMT a = std::holds_alternative<AdhesionVdWDMT>(law.adhesion)
+                           ? std::get<AdhesionVdWDMT>(law.adhesion)
+                           : AdhesionVdWDMT{};
+    a.surface_energy_j_m2 = surface_energy_mj_m2 * 1e-3;
+    law.adhesion = a;
+  } else {
+    law.adhesion = std::monostate{};
+  }
+  law.validate();
+  radii.validate();
+  need(count >= 1 || dose_layers > 0, "particles.count", static_cast<double>(count), "≥ 1");
+  need(dose_layers >= 0, "particles.dose_layers", dose_layers, "≥ 0");
+  need(dose_packing_fraction > 0 && dose_packing_fraction <= 0.74,
+       "particles.dose_packing_fraction", dose_packing_fraction, "in (0, 0.74]");
+  need(bed_length_m > 0, "geometry.bed_length_mm", bed_length_m / kMm, "> 0");
+  need(width_m > 0, "geometry.width_mm", width_m / kMm, "> 0");
+  need(gap_m > 0, "geometry.gap_um", gap_m / kUm, "> 0");
+  need(heap_length_m > 4 * radii.max_m && heap_length_m < bed_length_m, "geometry.heap_length_mm",
+       heap_length_m / kMm, "longer than 4 R_max, shorter than the bed");
+  if (spreader != "roller" && spreader != "blade") {
+    throw ConfigError(
+        fmt::format("spread config: 'spreader.kind' = '{}'; expected roller or blade", spreader));
+  }
+  need(traverse_m_s > 0, "spreader.traverse_mm_s", traverse_m_s * 1e3, "> 0");
+  need(roller_diameter_m > 4 * gap_m, "spreader.diameter_mm", roller_diameter_m / kMm,
+       "larger than four gaps");
+  need(facets >= 8, "spreader.facets", facets, "≥ 8");
+  need(rpm >= 0, "spreader.rpm", rpm, "≥ 0 (the sense is spreader.rotation)");
+  need(blade_thickness_m > 2 * blade_edge_radius_m, "spreader.blade_thickness_um",
+       blade_thickness_m / kUm, "more than twice the edge radius");
+  need(blade_edge_radius_m >= 0, "spreader.blade_edge_radius_um", blade_edge_radius_m / kUm, "≥ 0");
+  need(blade_height_m > 2 * blade_edge_radius_m, "spreader.blade_height_mm", blade_height_m / kMm,
+       "more than twice the edge radius");
+  need(settle_rms_speed_m_s > 0, "settle.rms_speed_mm_s", settle_rms_speed_m_s * 1e3, "> 0");
+  need(settle_max_time_s > settle_min_time_s && settle_min_time_s >= 0, "settle.max_time_ms",
+       settle_max_time_s * 1e3, "> settle.min_time_ms ≥ 0");
+  need(dt_s >= 0, "run.dt_us", dt_s / kUm, "≥ 0 (0: from the critical step)");
+  need(dt_fraction > 0 && dt_fraction <= 1, "run.dt_fraction", dt_fraction, "in (0, 1]");
+  need(skin_m > 0, "run.skin_um", skin_m / kUm, "> 0");
+  need(overlap_limit_fraction > 0 && overlap_limit_fraction <= 2, "run.overlap_limit_fraction",
+       overlap_limit_fraction, "in (0, 2]");
+  need(rest_rms_speed_m_s > 0, "run.rest_rms_speed_mm_s", rest_rms_speed_m_s * 1e3, "> 0");
+  need(rest_max_time_s > 0, "run.rest_max_time_ms", rest_max_time_s * 1e3, "> 0");
+  need(pixel_m > 0, "output.pixel_um", pixel_m / kUm, "> 0");
+  need(subsample >= 1 && subsample <= 64, "output.subsample", subsample, "in 1..64");
+  need(window_m >= 4 * pixel_m && window_m <= bed_length_m, "output.window_mm", window_m / kMm,
+       "at least 4 pixels and at most the bed length");
+  need(force_sample_s > 0, "output.force_sample_us", force_sample_s / kUm, "> 0");
+  need(snapshot_interval_s >= 0, "output.snapshot_interval_ms", snapshot_interval_s * 1e3, "≥ 0");
+  need(checkpoint_minutes > 0, "output.checkpoint_minutes", checkpoint_minutes, "> 0");
+  if (layer_name.empty() || layer_name.find('/') != std::string::npos) {
+    throw ConfigError(
+        fmt::format("spread config: 'output.layer_name' = '{}' is not a valid name", layer_name));
+  }
+  if (particle_count() == 0) throw ConfigError("spread config: the dose holds no particle");
+}
+
+std::size_t SpreadConfig::particle_count() const {
+  if (!(dose_layers > 0)) return count;
+  // Bulk dose V = k · L_bed · w · h0 at packing φ: N = φ V / <V_particle>, <V> from 20 000 draws.
+  const auto r = radii.sample(20000, seed);
+  double v = 0;
+  for (double x : r)
+    v += 4.0 / 3.0 * std::numbers::pi * x * x * x;
+  v /= static_cast<double>(r.size());
+  return static_cast<std::size_t>(
+      std::llround(dose_packing_fraction * dose_layers * bed_length_m * width_m * gap_m / v));
+}
+
+double SpreadConfig::time_step_s() const {
+  if (dt_s > 0) return dt_s;
+  const double r = radii.min_m;  // both cut-off modes bound R from below
+  const double m_min = density_kg_m3 * 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  return dt_fraction * critical_time_step(law, m_min);
+}
+
+double SpreadConfig::roller_omega_rad_s() const {
+  const double w = rpm * 2.0 * std::numbers::pi / 60.0;
+  return counter_rotation ? -w : w;
+}
+
+SpreadConfig parse_spread_config(const std::string& text, const std::string& file,
+                                 const std::optional<std::string>& preset_override) {
+  const toml::table root = parse_toml(text, file);
+  ConfigReader r(root, file);
+  const auto file_preset = r.get<std::string>("preset");
+  SpreadConfig c = spread_preset(preset_override ? *preset_override : file_preset.value_or("seed"));
+  c.source_file = file;
+  c.seed = static_cast<std::uint64_t>(r.get_or<double>("seed", static_cast<double>(c.seed)));
+  if (auto s = r.get<std::string>("material.preset")) {
+    const std::string m = material_key(*s);
+    if (m.empty()) {
+      throw ConfigError(
+          fmt::format("{}: 'material.preset' = '{}'; expected Ti-6Al-4V or Al-10Si-Mg", file, *s));
+    }
+    c.material = m;
+    c.density_kg_m3 = m == "Ti-6Al-4V" ? 4430.0 : 2670.0;  // Table S1
+  }
+  c.material = r.get_or("material.name", c.material);
+  c.density_kg_m3 = r.get_or("material.density_kg_m3", c.density_kg_m3);
+  c.surface_energy_mj_m2 = r.get_or("material.surface_energy_mj_m2", c.surface_energy_mj_m2);
+  auto& n = c.law.normal;
+  n.stiffness_n_m = r.get_or("contact.stiffness_n_m", n.stiffness_n_m);
+  n.restitution = r.get_or("contact.restitution", n.restitution);
+  n.tension_cutoff = r.get_or("contact.tension_cutoff", n.tension_cutoff);
+  c.law.tangential.poisson_ratio =
+      r.get_or("contact.poisson_ratio", c.law.tangential.poisson_ratio);
+  c.law.tangential.friction = r.get_or("contact.friction", c.law.tangential.friction);
+  const std::string rolling = r.get_or<std::string>("contact.rolling_model", "coulomb");
+  const double mu_r = r.get_or("contact.rolling_friction", 0.07);
+  if (rolling == "coulomb") {
+    c.law.rolling = RollingCoulomb{mu_r};
+  } else if (rolling == "viscous") {
+    RollingViscous v;
+    v.friction = mu_r;
+    v.young_modulus_pa = r.get_or("contact.young_modulus_pa", v.young_modulus_pa);
+    v.max_velocity_m_s = r.get_or("contact.max_velocity_m_s", v.max_velocity_m_s);
+    c.law.rolling = v;
+  } else if (rolling == "none") {
+    c.law.rolling = std::monostate{};
+  } else {
+    throw ConfigError(fmt::format(
+        "{}: 'contact.rolling_model' = '{}'; expected coulomb, viscous or none", file, rolling));
+  }
+  AdhesionVdWDMT a;
+  a.hamaker_j = r.get_or("contact.hamaker_j", a.hamaker_j);
+  a.cutoff_m = r.get_or("contact.adhesion_cutoff_um", a.cutoff_m / kUm) * kUm;
+  a.shifted = r.get_or("contact.vdw_shifted", a.shifted);
+  c.law.adhesion = a;
+  auto& d = c.radii;
+  d.median_m = r.get_or("particles.median_radius_um", d.median_m / kUm) * kUm;
+  d.sigma = r.get_or("particles.sigma", d.sigma);
+  d.min_m = r.get_or("particles.min_radius_um", d.min_m / kUm) * kUm;
+  d.max_m = r.get_or("particles.max_radius_um", d.max_m / kUm) * kUm;
+  const std::string mode = r.get_or<std::string>("particles.cutoff_mode", "clamp");
+  if (mode != "clamp" && mode != "truncate") {
+    throw ConfigError(
+        fmt::format("{}: 'particles.cutoff_mode' = '{}'; expected clamp or truncate", file, mode));
+  }
+  d.mode = mode == "clamp" ? CutoffMode::clamp : CutoffMode::truncate;
+  if (auto v = r.get<int>("particles.count")) {
+    if (*v < 1)
+      throw ConfigError(fmt::format("{}: 'particles.count' = {}; expected ≥ 1", file, *v));
+    c.count = static_cast<std::size_t>(*v);
+  }
+  c.dose_layers = r.get_or("particles.dose_layers", c.dose_layers);
+  c.dose_packing_fraction = r.get_or("particles.dose_packing_fraction", c.dose_packing_fraction);
+  c.bed_length_m = r.get_or("geometry.bed_length_mm", c.bed_length_m / kMm) * kMm;
+  c.width_m = r.get_or("geometry.width_mm", c.width_m / kMm) * kMm;
+  c.gap_m = r.get_or("geometry.gap_um", c.gap_m / kUm) * kUm;
+  c.heap_length_m = r.get_or("geometry.heap_length_mm", c.heap_length_m / kMm) * kMm;
+  c.spreader = r.get_or("spreader.kind", c.spreader);
+  c.traverse_m_s = r.get_or("spreader.traverse_mm_s", c.traverse_m_s * 1e3) * 1e-3;
+  c.roller_diameter_m = r.get_or("spreader.diameter_mm", c.roller_diameter_m / kMm) * kMm;
+  c.facets = r.get_or("spreader.facets", c.facets);
+  c.rpm = r.get_or("spreader.rpm", c.rpm);
+  const std::string rot = r.get_or<std::string>("spreader.rotation", "counter");
+  if (rot != "counter" && rot != "forward") {
+    throw ConfigError(
+        fmt::format("{}: 'spreader.rotation' = '{}'; expected counter or forward", file, rot));
+  }
+  c.counter_rotation = rot == "counter";
+  c.blade_thickness_m = r.get_or("spreader.blade_thickness_um", c.blade_thickness_m / kUm) * kUm;
+  c.blade_edge_radius_m =
+      r.get_or("spreader.blade_edge_radius_um", c.blade_edge_radius_m / kUm) * kUm;
+  c.blade_height_m = r.get_or("spreader.blade_height_mm", c.blade_height_m / kMm) * kMm;
+  c.settle_rms_speed_m_s = r.get_or("settle.rms_speed_mm_s", c.settle_rms_speed_m_s * 1e3) * 1e-3;
+  c.settle_min_time_s = r.get_or("settle.min_time_ms", c.settle_min_time_s * 1e3) * 1e-3;
+  c.settle_max_time_s = r.get_or("settle.max_time_ms", c.settle_max_time_s * 1e3) * 1e-3;
+  c.dt_s = r.get_or("run.dt_us", c.dt_s / kUm) * kUm;
+  c.dt_fraction = r.get_or("run.dt_fraction", c.dt_fraction);
+  c.skin_m = r.get_or("run.skin_um", c.skin_m / kUm) * kUm;
+  c.overlap_limit_fraction = r.get_or("run.overlap_limit_fraction", c.overlap_limit_fraction);
+  c.rest_rms_speed_m_s = r.get_or("run.rest_rms_speed_mm_s", c.rest_rms_speed_m_s * 1e3) * 1e-3;
+  c.rest_max_time_s = r.get_or("run.rest_max_time_ms", c.rest_max_time_s * 1e3) * 1e-3;
+  c.pixel_m = r.get_or("output.pixel_um", c.pixel_m / kUm) * kUm;
+  c.subsample = r.get_or("output.subsample", c.subsample);
+  c.window_m = r.get_or("output.window_mm", c.window_m / kMm) * kMm;
+  c.force_sample_s = r.get_or("output.force_sample_us", c.force_sample_s / kUm) * kUm;
+  c.snapshot_interval_s =
+      r.get_or("output.snapshot_interval_ms", c.snapshot_interval_s * 1e3) * 1e-3;
+  c.checkpoint_minutes = r.get_or("output.checkpoint_minutes", c.checkpoint_minutes);
+  c.layer_name = r.get_or("output.layer_name", c.layer_name);
+  r.check_unknown();
+  return c;
+}
+
+namespace {
+std::string heap_part(const SpreadConfig& c) {
+  const auto* a = std::get_if<AdhesionVdWDMT>(&c.law.adhesion);
+  std::string rolling = "none";
+  double mu_r = 0.07;
+  if (const auto* rc = std::get_if<RollingCoulomb>(&c.law.rolling))
+    rolling = "coulomb", mu_r = rc->friction;
+  if (const auto* rv = std::get_if<RollingViscous>(&c.law.rolling))
+    rolling = "viscous", mu_r = rv->friction;
+  return fmt::format(
+      "seed = {}\n\n[material]\nname = \"{}\"\ndensity_kg_m3 = {}\n\n"
+      "[contact]\nstiffness_n_m = {}\nrestitution = {}\ntension_cutoff = {}\npoisson_ratio = {}\n"
+      "friction = {}\nrolling_model = \"{}\"\nrolling_friction = {}\nhamaker_j = {}\n"
+      "adhesion_cutoff_um = {}\nvdw_shifted = {}\n\n"
+      "[particles]\ncount = {}\ndose_layers = {}\ndose_packing_fraction = {}\n"
+      "median_radius_um = {}\nsigma = {}\nmin_radius_um = {}\nmax_radius_um = {}\n"
+      "cutoff_mode = \"{}\"\n\n"
+      "[geometry]\nbed_length_mm = {}\nwidth_mm = {}\ngap_um = {}\nheap_length_mm = {}\n\n"
+      "[settle]\nrms_speed_mm_s = {}\nmin_time_ms = {}\nmax_time_ms = {}\n",
+      c.seed, c.material, c.density_kg_m3, c.law.normal.stiffness_n_m, c.law.normal.restitution,
+      c.law.normal.tension_cutoff, c.law.tangential.poisson_ratio, c.law.tangential.friction,
+      rolling, mu_r, a ? a->hamaker_j : 4e-19, a ? a->cutoff_m / kUm : 2.5, a ? a->shifted : true,
+      c.count, c.dose_layers, c.dose_packing_fraction, c.radii.median_m / kUm, c.radii.sigma,
+      c.radii.min_m / kUm, c.radii.max_m / kUm,
+      c.radii.mode == CutoffMode::clamp ? "clamp" : "truncate", c.bed_length_m / kMm,
+      c.width_m / kMm, c.gap_m / kUm, c.heap_length_m / kMm, c.settle_rms_speed_m_s * 1e3,
+      c.settle_min_time_s * 1e3, c.settle_max_time_s * 1e3);
+}
+}  // namespace
+
+std::string SpreadConfig::heap_toml() const {
+  return heap_part(*this) +
+         fmt::format("\n[run]\ndt_us = {}\nskin_um = {}\n", time_step_s() / kUm, skin_m / kUm);
+}
+
+std::string SpreadConfig::to_toml() const {
+  std::string s =
+      fmt::format("# layerscope dem spread: resolved configuration\npreset = \"{}\"\n", preset);
+  std::string h = heap_part(*this);
+  // surface energy belongs to [material]
+  const std::string key = "density_kg_m3 = ";
+  const auto at = h.find('\n', h.find(key));
+  h.insert(at + 1, fmt::format("surface_energy_mj_m2 = {}\n", surface_energy_mj_m2));
+  s += h;
+  s += fmt::format(
+      "\n[spreader]\nkind = \"{}\"\ntraverse_mm_s = {}\ndiameter_mm = {}\nfacets = {}\nrpm = {}\n"
+      "rotation = \"{}\"\nblade_thickness_um = {}\nblade_edge_radius_um = {}\n"
+      "blade_height_mm = {}\n\n"
+      "[run]\ndt_us = {}\ndt_fraction = {}\nskin_um = {}\noverlap_limit_fraction = {}\n"
+      "rest_rms_speed_mm_s = {}\n"
+      "rest_max_time_ms = {}\n\n"
+      "[output]\npixel_um = {}\nsubsample = {}\nwindow_mm = {}\nforce_sample_us = {}\n"
+      "snapshot_interval_ms = {}\ncheckpoint_minutes = {}\nlayer_name = \"{}\"\n",
+      spreader, traverse_m_s * 1e3, roller_diameter_m / kMm, facets, rpm,
+      counter_rotation ? "counter" : "forward", blade_thickness_m / kUm, blade_edge_radius_m / kUm,
+      blade_height_m / kMm, time_step_s() / kUm, dt_fraction, skin_m / kUm, overlap_limit_fraction,
+      rest_rms_speed_m_s * 1e3, rest_max_time_s * 1e3, pixel_m / kUm, subsample, window_m / kMm,
+      force_sample_s / kUm, snapshot_interval_s * 1e3, checkpoint_minutes, layer_name);
+  return s;
+}
+
+}  // namespace layerscope::dem
