@@ -25,9 +25,9 @@ target_compile_definitions(layerscope_xray_tests PRIVATE
 gtest_discover_tests(layerscope_xray_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
-add_executable(layerscope_dem_tests dem/test_dem.cpp)
+add_executable(layerscope_dem_tests dem/test_dem.cpp dem/test_depth.cpp)
 target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::core layerscope_warnings
-                      GTest::gtest_main OpenMP::OpenMP_CXX)
+                      GTest::gtest_main OpenMP::OpenMP_CXX ZLIB::ZLIB)
 gtest_discover_tests(layerscope_dem_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
@@ -43,9 +43,15 @@ set(_cli_cases
   washboard_prediction washboard_detection washboard_bad_rpm
   demo_writes_tables demo_refuses_existing
   xray_help xray_curve_matches_python xray_spectrum_csv xray_roundtrip_cli xray_bad_config
-  xray_missing_stack xray_gain_cli)
+  xray_missing_stack xray_gain_cli
+  dem_depth_hand_dump dem_depth_lammps dem_spread_quick_cohesion dem_spread_resume)
 foreach(_case IN LISTS _cli_cases)
   add_test(NAME cli.${_case} COMMAND bash ${_cli} ${_case})
   set_tests_properties(cli.${_case} PROPERTIES ENVIRONMENT
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
+set_tests_properties(cli.dem_depth_lammps PROPERTIES SKIP_RETURN_CODE 77)
+# The DEM runs use both cores (OpenMP); two at once would oversubscribe them, so ctest -j2 runs
+# each of these alone.
+set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_spread_resume cli.demo_writes_tables
+                     PROPERTIES TIMEOUT 900 PROCESSORS 2)

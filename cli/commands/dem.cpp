@@ -11,6 +11,7 @@
 
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
+#include "commands/dem_run.hpp"
 #include "commands/tables.hpp"
 #include "layerscope/dem/depth.hpp"
 #include "layerscope/dem/dump.hpp"
@@ -114,6 +115,29 @@ class DemProgress {
   std::chrono::steady_clock::time_point last_{}, phase_start_{};
 };
 
+}  // namespace
+
+dem::SpreadResult run_spread_with_progress(const dem::SpreadConfig& c,
+                                           const dem::SpreadOptions& so) {
+  g_stop = 0;
+  auto old_int = std::signal(SIGINT, on_signal);
+  auto old_term = std::signal(SIGTERM, on_signal);
+  dem::SpreadCallbacks cb;
+  DemProgress bar;
+  cb.progress = [&](const dem::SpreadProgress& p) { bar(p); };
+  cb.stop_requested = [] { return g_stop != 0; };
+  try {
+    auto r = dem::run_spread(c, so, cb);
+    std::signal(SIGINT, old_int), std::signal(SIGTERM, old_term);
+    return r;
+  } catch (...) {
+    std::signal(SIGINT, old_int), std::signal(SIGTERM, old_term);
+    throw;
+  }
+}
+
+namespace {
+
 void run_spread_cmd(const SpreadCli& o) {
   const dem::SpreadConfig c = resolve_config(o);
   if (o.print_config) {
@@ -132,21 +156,7 @@ void run_spread_cmd(const SpreadCli& o) {
   so.stop_after_steps = o.stop_after_steps;
   so.walltime_minutes = o.walltime_minutes;
   so.provenance["command_line"] = command_line();
-  g_stop = 0;
-  auto old_int = std::signal(SIGINT, on_signal);
-  auto old_term = std::signal(SIGTERM, on_signal);
-  dem::SpreadCallbacks cb;
-  DemProgress bar;
-  cb.progress = [&](const dem::SpreadProgress& p) { bar(p); };
-  cb.stop_requested = [] { return g_stop != 0; };
-  dem::SpreadResult r;
-  try {
-    r = dem::run_spread(c, so, cb);
-  } catch (...) {
-    std::signal(SIGINT, old_int), std::signal(SIGTERM, old_term);
-    throw;
-  }
-  std::signal(SIGINT, old_int), std::signal(SIGTERM, old_term);
+  const dem::SpreadResult r = run_spread_with_progress(c, so);
   if (!o.tiff.empty()) write_map_tiff(o.tiff, r.layer, o.force);
   SummaryOptions sopt;
   const Summary s = summarize(r.layer, sopt);
@@ -218,18 +228,18 @@ void run_depth_cmd(const DepthCli& o) {
     period = yhi - ylo;
   }
   if (snap.nominal_period_y_m) ylo = 0, yhi = period = *snap.nominal_period_y_m, periodic = true;
-  if (o.periodic == "yes") {
-    periodic = true;
-    if (!(period > 0)) period = yhi - ylo;
-  } else if (o.periodic == "no") {
-    periodic = false;
-  } else if (o.periodic != "auto") {
-    throw ConfigError(fmt::format("--periodic-y {}: expected auto, yes or no", o.periodic));
-  }
   if (!o.y_range_mm.empty()) {
     if (o.y_range_mm.size() != 2 || !(o.y_range_mm[1] > o.y_range_mm[0]))
       throw ConfigError("--y-range-mm: expected two increasing values, e.g. 0,1");
     ylo = o.y_range_mm[0] * 1e-3, yhi = o.y_range_mm[1] * 1e-3;
+  }
+  if (o.periodic == "yes") {
+    periodic = true;
+    if (!(period > 0) || !o.y_range_mm.empty()) period = yhi - ylo;
+  } else if (o.periodic == "no") {
+    periodic = false;
+  } else if (o.periodic != "auto") {
+    throw ConfigError(fmt::format("--periodic-y {}: expected auto, yes or no", o.periodic));
   }
   if (!o.window_x_mm.empty()) {
     if (o.window_x_mm.size() != 2 || !(o.window_x_mm[1] > o.window_x_mm[0]))
@@ -261,12 +271,12 @@ void run_depth_cmd(const DepthCli& o) {
   for (const auto& in : o.inputs)
     prov["input_sha256 " + in] = sha256_file(in);
   prov["window_x_mm"] =
-      fmt::format("{} {}", spec.x0_m * 1e3,
+      fmt::format("{:.9g} {:.9g}", spec.x0_m * 1e3,
                   (spec.x0_m + static_cast<double>(spec.pixels_x()) * spec.pixel_m) * 1e3);
   prov["window_y_mm"] =
-      fmt::format("{} {}", spec.y0_m * 1e3,
+      fmt::format("{:.9g} {:.9g}", spec.y0_m * 1e3,
                   (spec.y0_m + static_cast<double>(spec.pixels_y()) * spec.pixel_m) * 1e3);
-  prov["periodic_y_mm"] = fmt::format("{}", spec.period_y_m * 1e3);
+  prov["periodic_y_mm"] = fmt::format("{:.9g}", spec.period_y_m * 1e3);
   prov["subsample"] = std::to_string(spec.subsample);
   write_layers_h5(o.output, {map}, o.force);
   if (!o.tiff.empty()) write_map_tiff(o.tiff, map, o.force);

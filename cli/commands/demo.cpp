@@ -2,10 +2,12 @@
 //  1. X-ray: synthesises dark/baseline/sample stacks (10/52/52 frames) from the fixture truth map
 //     layer_1 with the Ti-6Al-4V configuration, and inverts them back to an effective-depth map
 //     with its uncertainty (the measured half of the mission, end to end).
-//  2. Metrics of the inverted layer beside the fixture layer set (three synthetic layers):
-//     summary, layer-set CDF band, spectra, washboard predicted vs found.
-// The DEM half (spreading simulations) is not implemented yet and is not pretended.
+//  2. DEM: the quick spreading preset (Ti-6Al-4V, 50 mm/s, 0 rpm) at a low and a high surface
+//     energy (0.02 and 2.56 mJ/m²), sharing one settled heap, ray-cast to effective depth.
+//  3. Metrics of the inverted and simulated layers beside the fixture layer set (three synthetic
+//     layers): summary, layer-set CDF band, spectra, washboard predicted vs found.
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -15,6 +17,7 @@
 
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
+#include "commands/dem_run.hpp"
 #include "commands/tables.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/version.hpp"
@@ -29,7 +32,35 @@ struct DemoOptions {
   std::string fixtures;
   std::string output = "layerscope-demo";
   bool force = false;
+  bool skip_dem = false;
 };
+
+constexpr double kDemLowGamma = 0.02, kDemHighGamma = 2.56;  // mJ/m², the seed's range
+
+struct DemPart {
+  double gamma_mj_m2 = 0;
+  LayerMap map;
+  dem::SpreadResult run;
+};
+
+/// Quick preset at one surface energy; the first call settles and saves the heap, the second
+/// reuses it.
+DemPart run_dem(double gamma, const std::string& name, const fs::path& dir) {
+  dem::SpreadConfig c = dem::parse_spread_config("", "(demo)", std::string("quick"));
+  c.surface_energy_mj_m2 = gamma;
+  c.layer_name = name;
+  c.resolve();
+  dem::SpreadOptions so;
+  so.output = (dir / (name + ".h5")).string();
+  so.heap = (dir / "dem_heap.h5").string();
+  so.provenance["command_line"] = command_line();
+  spdlog::info("demo: quick spreading run at γ = {} mJ/m²", gamma);
+  DemPart d;
+  d.gamma_mj_m2 = gamma;
+  d.run = run_spread_with_progress(c, so);
+  d.map = d.run.layer;
+  return d;
+}
 
 fs::path fixtures_dir(const DemoOptions& o) {
   if (!o.fixtures.empty()) return o.fixtures;
@@ -101,6 +132,11 @@ void run_demo(const DemoOptions& o) {
   try {
     const XrayPart x = run_xray(fixtures, maps[0], tmp / "xray");
     write_layers_h5(tmp / "xray_layer.h5", {x.map}, false);
+    std::vector<DemPart> dems;
+    if (!o.skip_dem) {
+      dems.push_back(run_dem(kDemLowGamma, "dem_low_gamma", tmp));
+      dems.push_back(run_dem(kDemHighGamma, "dem_high_gamma", tmp));
+    }
 
     std::vector<std::string> names;
     for (const auto& m : maps)
@@ -115,24 +151,37 @@ void run_demo(const DemoOptions& o) {
     for (const auto& m : maps)
       all_maps.push_back(&m);
     all_maps.push_back(&x.map);
+    for (const auto& d : dems) {
+      all.push_back(summarize(d.map, so.summary));
+      all_names.push_back(d.map.name);
+      all_maps.push_back(&d.map);
+    }
 
-    const ordered_json config = {{"command", "demo"},
-                                 {"fixture", set_file.string()},
-                                 {"xray",
-                                  {{"config", (fixtures / "xray" / "ti64.toml").string()},
-                                   {"truth", "layer_1"},
-                                   {"frames", {{"dark", 10}, {"baseline", 52}, {"sample", 52}}},
-                                   {"seed", 1}}},
-                                 {"summary",
-                                  {{"coverage_k_sigma", so.summary.coverage.k_sigma},
-                                   {"percentiles", so.summary.percentiles}}},
-                                 {"psd",
-                                  {{"detrend", "mean"},
-                                   {"window", "none"},
-                                   {"bins", "log"},
-                                   {"bins_per_decade", 8},
-                                   {"wedge_half_angle_deg", 15.0}}},
-                                 {"band_sigma", so.band_sigma}};
+    const ordered_json config = {
+        {"command", "demo"},
+        {"fixture", set_file.string()},
+        {"xray",
+         {{"config", (fixtures / "xray" / "ti64.toml").string()},
+          {"truth", "layer_1"},
+          {"frames", {{"dark", 10}, {"baseline", 52}, {"sample", 52}}},
+          {"seed", 1}}},
+        {"summary",
+         {{"coverage_k_sigma", so.summary.coverage.k_sigma},
+          {"percentiles", so.summary.percentiles}}},
+        {"psd",
+         {{"detrend", "mean"},
+          {"window", "none"},
+          {"bins", "log"},
+          {"bins_per_decade", 8},
+          {"wedge_half_angle_deg", 15.0}}},
+        {"band_sigma", so.band_sigma},
+        {"dem", o.skip_dem
+                    ? ordered_json("skipped (--skip-dem)")
+                    : ordered_json{{"preset", "quick"},
+                                   {"material", "Ti-6Al-4V"},
+                                   {"traverse_mm_s", 50},
+                                   {"rpm", 0},
+                                   {"surface_energy_mj_m2", {kDemLowGamma, kDemHighGamma}}}}};
     std::vector<LayerMap> inputs = maps;
     std::string psd_text = csv_preamble(config, inputs) + spectra_csv_header();
     ordered_json wb = ordered_json::array();
@@ -141,7 +190,8 @@ void run_demo(const DemoOptions& o) {
       const auto psd = psd_2d(*all_maps[i]);
       psd_text += spectra_csv_rows(all_names[i], psd_spectra(psd, log_bins(psd, 8), 15.0));
       const auto& info = all_maps[i]->info;
-      if (info.traverse_mm_s && info.roller_rpm && info.runout_um && all[i].packing_fraction) {
+      if (info.traverse_mm_s && info.roller_rpm && *info.roller_rpm != 0.0 && info.runout_um &&
+          all[i].packing_fraction) {
         WashboardInput in{*info.traverse_mm_s, *info.roller_rpm, *info.runout_um,
                           *all[i].packing_fraction, 3};
         const auto pred = predict_washboard(in);
@@ -154,6 +204,9 @@ void run_demo(const DemoOptions& o) {
             "spreading wedge (ratio {:.2f}, implied runout {:.3g} um TIR)\n",
             all_names[i], pred.frequency_per_mm, pred.variance_um2, det.band_variance_um2,
             det.ratio_measured_to_predicted, det.implied_runout_um);
+      } else if (info.source == LayerSource::dem) {
+        wb_text += fmt::format("  {:<13} none predicted: {} rpm and no runout in the simulation\n",
+                               all_names[i], info.roller_rpm.value_or(0.0));
       }
     }
     const std::string table = summary_table(all_names, all, &set);
@@ -167,7 +220,15 @@ void run_demo(const DemoOptions& o) {
         x.report.gain_dn_per_quantum, x.report.mean_energy_kev, x.bias_um, x.rms_error_um,
         x.report.median_uncertainty_um);
 
-    write_text(tmp / "summary.txt", xray_text + "\n" + table);
+    std::string dem_text;
+    for (const auto& d : dems) {
+      dem_text += fmt::format(
+          "DEM {} (quick preset, Ti-6Al-4V, 50 mm/s, 0 rpm, γ = {} mJ/m²): {} particles, {} on "
+          "the bed, {} left in the heap, {} lost; {} + {} steps, {:.1f} s\n",
+          d.map.name, d.gamma_mj_m2, d.run.initial, d.run.in_bed, d.run.in_heap, d.run.lost,
+          d.run.settle_steps, d.run.spread_steps, d.run.wall_s);
+    }
+    write_text(tmp / "summary.txt", xray_text + dem_text + "\n" + table);
     write_text(tmp / "summary.csv",
                csv_preamble(config, inputs) + summary_csv(all_names, all, nullptr));
     write_text(tmp / "set_summary.csv",
@@ -183,6 +244,17 @@ void run_demo(const DemoOptions& o) {
                            {"rms_error_um", jnum(x.rms_error_um)},
                            {"median_uncertainty_um", jnum(x.report.median_uncertainty_um)},
                            {"gain_dn_per_quantum", x.report.gain_dn_per_quantum}}}};
+    prov["dem"] = ordered_json::array();
+    for (const auto& d : dems) {
+      prov["dem"].push_back({{"layer", d.map.name},
+                             {"file", d.map.name + ".h5"},
+                             {"particles_initial", d.run.initial},
+                             {"particles_in_bed", d.run.in_bed},
+                             {"particles_lost", d.run.lost},
+                             {"steps", d.run.settle_steps + d.run.spread_steps},
+                             {"heap_reused", d.run.heap_reused},
+                             {"wall_time_s", d.run.wall_s}});
+    }
     prov["inputs"] = ordered_json::array();
     for (const auto& m : maps) {
       prov["inputs"].push_back({{"layer", m.name},
@@ -212,15 +284,17 @@ void run_demo(const DemoOptions& o) {
             fmt::format("{}: cannot move into place: {}", target.string(), ec.message()));
     }
     std::cout << fmt::format(
-                     "layerscope demo: fixture layer set {} ({} layers) and one X-ray layer\n\n",
-                     set_file.string(), maps.size())
-              << xray_text << "\n"
+                     "layerscope demo: fixture layer set {} ({} layers), one X-ray layer{}\n\n",
+                     set_file.string(), maps.size(),
+                     dems.empty() ? "" : " and two simulated (DEM) layers")
+              << xray_text << dem_text << "\n"
               << table << "\nwashboard (50 mm/s, 250 rpm, 20 mm roller, 15 um TIR):\n"
               << wb_text
               << fmt::format(
                      "\nwrote {}/{{summary.txt, summary.csv, set_summary.csv, cdf_band.csv, "
-                     "psd.csv, provenance.json, xray_layer.h5, xray/*.tif}}\n",
-                     target.string());
+                     "psd.csv, provenance.json, xray_layer.h5, xray/*.tif{}}}\n",
+                     target.string(),
+                     dems.empty() ? "" : ", dem_low_gamma.h5, dem_high_gamma.h5, dem_heap.h5");
   } catch (...) {
     fs::remove_all(tmp, ec);
     throw;
@@ -233,13 +307,16 @@ void add_demo(CLI::App& app) {
   auto o = std::make_shared<DemoOptions>();
   auto* sub = app.add_subcommand(
       "demo",
-      "Main job on the shipped fixtures: simulate and invert an X-ray stack, then metrics, "
-      "CDF band, spectra and washboard of it and the fixture layer set (./layerscope-demo/)");
+      "Main job on the shipped fixtures: simulate and invert an X-ray stack, run the quick DEM "
+      "spreading preset at a low and a high surface energy, then metrics, CDF band, spectra and "
+      "washboard of all layers beside the fixture layer set (./layerscope-demo/)");
   sub->add_option(
       "--fixtures", o->fixtures,
       "Fixture directory (default: $LAYERSCOPE_FIXTURES or the source tree's fixtures/)");
   sub->add_option("-o,--output-dir", o->output, "Output directory")->capture_default_str();
   sub->add_flag("--force", o->force, "Replace an existing output directory");
+  sub->add_flag("--skip-dem", o->skip_dem,
+                "Leave out the two DEM spreading runs (about a minute each on two cores)");
   sub->callback([o] { run_demo(*o); });
 }
 

@@ -228,7 +228,8 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
               fmt::format("{}:{}: triclinic boxes are not supported", file, in.line_number()));
         }
         for (int a = 0; a < 3; ++a) {
-          const auto f = split(next_line("BOX BOUNDS"));
+          const std::string bounds = next_line("BOX BOUNDS");
+          const auto f = split(bounds);
           if (f.size() < 2) {
             throw InputError(fmt::format("{}:{}: expected 'lo hi'", file, in.line_number()));
           }

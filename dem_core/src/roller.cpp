@@ -30,11 +30,13 @@ std::vector<RollerContact> roller_contacts(const Roller& ro, const Vec3& x, doub
   std::vector<RollerContact> out;
   const Vec3 c = ro.centre(t);
   const double dx = x.x - c.x, dz = x.z - c.z;
-  const double dist_axis = std::hypot(dx, dz);
+  const double d2 = dx * dx + dz * dz;
+  const double outer = ro.radius_m + r + range;
   // Far from the surface (nodes lie on the circle, facets inside by at most the sagitta).
-  if (dist_axis > ro.radius_m + r + range) return out;
+  if (d2 > outer * outer) return out;
   const double sag = ro.radius_m * (1.0 - std::cos(std::numbers::pi / ro.facets));
-  if (dist_axis < ro.radius_m - sag - r - range) return out;
+  const double inner = ro.radius_m - sag - r - range;
+  if (inner > 0 && d2 < inner * inner) return out;
   // Only the facets facing the particle can be close: search ±2 around the nearest angle.
   const double step = 2.0 * std::numbers::pi / ro.facets;
   const double a0 = ro.angle(t);

@@ -1,12 +1,12 @@
 #include "layerscope/dem/simulation.hpp"
 
 #include <fmt/format.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <unordered_map>
 
 #include "layerscope/error.hpp"
 
@@ -16,6 +16,7 @@ Simulation::Simulation(Particles particles, ContactLaw law, Domain domain,
                        SimulationSettings settings)
     : p_(std::move(particles)), law_(std::move(law)), dom_(domain), set_(settings) {
   law_.validate();
+  lc_ = law_.constants();
   if (p_.size() == 0) throw ConfigError("simulation: no particle");
   double m_min = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < p_.size(); ++i) {
@@ -78,41 +79,103 @@ bool Simulation::skin_exceeded() const {
   return moved;
 }
 
-void Simulation::build_neighbours() {
-  const std::size_t n = p_.size();
-  const double reach = 2.0 * r_max_ + law_.interaction_range_m() + set_.skin_m;
+namespace {
+/// Cell grid of the neighbour search: cubic cells of side `reach` in x and z over the particles'
+/// extent, and ny ≥ 3 cells across the period in y (else one).
+struct CellGrid {
+  double xmin = 0, zmin = 0, reach = 1, ly = 0, cy = 1;
+  long nx = 1, ny = 1, nz = 1;
+  long cell(double x, double y, double z, long& ix, long& iy, long& iz) const {
+    ix = std::min(nx - 1, static_cast<long>((x - xmin) / reach));
+    iz = std::min(nz - 1, static_cast<long>((z - zmin) / reach));
+    if (ny > 1) {
+      const double w = y - ly * std::floor(y / ly);
+      iy = std::min(ny - 1, static_cast<long>(w / cy));
+    } else {
+      iy = 0;
+    }
+    return (iz * ny + iy) * nx + ix;
+  }
+};
+
+CellGrid make_grid(const Particles& p, double reach, double ly) {
+  CellGrid g;
   double xmin = 1e300, xmax = -1e300, zmin = 1e300, zmax = -1e300;
-  for (std::size_t i = 0; i < n; ++i) {
-    xmin = std::min(xmin, p_.x[i]), xmax = std::max(xmax, p_.x[i]);
-    zmin = std::min(zmin, p_.z[i]), zmax = std::max(zmax, p_.z[i]);
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    xmin = std::min(xmin, p.x[i]), xmax = std::max(xmax, p.x[i]);
+    zmin = std::min(zmin, p.z[i]), zmax = std::max(zmax, p.z[i]);
   }
   const auto cells = [&](double lo, double hi) {
     return std::max<long>(1, static_cast<long>(std::floor((hi - lo) / reach)) + 1);
   };
-  const long nx = cells(xmin, xmax), nz = cells(zmin, zmax);
-  long ny = 1;
-  const double ly = dom_.period_y_m;
-  if (ly > 0) ny = std::max<long>(1, static_cast<long>(std::floor(ly / reach)));
-  if (ny < 3) ny = 1;
-  const double cy = ly > 0 ? ly / static_cast<double>(ny) : 1.0;
-  auto cell_of = [&](std::size_t i, long& ix, long& iy, long& iz) {
-    ix = std::min(nx - 1, static_cast<long>((p_.x[i] - xmin) / reach));
-    iz = std::min(nz - 1, static_cast<long>((p_.z[i] - zmin) / reach));
-    if (ny > 1) {
-      double y = p_.y[i] - ly * std::floor(p_.y[i] / ly);
-      iy = std::min(ny - 1, static_cast<long>(y / cy));
-    } else {
-      iy = 0;
+  g.xmin = xmin, g.zmin = zmin, g.reach = reach, g.ly = ly;
+  g.nx = cells(xmin, xmax), g.nz = cells(zmin, zmax);
+  if (ly > 0) g.ny = std::max<long>(1, static_cast<long>(std::floor(ly / reach)));
+  if (g.ny < 3) g.ny = 1;
+  g.cy = ly > 0 ? ly / static_cast<double>(g.ny) : 1.0;
+  return g;
+}
+
+template <class T>
+void permute(std::vector<T>& v, const std::vector<std::uint32_t>& perm) {
+  if (v.size() != perm.size()) return;
+  std::vector<T> out(v.size());
+  for (std::size_t k = 0; k < perm.size(); ++k)
+    out[k] = v[perm[k]];
+  v.swap(out);
+}
+}  // namespace
+
+void Simulation::resort_by_cell(double reach) {
+  const std::size_t n = p_.size();
+  const CellGrid grid = make_grid(p_, reach, dom_.period_y_m);
+  std::vector<std::pair<long, std::uint32_t>> key(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    long ix, iy, iz;
+    key[i] = {grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz), static_cast<std::uint32_t>(i)};
+  }
+  std::sort(key.begin(), key.end());
+  std::vector<std::uint32_t> perm(n), inv(n);  // perm[new] = old
+  for (std::size_t k = 0; k < n; ++k)
+    perm[k] = key[k].second, inv[key[k].second] = static_cast<std::uint32_t>(k);
+  for (auto* v : {&p_.x, &p_.y, &p_.z, &p_.vx, &p_.vy, &p_.vz, &p_.wx, &p_.wy, &p_.wz, &p_.fx,
+                  &p_.fy, &p_.fz, &p_.tx, &p_.ty, &p_.tz, &p_.radius, &p_.mass, &p_.inertia})
+    permute(*v, perm);
+  permute(p_.id, perm);
+  for (auto& h : wall_history_)
+    permute(h, perm);
+  permute(roller_history_, perm), permute(roller_f_, perm), permute(roller_t_, perm);
+  permute(blade_history_, perm);
+  // Pairs keep their histories under the new indices (i < j; a swapped pair's tangential spring
+  // changes sign with the relative velocity, the rolling spring does not).
+  for (auto& pc : pairs_) {
+    std::uint32_t i = inv[pc.i], j = inv[pc.j];
+    if (i > j) {
+      std::swap(i, j);
+      pc.history.tangential_spring = -1.0 * pc.history.tangential_spring;
     }
-  };
+    pc.i = i, pc.j = j;
+  }
+  std::sort(pairs_.begin(), pairs_.end(), [](const PairContact& a, const PairContact& b) {
+    return a.i != b.i ? a.i < b.i : a.j < b.j;
+  });
+}
+
+void Simulation::build_neighbours() {
+  const double reach = 2.0 * r_max_ + lc_.range + set_.skin_m;
+  if (set_.resort_every_builds > 0 && p_.size() >= set_.resort_min_particles && builds_ > 0 &&
+      builds_ % static_cast<std::size_t>(set_.resort_every_builds) == 0) {
+    resort_by_cell(reach);
+  }
+  const std::size_t n = p_.size();
+  const CellGrid grid = make_grid(p_, reach, dom_.period_y_m);
   // Counting sort of particles into cells.
-  const long ncell = nx * ny * nz;
+  const long ncell = grid.nx * grid.ny * grid.nz;
   std::vector<std::uint32_t> head(static_cast<std::size_t>(ncell) + 1, 0), order(n);
   std::vector<long> cid(n);
   for (std::size_t i = 0; i < n; ++i) {
     long ix, iy, iz;
-    cell_of(i, ix, iy, iz);
-    cid[i] = (iz * ny + iy) * nx + ix;
+    cid[i] = grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz);
     ++head[static_cast<std::size_t>(cid[i]) + 1];
   }
   for (long c = 0; c < ncell; ++c)
@@ -122,48 +185,66 @@ void Simulation::build_neighbours() {
     for (std::size_t i = 0; i < n; ++i)
       order[fill[static_cast<std::size_t>(cid[i])]++] = static_cast<std::uint32_t>(i);
   }
-  // Old histories by particle ids, so they survive the rebuild.
-  std::unordered_map<std::uint64_t, ContactHistory> old;
-  auto key = [&](std::uint32_t i, std::uint32_t j) {
-    return (static_cast<std::uint64_t>(p_.id[i]) << 32) ^ static_cast<std::uint64_t>(p_.id[j]);
-  };
-  for (const auto& pc : pairs_) {
-    const auto& h = pc.history;
-    if (norm(h.tangential_spring) > 0 || norm(h.rolling_spring) > 0 || !h.tangential_stick ||
-        !h.rolling_stick) {
-      old[key(pc.i, pc.j)] = h;
-    }
-  }
-  std::vector<PairContact> pairs;
-  for (std::size_t i = 0; i < n; ++i) {
-    long ix, iy, iz;
-    cell_of(i, ix, iy, iz);
-    for (long dz = -1; dz <= 1; ++dz) {
-      const long jz = iz + dz;
-      if (jz < 0 || jz >= nz) continue;
-      for (long dy = (ny > 1 ? -1 : 0); dy <= (ny > 1 ? 1 : 0); ++dy) {
-        const long jy = ((iy + dy) % ny + ny) % ny;
-        for (long dx = -1; dx <= 1; ++dx) {
-          const long jx = ix + dx;
-          if (jx < 0 || jx >= nx) continue;
-          const auto c = static_cast<std::size_t>((jz * ny + jy) * nx + jx);
-          for (std::uint32_t k = head[c]; k < head[c + 1]; ++k) {
-            const std::uint32_t j = order[k];
-            if (j <= i) continue;
-            const Vec3 d = separation(i, j);
-            const double cut =
-                p_.radius[i] + p_.radius[j] + law_.interaction_range_m() + set_.skin_m;
-            if (dot(d, d) < cut * cut) pairs.push_back({static_cast<std::uint32_t>(i), j, {}});
+  // Candidate pairs (i < j) per particle, in parallel over contiguous blocks of i; each block's
+  // list is sorted by (i, j), so their concatenation in block order is the same for any number
+  // of threads.
+  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  const double range = lc_.range + set_.skin_m;
+  const int nthreads = omp_get_max_threads();
+  std::vector<std::vector<PairContact>> parts(static_cast<std::size_t>(nthreads));
+#pragma omp parallel num_threads(nthreads)
+  {
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+    const std::size_t lo = n * t / nt, hi = n * (t + 1) / nt;
+    auto& out = parts[t];
+    out.reserve((hi - lo) * 8);
+    std::vector<std::uint32_t> js;
+    for (std::size_t i = lo; i < hi; ++i) {
+      long ix, iy, iz;
+      grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz);
+      js.clear();
+      for (long dz = -1; dz <= 1; ++dz) {
+        const long jz = iz + dz;
+        if (jz < 0 || jz >= nz) continue;
+        for (long dy = (ny > 1 ? -1 : 0); dy <= (ny > 1 ? 1 : 0); ++dy) {
+          const long jy = ((iy + dy) % ny + ny) % ny;
+          for (long dx = -1; dx <= 1; ++dx) {
+            const long jx = ix + dx;
+            if (jx < 0 || jx >= nx) continue;
+            const auto c = static_cast<std::size_t>((jz * ny + jy) * nx + jx);
+            for (std::uint32_t k = head[c]; k < head[c + 1]; ++k) {
+              const std::uint32_t j = order[k];
+              if (j <= i) continue;
+              const Vec3 d = separation(i, j);
+              const double cut = p_.radius[i] + p_.radius[j] + range;
+              if (dot(d, d) < cut * cut) js.push_back(j);
+            }
           }
         }
       }
+      std::sort(js.begin(), js.end());
+      for (std::uint32_t j : js)
+        out.push_back({static_cast<std::uint32_t>(i), j, {}});
     }
   }
-  std::sort(pairs.begin(), pairs.end(), [](const PairContact& a, const PairContact& b) {
-    return a.i != b.i ? a.i < b.i : a.j < b.j;
-  });
+  std::size_t total = 0;
+  for (const auto& part : parts)
+    total += part.size();
+  std::vector<PairContact> pairs;
+  pairs.reserve(total);
+  for (auto& part : parts)
+    pairs.insert(pairs.end(), part.begin(), part.end());
+  // Histories carried over by a merge of the two sorted lists (indices are stable between
+  // builds; removals and re-sorting remap the old list first).
+  std::size_t q = 0;
   for (auto& pc : pairs) {
-    if (auto it = old.find(key(pc.i, pc.j)); it != old.end()) pc.history = it->second;
+    while (q < pairs_.size() &&
+           (pairs_[q].i < pc.i || (pairs_[q].i == pc.i && pairs_[q].j < pc.j))) {
+      ++q;
+    }
+    if (q < pairs_.size() && pairs_[q].i == pc.i && pairs_[q].j == pc.j)
+      pc.history = pairs_[q].history;
   }
   pairs_ = std::move(pairs);
   contrib_.assign(pairs_.size(), {});
@@ -250,7 +331,9 @@ void Simulation::compute_forces() {
   t0 = Clock::now();
   const std::size_t n = p_.size();
   const auto np = static_cast<std::ptrdiff_t>(pairs_.size());
-#pragma omp parallel for schedule(static)
+  const double lim = set_.overlap_limit_fraction;
+  std::ptrdiff_t bad = np;  // guard: first pair overlapping beyond the limit, for any thread count
+#pragma omp parallel for schedule(static) reduction(min : bad)
   for (std::ptrdiff_t k = 0; k < np; ++k) {
     auto& pc = pairs_[static_cast<std::size_t>(k)];
     const std::size_t i = pc.i, j = pc.j;
@@ -258,9 +341,13 @@ void Simulation::compute_forces() {
     const double dist = norm(d);
     const double gap = dist - p_.radius[i] - p_.radius[j];
     auto& out = contrib_[static_cast<std::size_t>(k)];
-    if (gap >= law_.interaction_range_m() || !(dist > 0)) {
+    if (gap >= lc_.range || !(dist > 0)) {
       out = {};
-      pc.history = {};
+      auto& h = pc.history;
+      if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
+          norm2(h.rolling_spring) > 0) {
+        h = {};
+      }
       continue;
     }
     ContactGeometry g{d / dist,
@@ -270,12 +357,15 @@ void Simulation::compute_forces() {
                       p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
                       false};
     ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
-    out = law_.compute(g, kin, pc.history, dt_);
+    out = law_.compute(g, kin, pc.history, dt_, lc_);
+    if (-gap > lim * std::min(p_.radius[i], p_.radius[j])) bad = std::min(bad, k);
   }
+  first_bad_pair_ = static_cast<std::size_t>(bad);
   times_.pairs += since(t0);
   t0 = Clock::now();
   const auto nn = static_cast<std::ptrdiff_t>(n);
-#pragma omp parallel for schedule(static)
+  std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position or force
+#pragma omp parallel for schedule(static) reduction(min : nonfinite)
   for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
     const auto i = static_cast<std::size_t>(ii);
     Vec3 f = p_.mass[i] * dom_.gravity, t;
@@ -299,7 +389,7 @@ void Simulation::compute_forces() {
       }
       ContactGeometry g{-wall.normal, gap, p_.radius[i], 0.0, p_.mass[i], true};
       ContactKinematics kin{p_.velocity(i), p_.omega(i), wall.velocity, {}};
-      const auto c = law_.compute(g, kin, h, dt_);
+      const auto c = law_.compute(g, kin, h, dt_, lc_);
       f += c.force_i, t += c.torque_i;
     }
     if (roller_) {
@@ -315,7 +405,7 @@ void Simulation::compute_forces() {
         ContactGeometry g{rc.n, rc.gap, p_.radius[i], 0.0, p_.mass[i], true};
         ContactKinematics kin{
             p_.velocity(i), p_.omega(i), roller_->velocity_at(rc.point, force_time_), {}};
-        const auto c = law_.compute(g, kin, h, dt_);
+        const auto c = law_.compute(g, kin, h, dt_, lc_);
         f += c.force_i, t += c.torque_i;
         fr -= c.force_i;
         tr += cross(Vec3{rc.point.x - c0.x, 0.0, rc.point.z - c0.z}, -c.force_i);
@@ -331,13 +421,16 @@ void Simulation::compute_forces() {
       } else {
         ContactGeometry g{bc->n, bc->gap, p_.radius[i], 0.0, p_.mass[i], true};
         ContactKinematics kin{p_.velocity(i), p_.omega(i), blade_->velocity(force_time_), {}};
-        const auto c = law_.compute(g, kin, h, dt_);
+        const auto c = law_.compute(g, kin, h, dt_, lc_);
         f += c.force_i, t += c.torque_i;
       }
     }
     p_.fx[i] = f.x, p_.fy[i] = f.y, p_.fz[i] = f.z;
     p_.tx[i] = t.x, p_.ty[i] = t.y, p_.tz[i] = t.z;
+    if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i] + f.x + f.y + f.z))
+      nonfinite = std::min(nonfinite, ii);
   }
+  first_nonfinite_ = static_cast<std::size_t>(nonfinite);
   if (roller_) {
     roller_force_ = {}, roller_torque_ = {};
     for (std::size_t i = 0; i < n; ++i)
@@ -371,46 +464,20 @@ void Simulation::step() {
   // Neighbour update (inside compute_forces when the skin is exceeded), forces.
   compute_forces();
   t0 = Clock::now();
-  // Guard: NaN or runaway overlap stops the run with step, particle and contact named.
-  const double lim = set_.overlap_limit_fraction;
-  const auto np = static_cast<std::ptrdiff_t>(pairs_.size());
-  std::ptrdiff_t bad = np;  // first offending pair, whatever the thread count
-#pragma omp parallel for schedule(static) reduction(min : bad)
-  for (std::ptrdiff_t k = 0; k < np; ++k) {
-    const auto& c = contrib_[static_cast<std::size_t>(k)];
-    const auto& pc = pairs_[static_cast<std::size_t>(k)];
-    if (c.in_contact && -c.gap > lim * std::min(p_.radius[pc.i], p_.radius[pc.j]))
-      bad = std::min(bad, k);
+  // Guard (evaluated inside compute_forces): NaN or runaway overlap stops the run with step,
+  // particle and contact named.
+  if (first_bad_pair_ < pairs_.size()) {
+    const auto& pc = pairs_[first_bad_pair_];
+    throw AnalysisError(fmt::format(
+        "DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more than {} of the "
+        "smaller radius; reduce the time step or check the stiffness",
+        step_ + 1, time_ + dt_, p_.id[pc.i], p_.id[pc.j], -contrib_[first_bad_pair_].gap,
+        set_.overlap_limit_fraction));
   }
-  if (bad < np) {
-    const auto i = pairs_[static_cast<std::size_t>(bad)].i,
-               j = pairs_[static_cast<std::size_t>(bad)].j;
-    const double gap = contrib_[static_cast<std::size_t>(bad)].gap;
-    {
-      throw AnalysisError(
-          fmt::format("DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more "
-                      "than {} of the "
-                      "smaller radius; reduce the time step or check the stiffness",
-                      step_ + 1, time_ + dt_, p_.id[i], p_.id[j], -gap, lim));
-    }
-  }
-  const auto nn = static_cast<std::ptrdiff_t>(n);
-  std::ptrdiff_t nonfinite = nn;
-#pragma omp parallel for schedule(static) reduction(min : nonfinite)
-  for (std::ptrdiff_t k = 0; k < nn; ++k) {
-    const auto i = static_cast<std::size_t>(k);
-    if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i] + p_.fx[i] + p_.fy[i] + p_.fz[i])) {
-      nonfinite = std::min(nonfinite, k);
-    }
-  }
-  if (nonfinite < nn) {
-    const auto i = static_cast<std::size_t>(nonfinite);
-    {
-      throw AnalysisError(
-          fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite "
-                      "position or force",
-                      step_ + 1, time_ + dt_, p_.id[i]));
-    }
+  if (first_nonfinite_ < p_.size()) {
+    throw AnalysisError(
+        fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position or force",
+                    step_ + 1, time_ + dt_, p_.id[first_nonfinite_]));
   }
   // Second half kick.
 #pragma omp parallel for schedule(static)

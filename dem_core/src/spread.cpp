@@ -399,7 +399,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   const double dt = sim->dt_s();
   const auto chunk = static_cast<std::uint64_t>(std::max(1.0, std::round(c.force_sample_s / dt)));
   auto last_ckpt = Clock::now();
-  const std::uint64_t steps_at_start = sim->steps_done();
+  std::uint64_t steps_this_run = 0;
   const auto t_run = Clock::now();
   double particle_steps = 0;
 
@@ -431,8 +431,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   };
   // Between step batches: checkpoint on time, stop on request.
   auto between_batches = [&]() {
-    const bool stop_steps =
-        opt.stop_after_steps > 0 && sim->steps_done() - steps_at_start >= opt.stop_after_steps;
+    const bool stop_steps = opt.stop_after_steps > 0 && steps_this_run >= opt.stop_after_steps;
     const double wall_min = std::chrono::duration<double>(Clock::now() - wall_start).count() / 60;
     const bool stop_wall = opt.walltime_minutes > 0 && wall_min >= opt.walltime_minutes;
     const bool stop_signal = cb.stop_requested && cb.stop_requested();
@@ -464,6 +463,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   auto run_batch = [&](std::uint64_t steps) {
     for (std::uint64_t s = 0; s < steps; ++s)
       sim->step();
+    steps_this_run += steps;
     particle_steps += static_cast<double>(steps) * static_cast<double>(sim->particles().size());
   };
 
@@ -628,9 +628,12 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   prov["seed"] = std::to_string(c.seed);
   prov["layerscope_version"] = fmt::format("{} ({})", kVersion, kGitRevision);
   prov["window_x_mm"] =
-      fmt::format("{} {}", spec.x0_m * 1e3,
+      fmt::format("{:.9g} {:.9g}", spec.x0_m * 1e3,
                   (spec.x0_m + static_cast<double>(spec.pixels_x()) * c.pixel_m) * 1e3);
-  prov["window_y_mm"] = fmt::format("0 {}", static_cast<double>(spec.pixels_y()) * c.pixel_m * 1e3);
+  prov["window_y_mm"] =
+      fmt::format("0 {:.9g}", static_cast<double>(spec.pixels_y()) * c.pixel_m * 1e3);
+  prov["periodic_y_mm"] = fmt::format("{:.9g}", spec.period_y_m * 1e3);
+  prov["subsample"] = std::to_string(spec.subsample);
   prov["particles"] = fmt::format("initial {}, in bed {}, in heap beyond the bed {}, lost {}",
                                   initial, res.in_bed, res.in_heap, lost);
   prov["heap"] = heap_source.empty() ? "settled in this run" : heap_source;

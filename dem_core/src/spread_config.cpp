@@ -1,8 +1,10 @@
 // Spreading configuration: presets, TOML reading, resolved TOML text.
 #include <fmt/format.h>
 
+#include <charconv>
 #include <cmath>
 #include <numbers>
+#include <sstream>
 
 #include "layerscope/config_reader.hpp"
 #include "layerscope/dem/spread.hpp"
@@ -239,6 +241,30 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
 }
 
 namespace {
+/// Numbers converted between SI and the user's units (µm, mm) print as e.g. 2.5000000000000004;
+/// 15 significant digits give back the decimal the user wrote. The computed time step keeps
+/// its full precision, so a printed config reproduces the run bit for bit.
+std::string tidy_numbers(const std::string& toml) {
+  std::istringstream in(toml);
+  std::string line, out;
+  while (std::getline(in, line)) {
+    const auto eq = line.find(" = ");
+    if (eq != std::string::npos && line.rfind("dt_us", 0) != 0) {
+      const std::string v = line.substr(eq + 3);
+      double d = 0;
+      const auto r = std::from_chars(v.data(), v.data() + v.size(), d);
+      if (r.ec == std::errc{} && r.ptr == v.data() + v.size() &&
+          v.find_first_of(".eE") != std::string::npos) {
+        std::string t = fmt::format("{:.15g}", d);
+        if (t.find_first_of(".eEn") == std::string::npos) t += ".0";  // stays a TOML float
+        line = line.substr(0, eq + 3) + t;
+      }
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
 std::string heap_part(const SpreadConfig& c) {
   const auto* a = std::get_if<AdhesionVdWDMT>(&c.law.adhesion);
   std::string rolling = "none";
@@ -269,8 +295,8 @@ std::string heap_part(const SpreadConfig& c) {
 }  // namespace
 
 std::string SpreadConfig::heap_toml() const {
-  return heap_part(*this) +
-         fmt::format("\n[run]\ndt_us = {}\nskin_um = {}\n", time_step_s() / kUm, skin_m / kUm);
+  return tidy_numbers(heap_part(*this) + fmt::format("\n[run]\ndt_us = {}\nskin_um = {}\n",
+                                                     time_step_s() / kUm, skin_m / kUm));
 }
 
 std::string SpreadConfig::to_toml() const {
@@ -296,7 +322,7 @@ std::string SpreadConfig::to_toml() const {
       blade_height_m / kMm, time_step_s() / kUm, dt_fraction, skin_m / kUm, overlap_limit_fraction,
       rest_rms_speed_m_s * 1e3, rest_max_time_s * 1e3, pixel_m / kUm, subsample, window_m / kMm,
       force_sample_s / kUm, snapshot_interval_s * 1e3, checkpoint_minutes, layer_name);
-  return s;
+  return tidy_numbers(s);
 }
 
 }  // namespace layerscope::dem

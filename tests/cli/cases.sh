@@ -32,7 +32,8 @@ version)
   expect_rc 0 "${ls_[@]}" --version
   out_has "layerscope 0."; out_has "git " ;;
 help_every_subcommand)
-  for sub in metrics psd washboard demo; do
+  for sub in metrics psd washboard demo dem "dem spread" "dem depth"; do
+    # shellcheck disable=SC2086
     expect_rc 0 "${ls_[@]}" $sub --help
     out_has "Usage"
   done ;;
@@ -194,10 +195,13 @@ washboard_bad_rpm)
   err_has "--packing-fraction" ;;
 demo_writes_tables)
   expect_rc 0 "${ls_[@]}" demo --fixtures "$FIXTURES"
-  out_has "packing fraction"; out_has "washboard"
-  for f in summary.txt summary.csv cdf_band.csv psd.csv provenance.json; do
+  out_has "packing fraction"; out_has "washboard"; out_has "dem_low_gamma"; out_has "dem_high_gamma"
+  for f in summary.txt summary.csv cdf_band.csv psd.csv provenance.json dem_low_gamma.h5 \
+    dem_high_gamma.h5 xray_layer.h5; do
     [ -s layerscope-demo/$f ] || fail "missing layerscope-demo/$f"
   done
+  "$PY" "$HELPERS/check_spread.py" layerscope-demo/dem_low_gamma.h5 layerscope-demo/dem_high_gamma.h5 \
+    || fail "demo DEM layers"
   "$PY" -c "import json; j = json.load(open('layerscope-demo/provenance.json')); assert j['inputs'][0]['sha256'].startswith('sha256:')" \
     || fail "provenance" ;;
 demo_refuses_existing)
@@ -205,7 +209,8 @@ demo_refuses_existing)
   expect_rc 6 "${ls_[@]}" demo --fixtures "$FIXTURES"
   err_has "use --force"
   [ "$(cat layerscope-demo/mine.txt)" = keep ] || fail "user file touched"
-  expect_rc 0 "${ls_[@]}" demo --fixtures "$FIXTURES" --force
+  # (the DEM runs are exercised by demo_writes_tables; here only the replacement)
+  expect_rc 0 "${ls_[@]}" demo --fixtures "$FIXTURES" --force --skip-dem
   no_file layerscope-demo/mine.txt
   only_entries 1 ;;
 xray_help)
@@ -272,6 +277,90 @@ xray_gain_cli)
   done
   expect_rc 0 "${ls_[@]}" xray gain --dark l40/dark.tif --flats l40/baseline.tif l400/baseline.tif l4000/baseline.tif l30000/baseline.tif --json
   "$PY" -c "import json,sys; j=json.load(open('$work/out')); assert abs(j['gain_dn_per_quantum']-2.0)<0.05, j; assert abs(j['read_noise_dn']-5.0)<0.5, j" || fail "gain" ;;
+dem_depth_hand_dump)
+  # Three spheres (µm): one inside, one across the y = 0 boundary, one across y = 93 (6 px).
+  cat > hand.dump <<'DUMP'
+ITEM: UNITS
+micro
+ITEM: TIMESTEP
+0
+ITEM: NUMBER OF ATOMS
+1
+ITEM: BOX BOUNDS pp pp ff
+0 186
+0 93
+0 200
+ITEM: ATOMS id x y z radius
+1 10 10 10 5
+ITEM: UNITS
+micro
+ITEM: TIMESTEP
+42
+ITEM: NUMBER OF ATOMS
+3
+ITEM: BOX BOUNDS pp pp ff
+0 186
+0 93
+0 200
+ITEM: ATOMS id type x y z radius
+2 1 60.3 3.1 14 14
+1 1 100 50 20 20
+3 1 140.7 88.2 11 11
+DUMP
+  expect_rc 0 "${ls_[@]}" dem depth hand.dump -o hand.h5 --window-x-mm 0,0.186
+  out_has "3 particles"; out_has "periodic in y (0.093 mm)"
+  "$PY" "$HELPERS/check_depth_map.py" hand.dump hand.h5 --volume-check || fail "hand map vs numpy"
+  gzip -c hand.dump > hand.dump.gz
+  expect_rc 0 "${ls_[@]}" dem depth hand.dump.gz -o gz.h5 --window-x-mm 0,0.186
+  printf 'x,y,z,r\n100,50,20,20\n60.3,3.1,14,14\n140.7,88.2,11,11\n' > hand.csv
+  expect_rc 0 "${ls_[@]}" dem depth hand.csv --units um -o csv.h5 --window-x-mm 0,0.186 --y-range-mm 0,0.093 --periodic-y yes
+  "$PY" - <<'PY' || fail "gz and csv differ from the plain dump"
+import h5py, numpy as np
+a, b, c = (h5py.File(f)["layers/dem/depth"][()] for f in ("hand.h5", "gz.h5", "csv.h5"))
+assert a.shape == (6, 12), a.shape
+assert np.array_equal(a, b) and np.array_equal(a, c)
+PY
+  awk '/^ITEM: UNITS/ {getline; next} {print}' hand.dump > nounits.dump
+  expect_rc 4 "${ls_[@]}" dem depth nounits.dump -o n.h5
+  err_has "give --units"; no_file n.h5
+  expect_rc 3 "${ls_[@]}" dem depth hand.dump --timestep 7 -o n.h5
+  err_has "no snapshot with timestep 7 in the dump (found: 0, 42)"; no_file n.h5 ;;
+dem_depth_lammps)
+  command -v lmp >/dev/null || { echo "lmp not installed: skipped"; exit 77; }
+  lmp -in "$HELPERS/../dem/lammps/tiny_pour.in" -var out pour.dump -log none -screen none \
+    || fail "lammps run"
+  expect_rc 0 "${ls_[@]}" dem depth pour.dump -o pour.h5 --nominal-um 100
+  out_has "375 particles"; out_has "(timestep 20000)"
+  "$PY" "$HELPERS/check_depth_map.py" pour.dump pour.h5 || fail "lammps map vs numpy" ;;
+dem_spread_quick_cohesion)
+  expect_rc 0 "${ls_[@]}" dem spread --preset quick --heap heap.h5 --surface-energy-mj-m2 0.02 -o low.h5
+  out_has "packing fraction"
+  expect_rc 0 "${ls_[@]}" dem spread --preset quick --heap heap.h5 --surface-energy-mj-m2 2.56 -o high.h5
+  err_has "reusing the settled heap"
+  "$PY" "$HELPERS/check_spread.py" low.h5 high.h5 || fail "spread checks"
+  "$PY" "$HELPERS/check_depth_map.py" low.h5 low.h5 || fail "spread map vs its particles"
+  expect_rc 6 "${ls_[@]}" dem spread --preset quick --heap heap.h5 -o low.h5
+  err_has "use --force" ;;
+dem_spread_resume)
+  cfg=$HELPERS/../dem/tiny_spread.toml
+  OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5
+  expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --stop-after-steps 6000
+  no_file part.h5; [ -f part.h5.checkpoint.h5 ] || fail "no checkpoint"
+  expect_rc 6 "${ls_[@]}" dem spread -c "$cfg" -o part.h5
+  err_has "--resume"
+  expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --stop-after-steps 12000
+  expect_rc 4 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --surface-energy-mj-m2 0.5
+  err_has "another configuration"
+  OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume
+  no_file part.h5.checkpoint.h5
+  "$PY" - <<'PY' || fail "resumed run differs"
+import h5py, numpy as np
+a, b = h5py.File("full.h5"), h5py.File("part.h5")
+for k in ("layers/dem_quick/depth", "particles/x", "particles/z", "particles/vx",
+          "roller_forces/force_x_n", "roller_forces/torque_y_n_m"):
+    assert np.array_equal(a[k][()], b[k][()]), k
+PY
+  ;;
 *)
   fail "unknown case $case_name" ;;
 esac

@@ -609,7 +609,8 @@ namespace {
 
 TEST(Particles, CompactKeepsOrderIdsAndMassOfTheSurvivors) {
   Particles p;
-  for (int i = 0; i < 5; ++i) p.add({i * 1e-4, 0, 0}, (10 + i) * 1e-6, kRho);
+  for (int i = 0; i < 5; ++i)
+    p.add({i * 1e-4, 0, 0}, (10 + i) * 1e-6, kRho);
   p.compact({1, 0, 1, 0, 1});
   ASSERT_EQ(p.size(), 3U);
   EXPECT_EQ(p.id, (std::vector<std::int64_t>{0, 2, 4}));

@@ -32,8 +32,12 @@ struct Domain {
 };
 
 struct SimulationSettings {
-  double dt_s = 0;                      ///< 0: the critical time step of the law (A.10)
-  double skin_m = 2e-6;                 ///< Verlet skin; rebuild when a particle moved > skin/2
+  double dt_s = 0;       ///< 0: the critical time step of the law (A.10)
+  double skin_m = 2e-6;  ///< Verlet skin; rebuild when a particle moved > skin/2
+  /// Re-sort the particles by cell every this many neighbour builds (memory locality); 0: never.
+  /// Only for at least `resort_min_particles` particles (indices change when sorting).
+  int resort_every_builds = 25;
+  std::size_t resort_min_particles = 1000;
   double overlap_limit_fraction = 0.5;  ///< guard: stop when overlap > fraction · min radius
 };
 
@@ -120,10 +124,12 @@ class Simulation {
  private:
   void build_neighbours();
   void build_csr();
+  void resort_by_cell(double reach);
   bool skin_exceeded() const;
 
   Particles p_;
   ContactLaw law_;
+  LawConstants lc_;
   Domain dom_;
   SimulationSettings set_;
   std::vector<PlaneWall> walls_;
@@ -145,6 +151,7 @@ class Simulation {
   std::uint64_t step_ = 0;
   std::size_t builds_ = 0;
   bool forces_valid_ = false;
+  std::size_t first_bad_pair_ = SIZE_MAX, first_nonfinite_ = SIZE_MAX;  // guard findings
   PhaseTimes times_;
 };
 

@@ -32,6 +32,9 @@ constexpr double dot(const Vec3& a, const Vec3& b) {
 constexpr Vec3 cross(const Vec3& a, const Vec3& b) {
   return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
+constexpr double norm2(const Vec3& a) {
+  return dot(a, a);
+}
 inline double norm(const Vec3& a) {
   return std::sqrt(dot(a, a));
 }

@@ -92,6 +92,21 @@ struct ContactContribution {
   bool in_contact = false;
 };
 
+/// Constants of the kernels derived once from a law's parameters (ContactLaw::constants()), so
+/// the per-contact work has no logarithm, power or variant dispatch.
+struct LawConstants {
+  double k_n = 0, damping_per_sqrt_m = 0;  ///< d_N = damping_per_sqrt_m · sqrt(m*)
+  double damping_reg_factor = 0;
+  bool tension_cutoff = true;
+  double k_t = 0, mu_t = 0;
+  int rolling = 0;  ///< 0 none, 1 Coulomb, 2 viscous
+  double k_r = 0, mu_r = 0;
+  double viscous_factor = 0;  ///< viscous: d_R = viscous_factor · (r_R / 2)^−0.2
+  bool adhesion = false, shifted = true;
+  double four_pi_gamma = 0, hamaker_over_6 = 0, g0 = 0, cutoff = 0;
+  double range = 0;  ///< interaction_range_m()
+};
+
 struct ContactLaw {
   NormalLinear normal;
   TangentialLinear tangential;
@@ -105,6 +120,10 @@ struct ContactLaw {
   /// Evaluates one contact (g < range). Updates `history` with time step dt.
   ContactContribution compute(const ContactGeometry& g, const ContactKinematics& k,
                               ContactHistory& history, double dt) const;
+  /// The same with precomputed constants (the simulation's hot loop).
+  ContactContribution compute(const ContactGeometry& g, const ContactKinematics& k,
+                              ContactHistory& history, double dt, const LawConstants& c) const;
+  LawConstants constants() const;
 };
 
 /// Critical time step (4C rule, PHYSICS.md A.10): 0.75 f sqrt(m_min/k_N), f = 0.22 with
