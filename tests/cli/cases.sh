@@ -339,11 +339,36 @@ dem_spread_quick_cohesion)
   err_has "reusing the settled heap"
   "$PY" "$HELPERS/check_spread.py" low.h5 high.h5 || fail "spread checks"
   "$PY" "$HELPERS/check_depth_map.py" low.h5 low.h5 || fail "spread map vs its particles"
+  expect_rc 0 "${ls_[@]}" dem depth low.h5 -o again.h5 --name dem_quick
+  "$PY" -c "import h5py, numpy as np; a, b = (h5py.File(f)['layers/dem_quick/depth'][()] for f in ('low.h5', 'again.h5')); assert np.array_equal(a, b)" \
+    || fail "dem depth of the spread output differs from its map"
   expect_rc 6 "${ls_[@]}" dem spread --preset quick --heap heap.h5 -o low.h5
   err_has "use --force" ;;
 dem_spread_resume)
   cfg=$HELPERS/../dem/tiny_spread.toml
-  OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5
+  OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5 --snapshots-ms 10
+  "$PY" - <<'PY' || fail "snapshots"
+import h5py, xml.etree.ElementTree as ET
+f = h5py.File("full.h5")
+snaps = sorted(f["snapshots"].keys())
+pvd = ET.parse("full_snapshots/snapshots.pvd").getroot()
+entries = pvd.findall(".//DataSet")
+assert len(snaps) >= 4 and len(entries) == len(snaps), (len(snaps), len(entries))
+times = [float(e.get("timestep")) for e in entries]
+assert all(b > a for a, b in zip(times, times[1:])), times
+last = ET.parse("full_snapshots/" + entries[-1].get("file")).getroot()
+npts = int(last.find(".//Piece").get("NumberOfPoints"))
+assert npts == f["snapshots"][snaps[-1]]["x"].shape[0] == f["particles/x"].shape[0], npts
+PY
+  expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o blade.h5 --spreader blade
+  "$PY" - <<'PY' || fail "blade run"
+import h5py
+f = h5py.File("blade.h5"); r = f["run"].attrs
+assert r["particles_in_bed"] + r["particles_in_heap"] + r["particles_lost"] == r["particles_initial"]
+d = f["layers/dem_quick/depth"][()]
+assert d.mean() > 10, d.mean()
+assert f["roller_forces"].attrs["spreader"] == "blade"
+PY
   expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --stop-after-steps 6000
   no_file part.h5; [ -f part.h5.checkpoint.h5 ] || fail "no checkpoint"
   expect_rc 6 "${ls_[@]}" dem spread -c "$cfg" -o part.h5

@@ -621,3 +621,60 @@ TEST(Particles, CompactKeepsOrderIdsAndMassOfTheSurvivors) {
 
 }  // namespace
 }  // namespace layerscope::dem
+
+namespace layerscope::dem {
+namespace {
+
+// Re-sorting particles by cell renumbers them; with a few particles (one contact each, so the
+// summation order cannot change) the trajectories by id must not change at all. A pair whose
+// index order flips keeps its tangential spring with the sign of the new relative velocity: a
+// sign error would show as a different trajectory.
+TEST(Resort, RenumberingKeepsTrajectoriesAndSprings) {
+  auto run = [](int resort_every) {
+    Particles p;
+    // A touching pair on the floor, right member first, and a lone sphere at x = 0: the cells
+    // (by x) order them lone, left, right, which reverses the pair's index order.
+    // The left one spins slowly, so the contact sticks and its spring turns in the y–z plane.
+    p.add({0.30e-3 + 2 * kR - 25e-9, 0.5e-3, kR}, kR, kRho);  // overlap ≈ F_po / k_N
+    p.add({0.30e-3, 0.5e-3, kR}, kR, kRho);
+    p.wy[1] = 3.0, p.wz[1] = 4.0;  // rad/s: 68 µm/s at the contact, below the slip speed
+    p.add({0.0, 0.5e-3, kR}, kR, kRho);
+    Domain dom;
+    SimulationSettings set;
+    set.skin_m = 2e-8;  // rebuild (and re-sort) often
+    set.resort_every_builds = resort_every;
+    set.resort_min_particles = 1;
+    ContactLaw law = seed_law();
+    law.adhesion = AdhesionVdWDMT{};  // 0.1 mJ/m²: the pair stays together while it twists
+    Simulation sim(std::move(p), law, dom, set);
+    sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "floor"});
+    sim.run(4000);
+    EXPECT_GT(sim.neighbour_builds(), 5u);
+    return sim;
+  };
+  const Simulation a = run(0), b = run(1);
+  const auto& pa = a.particles();
+  const auto& pb = b.particles();
+  ASSERT_EQ(pa.size(), pb.size());
+  EXPECT_NE(pb.id[0], pa.id[0]) << "the re-sort did not renumber";
+  for (std::size_t i = 0; i < pa.size(); ++i) {
+    std::size_t k = 0;
+    while (k < pb.size() && pb.id[k] != pa.id[i])
+      ++k;
+    ASSERT_LT(k, pb.size());
+    EXPECT_EQ(pb.x[k], pa.x[i]);
+    EXPECT_EQ(pb.z[k], pa.z[i]);
+    EXPECT_EQ(pb.vx[k], pa.vx[i]);
+    EXPECT_EQ(pb.wy[k], pa.wy[i]);
+  }
+  ASSERT_EQ(a.pairs().size(), 1u);
+  ASSERT_EQ(b.pairs().size(), 1u);
+  const auto ha = a.pairs()[0].history.tangential_spring,
+             hb = b.pairs()[0].history.tangential_spring;
+  EXPECT_GT(norm(ha), 0.0);
+  EXPECT_EQ(ha.x, -hb.x);  // the pair's index order is reversed in b
+  EXPECT_EQ(ha.y, -hb.y);
+}
+
+}  // namespace
+}  // namespace layerscope::dem
