@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 #include <hdf5.h>
 
+#include "h5_util.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/store.hpp"
@@ -11,14 +12,7 @@ namespace layerscope::dem {
 
 namespace {
 
-struct Id {
-  hid_t id;
-  herr_t (*close)(hid_t);
-  ~Id() {
-    if (id >= 0) close(id);
-  }
-};
-
+using Id = h5::Handle;
 void put(hid_t loc, const char* name, hid_t mem, hid_t file_type, const void* data, std::size_t n,
          std::size_t width = 1) {
   const hsize_t dims[2] = {n, width};
@@ -50,9 +44,7 @@ std::size_t length(hid_t loc, const char* name) {
   return dims[0];
 }
 void attr_d(hid_t loc, const char* name, double v) {
-  Id sp{H5Screate(H5S_SCALAR), H5Sclose};
-  Id a{H5Acreate2(loc, name, H5T_IEEE_F64LE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-  H5Awrite(a.id, H5T_NATIVE_DOUBLE, &v);
+  h5::write_attr(loc, name, v);
 }
 double attr_d(hid_t loc, const char* name, const std::string& file) {
   Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
@@ -63,15 +55,8 @@ double attr_d(hid_t loc, const char* name, const std::string& file) {
   return v;
 }
 void attr_s(hid_t loc, const char* name, const std::string& v) {
-  Id t{H5Tcopy(H5T_C_S1), H5Tclose};
-  H5Tset_size(t.id, H5T_VARIABLE);
-  H5Tset_cset(t.id, H5T_CSET_UTF8);
-  Id sp{H5Screate(H5S_SCALAR), H5Sclose};
-  Id a{H5Acreate2(loc, name, t.id, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-  const char* p = v.c_str();
-  H5Awrite(a.id, t.id, &p);
+  h5::write_attr(loc, name, v);
 }
-
 std::vector<double> pack(const std::vector<ContactHistory>& h) {
   std::vector<double> v;
   v.reserve(h.size() * 8);
@@ -224,18 +209,10 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
 namespace {
 herr_t collect_attr(hid_t loc, const char* name, const H5A_info_t*, void* data) {
   auto* out = static_cast<CheckpointExtra*>(data);
-  Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
-  Id t{H5Aget_type(a.id), H5Tclose};
-  if (H5Tget_class(t.id) == H5T_STRING) {
-    char* p = nullptr;
-    Id mt{H5Tcopy(H5T_C_S1), H5Tclose};
-    H5Tset_size(mt.id, H5T_VARIABLE);
-    H5Tset_cset(mt.id, H5T_CSET_UTF8);
-    if (H5Aread(a.id, mt.id, &p) >= 0 && p) {
-      out->texts[name] = p;
-      H5free_memory(p);
-    }
+  if (auto text = h5::read_text_attr(loc, name)) {
+    out->texts[name] = *text;
   } else {
+    Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
     double v = 0;
     if (H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) >= 0) out->numbers[name] = v;
   }
@@ -270,17 +247,9 @@ std::string Simulation::read_checkpoint_config(const std::string& path) {
   if (H5Fis_hdf5(path.c_str()) <= 0)
     throw InputError(fmt::format("{}: not an HDF5 checkpoint", path));
   Id f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
-  Id a{H5Aopen(f.id, "config", H5P_DEFAULT), H5Aclose};
-  if (a.id < 0) throw InputError(fmt::format("{}: checkpoint has no config", path));
-  Id mt{H5Tcopy(H5T_C_S1), H5Tclose};
-  H5Tset_size(mt.id, H5T_VARIABLE);
-  H5Tset_cset(mt.id, H5T_CSET_UTF8);
-  char* p = nullptr;
-  if (H5Aread(a.id, mt.id, &p) < 0 || !p)
-    throw InputError(fmt::format("{}: checkpoint config unreadable", path));
-  std::string s = p;
-  H5free_memory(p);
-  return s;
+  const auto s = h5::read_text_attr(f.id, "config");
+  if (!s) throw InputError(fmt::format("{}: checkpoint has no config", path));
+  return *s;
 }
 
 }  // namespace layerscope::dem

@@ -11,6 +11,7 @@
 #include <map>
 #include <numeric>
 
+#include "h5_util.hpp"
 #include "layerscope/error.hpp"
 
 namespace layerscope::dem {
@@ -402,33 +403,12 @@ ParticleSnapshot read_particle_csv(const std::string& file, const std::string& u
 }
 
 namespace {
-struct H5Id {
-  hid_t id;
-  herr_t (*close)(hid_t);
-  ~H5Id() {
-    if (id >= 0) close(id);
-  }
-};
+using H5Id = h5::Handle;
 std::vector<double> read_column(hid_t g, const char* name, const std::string& file) {
-  H5Id ds{H5Dopen2(g, name, H5P_DEFAULT), H5Dclose};
-  if (ds.id < 0) throw InputError(fmt::format("{}: /particles has no dataset '{}'", file, name));
-  H5Id sp{H5Dget_space(ds.id), H5Sclose};
-  hsize_t dims[2] = {0, 0};
-  if (H5Sget_simple_extent_ndims(sp.id) != 1) {
-    throw InputError(fmt::format("{}: /particles/{} is not one-dimensional", file, name));
-  }
-  H5Sget_simple_extent_dims(sp.id, dims, nullptr);
-  std::vector<double> v(dims[0]);
-  if (!v.empty() && H5Dread(ds.id, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
-    throw InputError(fmt::format("{}: /particles/{} unreadable", file, name));
-  return v;
+  return h5::read_vector(g, name, file, "/particles");
 }
 std::optional<double> attr_double(hid_t loc, const char* name) {
-  if (H5Aexists(loc, name) <= 0) return std::nullopt;
-  H5Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
-  double v = 0;
-  if (H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) < 0) return std::nullopt;
-  return v;
+  return h5::read_double_attr(loc, name);
 }
 }  // namespace
 

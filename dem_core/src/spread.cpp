@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <random>
 
+#include "h5_util.hpp"
 #include "layerscope/dem/depth.hpp"
 #include "layerscope/dem/io/vtk.hpp"
 #include "layerscope/dem/simulation.hpp"
@@ -26,68 +27,20 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-struct H5 {
-  hid_t id;
-  herr_t (*close)(hid_t);
-  ~H5() {
-    if (id >= 0) close(id);
-  }
-};
-
+using H5 = h5::Handle;
+using h5::read_text_attr;
 void put_vec(hid_t loc, const std::string& name, const std::vector<double>& v,
              const char* units = nullptr) {
-  const hsize_t dims[1] = {v.size()};
-  H5 sp{H5Screate_simple(1, dims, nullptr), H5Sclose};
-  H5 ds{H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, sp.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-        H5Dclose};
-  if (ds.id < 0 || (!v.empty() && H5Dwrite(ds.id, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                                           v.data()) < 0))
-    throw OutputError(fmt::format("writing dataset {} failed", name));
-  if (units) {
-    H5 t{H5Tcopy(H5T_C_S1), H5Tclose};
-    H5Tset_size(t.id, H5T_VARIABLE);
-    H5Tset_cset(t.id, H5T_CSET_UTF8);
-    H5 s1{H5Screate(H5S_SCALAR), H5Sclose};
-    H5 a{H5Acreate2(ds.id, "units", t.id, s1.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-    H5Awrite(a.id, t.id, &units);
-  }
+  h5::write_vector(loc, name, v, units);
 }
 void put_attr(hid_t loc, const char* name, double v) {
-  H5 sp{H5Screate(H5S_SCALAR), H5Sclose};
-  H5 a{H5Acreate2(loc, name, H5T_IEEE_F64LE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-  H5Awrite(a.id, H5T_NATIVE_DOUBLE, &v);
+  h5::write_attr(loc, name, v);
 }
 void put_attr(hid_t loc, const char* name, const std::string& v) {
-  H5 t{H5Tcopy(H5T_C_S1), H5Tclose};
-  H5Tset_size(t.id, H5T_VARIABLE);
-  H5Tset_cset(t.id, H5T_CSET_UTF8);
-  H5 sp{H5Screate(H5S_SCALAR), H5Sclose};
-  H5 a{H5Acreate2(loc, name, t.id, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-  const char* p = v.c_str();
-  H5Awrite(a.id, t.id, &p);
+  h5::write_attr(loc, name, v);
 }
 std::vector<double> read_vec(hid_t g, const char* name, const std::string& file) {
-  H5 ds{H5Dopen2(g, name, H5P_DEFAULT), H5Dclose};
-  if (ds.id < 0) throw InputError(fmt::format("{}: no dataset /particles/{}", file, name));
-  H5 sp{H5Dget_space(ds.id), H5Sclose};
-  hsize_t n = 0;
-  H5Sget_simple_extent_dims(sp.id, &n, nullptr);
-  std::vector<double> v(n);
-  if (n && H5Dread(ds.id, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
-    throw InputError(fmt::format("{}: /particles/{} unreadable", file, name));
-  return v;
-}
-std::string read_text_attr(hid_t loc, const char* name) {
-  if (H5Aexists(loc, name) <= 0) return {};
-  H5 a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
-  H5 t{H5Tcopy(H5T_C_S1), H5Tclose};
-  H5Tset_size(t.id, H5T_VARIABLE);
-  H5Tset_cset(t.id, H5T_CSET_UTF8);
-  char* p = nullptr;
-  if (H5Aread(a.id, t.id, &p) < 0 || !p) return {};
-  std::string s = p;
-  H5free_memory(p);
-  return s;
+  return h5::read_vector(g, name, file, "/particles");
 }
 
 /// /particles group of a particle state (full double precision, SI).
@@ -120,7 +73,7 @@ Particles read_particles_group(const std::string& file, std::string& heap_config
   H5 f{H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
   H5 g{H5Gopen2(f.id, "particles", H5P_DEFAULT), H5Gclose};
   if (g.id < 0) throw InputError(fmt::format("{}: no /particles group", file));
-  heap_config = read_text_attr(f.id, "heap_config");
+  heap_config = read_text_attr(f.id, "heap_config").value_or("");
   Particles p;
   p.x = read_vec(g.id, "x", file), p.y = read_vec(g.id, "y", file), p.z = read_vec(g.id, "z", file);
   p.vx = read_vec(g.id, "vx", file), p.vy = read_vec(g.id, "vy", file);

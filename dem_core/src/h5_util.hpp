@@ -1,0 +1,101 @@
+#pragma once
+// Small HDF5 (C API) helpers shared by the DEM checkpoint, spread output and particle readers:
+// an owning handle, scalar attributes (float64, UTF-8 strings) and 1-D float64 datasets.
+#include <fmt/format.h>
+#include <hdf5.h>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "layerscope/error.hpp"
+
+namespace layerscope::dem::h5 {
+
+struct Handle {
+  hid_t id;
+  herr_t (*close)(hid_t);
+  ~Handle() {
+    if (id >= 0) close(id);
+  }
+  Handle(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
+  Handle(Handle&& o) noexcept : id(o.id), close(o.close) { o.id = -1; }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle& operator=(Handle&&) = delete;
+};
+
+inline Handle utf8_string_type() {
+  Handle t{H5Tcopy(H5T_C_S1), H5Tclose};
+  H5Tset_size(t.id, H5T_VARIABLE);
+  H5Tset_cset(t.id, H5T_CSET_UTF8);
+  return t;
+}
+
+inline void write_attr(hid_t loc, const char* name, double v) {
+  Handle sp{H5Screate(H5S_SCALAR), H5Sclose};
+  Handle a{H5Acreate2(loc, name, H5T_IEEE_F64LE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+  if (a.id < 0 || H5Awrite(a.id, H5T_NATIVE_DOUBLE, &v) < 0)
+    throw OutputError(fmt::format("writing attribute {} failed", name));
+}
+
+inline void write_attr(hid_t loc, const char* name, const std::string& v) {
+  const Handle t = utf8_string_type();
+  Handle sp{H5Screate(H5S_SCALAR), H5Sclose};
+  Handle a{H5Acreate2(loc, name, t.id, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+  const char* p = v.c_str();
+  if (a.id < 0 || H5Awrite(a.id, t.id, &p) < 0)
+    throw OutputError(fmt::format("writing attribute {} failed", name));
+}
+
+/// A string attribute, or empty when absent or not a string.
+inline std::optional<std::string> read_text_attr(hid_t loc, const char* name) {
+  if (H5Aexists(loc, name) <= 0) return std::nullopt;
+  Handle a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
+  const Handle t = utf8_string_type();
+  char* p = nullptr;
+  if (H5Aread(a.id, t.id, &p) < 0 || !p) return std::nullopt;
+  std::string s = p;
+  H5free_memory(p);
+  return s;
+}
+
+inline std::optional<double> read_double_attr(hid_t loc, const char* name) {
+  if (H5Aexists(loc, name) <= 0) return std::nullopt;
+  Handle a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
+  double v = 0;
+  if (H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) < 0) return std::nullopt;
+  return v;
+}
+
+/// 1-D float64 dataset with an optional "units" attribute.
+inline void write_vector(hid_t loc, const std::string& name, const std::vector<double>& v,
+                         const char* units = nullptr) {
+  const hsize_t dims[1] = {v.size()};
+  Handle sp{H5Screate_simple(1, dims, nullptr), H5Sclose};
+  Handle ds{
+      H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, sp.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+      H5Dclose};
+  if (ds.id < 0 || (!v.empty() && H5Dwrite(ds.id, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT,
+                                           v.data()) < 0))
+    throw OutputError(fmt::format("writing dataset {} failed", name));
+  if (units) write_attr(ds.id, "units", std::string(units));
+}
+
+/// A 1-D dataset read as float64; InputError naming file, group and dataset.
+inline std::vector<double> read_vector(hid_t g, const char* name, const std::string& file,
+                                       const char* group) {
+  Handle ds{H5Dopen2(g, name, H5P_DEFAULT), H5Dclose};
+  if (ds.id < 0) throw InputError(fmt::format("{}: {} has no dataset '{}'", file, group, name));
+  Handle sp{H5Dget_space(ds.id), H5Sclose};
+  if (H5Sget_simple_extent_ndims(sp.id) != 1)
+    throw InputError(fmt::format("{}: {}/{} is not one-dimensional", file, group, name));
+  hsize_t n = 0;
+  H5Sget_simple_extent_dims(sp.id, &n, nullptr);
+  std::vector<double> v(n);
+  if (n && H5Dread(ds.id, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
+    throw InputError(fmt::format("{}: {}/{} unreadable", file, group, name));
+  return v;
+}
+
+}  // namespace layerscope::dem::h5
