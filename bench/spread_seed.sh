@@ -39,8 +39,8 @@ if rc == "0":
 c = h5py.File(out + ".checkpoint.h5")
 t = c.attrs["time_s"]; dt = c.attrs["dt_s"]; steps = c.attrs["step"]
 phase = c["scenario"].attrs["phase"]
-geo = c["scenario/heap_geometry"][()]
-x0, t_end = geo[0], geo[8]
+x0 = c["scenario"].attrs["spreader_start_x_m"]
+t_end = c["scenario"].attrs["spread_end_s"]
 settle_steps = c["scenario"].attrs["settle_steps"] if heap_existed == "no" else 0
 spread_steps_done = steps if phase == "spread" else 0
 # Throughput over the whole invocation (settling included when it happened here).

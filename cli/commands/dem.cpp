@@ -4,10 +4,8 @@
 #include <unistd.h>
 
 #include <csignal>
-#include <fstream>
 #include <iostream>
 #include <memory>
-#include <sstream>
 
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
@@ -27,14 +25,6 @@ extern "C" void on_signal(int) {
   g_stop = 1;
 }
 
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(fmt::format("{}: cannot open", path));
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 struct SpreadCli {
   std::string config, preset, output, tiff, heap, checkpoint, snapshot_dir;
   std::optional<double> surface_energy, rpm, traverse, checkpoint_minutes, snapshots_ms;
@@ -49,20 +39,9 @@ struct SpreadCli {
 dem::SpreadConfig resolve_config(const SpreadCli& o) {
   std::optional<std::string> preset;
   if (!o.preset.empty()) preset = o.preset;
-  dem::SpreadConfig c = o.config.empty()
-                            ? dem::parse_spread_config("", "(defaults)", preset)
-                            : dem::parse_spread_config(read_file(o.config), o.config, preset);
-  if (o.material) {
-    c.material = *o.material;
-    c.density_kg_m3 = (*o.material == "Al-10Si-Mg" || *o.material == "alsimg") ? 2670.0 : 4430.0;
-    if (*o.material != "Ti-6Al-4V" && *o.material != "ti64" && *o.material != "Al-10Si-Mg" &&
-        *o.material != "alsimg") {
-      throw ConfigError(
-          fmt::format("--material {}: expected Ti-6Al-4V or Al-10Si-Mg (other materials: set "
-                      "[material] name and density_kg_m3 in the config)",
-                      *o.material));
-    }
-  }
+  dem::SpreadConfig c = o.config.empty() ? dem::parse_spread_config("", "(defaults)", preset)
+                                         : dem::load_spread_config(o.config, preset);
+  if (o.material) c.set_material_preset(*o.material, "--material");
   if (o.surface_energy) c.surface_energy_mj_m2 = *o.surface_energy;
   if (o.rpm) c.rpm = *o.rpm;
   if (o.rotation) {

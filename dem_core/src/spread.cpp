@@ -29,16 +29,6 @@ using Clock = std::chrono::steady_clock;
 
 using H5 = h5::Handle;
 using h5::read_text_attr;
-void put_vec(hid_t loc, const std::string& name, const std::vector<double>& v,
-             const char* units = nullptr) {
-  h5::write_vector(loc, name, v, units);
-}
-void put_attr(hid_t loc, const char* name, double v) {
-  h5::write_attr(loc, name, v);
-}
-void put_attr(hid_t loc, const char* name, const std::string& v) {
-  h5::write_attr(loc, name, v);
-}
 std::vector<double> read_vec(hid_t g, const char* name, const std::string& file) {
   return h5::read_vector(g, name, file, "/particles");
 }
@@ -58,12 +48,12 @@ void write_particles_group(hid_t loc, const char* name, const Particles& p,
                     : n[0] == 'm' ? "kg"
                     : n[0] == 'i' ? "kg m^2"
                                   : "m";
-    put_vec(g.id, n, *v, u);
+    h5::write_vector(g.id, n, *v, u);
   }
   std::vector<double> id(p.id.begin(), p.id.end());
-  put_vec(g.id, "id", id);
+  h5::write_vector(g.id, "id", id);
   for (const auto& [k, v] : attrs)
-    put_attr(g.id, k.c_str(), v);
+    h5::write_attr(g.id, k.c_str(), v);
 }
 
 Particles read_particles_group(const std::string& file, std::string& heap_config) {
@@ -169,14 +159,24 @@ struct Geometry {
   double spread_end_s = 0;  // when the spreader is parked
 };
 
-Geometry spreader_geometry(const SpreadConfig& c, const Particles& heap) {
-  Geometry g;
-  double top = 0, rmax = 0, xmin = 1e300;
+/// What the spreader's placement depends on: the heap's rear edge, top and largest radius.
+struct HeapExtent {
+  double xmin = 1e300, top = 0, rmax = 0;
+};
+
+HeapExtent heap_extent(const Particles& heap) {
+  HeapExtent e;
   for (std::size_t i = 0; i < heap.size(); ++i) {
-    top = std::max(top, heap.z[i] + heap.radius[i]);
-    rmax = std::max(rmax, heap.radius[i]);
-    xmin = std::min(xmin, heap.x[i] - heap.radius[i]);
+    e.top = std::max(e.top, heap.z[i] + heap.radius[i]);
+    e.rmax = std::max(e.rmax, heap.radius[i]);
+    e.xmin = std::min(e.xmin, heap.x[i] - heap.radius[i]);
   }
+  return e;
+}
+
+Geometry spreader_geometry(const SpreadConfig& c, const HeapExtent& e) {
+  Geometry g;
+  const double xmin = e.xmin, top = e.top, rmax = e.rmax;
   const double R = 0.5 * c.roller_diameter_m, margin = 50e-6;
   const double start = std::min(0.0, xmin) - margin;  // behind the heap
   if (c.spreader == "roller") {
@@ -271,6 +271,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   PvdSeries pvd;
 
   std::optional<Simulation> sim;
+  std::optional<HeapExtent> extent;  // fixed when spreading starts; kept in checkpoints
   std::optional<Geometry> geo;
   if (opt.resume) {
     const std::string saved = Simulation::read_checkpoint_config(ckpt);
@@ -300,22 +301,9 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
       sim.emplace(
           Simulation::load_checkpoint(ckpt, c.law, dom, set, settle_walls(c), std::nullopt));
     } else {
-      std::vector<double> hx = extra.arrays["heap_geometry"];
-      geo = Geometry{};
-      geo->roller.radius_m = 0.5 * c.roller_diameter_m;
-      geo->roller.facets = c.facets;
-      geo->roller.centre_z_m = c.gap_m + geo->roller.radius_m;
-      geo->roller.centre_x0_m = hx.at(0);
-      geo->roller.traverse_m_s = c.traverse_m_s;
-      geo->roller.omega_rad_s = c.roller_omega_rad_s();
-      geo->roller.stop_x_m = c.bed_length_m;
-      geo->blade.x_min_m = hx.at(1), geo->blade.x_max_m = hx.at(2);
-      geo->blade.z_min_m = c.gap_m, geo->blade.z_max_m = c.gap_m + c.blade_height_m;
-      geo->blade.edge_radius_m = c.blade_edge_radius_m;
-      geo->blade.traverse_m_s = c.traverse_m_s;
-      geo->blade.stop_shift_m = hx.at(3);
-      geo->x_lost_lo = hx.at(4), geo->x_lost_hi = hx.at(5), geo->z_lost_hi = hx.at(6),
-      geo->z_lost_lo = hx.at(7), geo->spread_end_s = hx.at(8);
+      const auto& hx = extra.arrays["heap_extent"];
+      extent = HeapExtent{hx.at(0), hx.at(1), hx.at(2)};
+      geo = spreader_geometry(c, *extent);
       std::optional<Roller> ro;
       std::optional<Blade> bl;
       if (c.spreader == "roller")
@@ -375,10 +363,11 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
     for (const auto& en : pvd.entries)
       st.push_back(en.first);
     e.arrays["snapshot_times"] = st;
-    if (geo) {
-      e.arrays["heap_geometry"] = {geo->roller.centre_x0_m, geo->blade.x_min_m, geo->blade.x_max_m,
-                                   geo->blade.stop_shift_m, geo->x_lost_lo,     geo->x_lost_hi,
-                                   geo->z_lost_hi,          geo->z_lost_lo,     geo->spread_end_s};
+    if (extent) e.arrays["heap_extent"] = {extent->xmin, extent->top, extent->rmax};
+    if (geo) {  // for progress estimates outside (bench/spread_seed.sh); not read back
+      e.numbers["spreader_start_x_m"] =
+          c.spreader == "roller" ? geo->roller.centre_x0_m : geo->blade.x_max_m;
+      e.numbers["spread_end_s"] = geo->spread_end_s;
     }
     return e;
   };
@@ -443,11 +432,11 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
       write_atomically(opt.heap, opt.force, [&](const fs::path& tmp) {
         H5 f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
         if (f.id < 0) throw OutputError(fmt::format("{}: cannot create", opt.heap));
-        put_attr(f.id, "format", std::string("layerscope-dem-heap/1"));
-        put_attr(f.id, "layerscope_version", fmt::format("{} ({})", kVersion, kGitRevision));
-        put_attr(f.id, "heap_config", heap_toml);
-        put_attr(f.id, "settle_time_s", settle_time);
-        put_attr(f.id, "surface_energy_mj_m2", c.surface_energy_mj_m2);
+        h5::write_attr(f.id, "format", std::string("layerscope-dem-heap/1"));
+        h5::write_attr(f.id, "layerscope_version", fmt::format("{} ({})", kVersion, kGitRevision));
+        h5::write_attr(f.id, "heap_config", heap_toml);
+        h5::write_attr(f.id, "settle_time_s", settle_time);
+        h5::write_attr(f.id, "surface_energy_mj_m2", c.surface_energy_mj_m2);
         write_particles_group(f.id, "particles", heap, {{"period_y_m", c.width_m}});
       });
       heap_source = opt.heap + " (made by this run)";
@@ -459,7 +448,8 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
 
   // 2. spreading ---------------------------------------------------------------------------
   if (!geo) {
-    geo = spreader_geometry(c, sim->particles());
+    extent = heap_extent(sim->particles());
+    geo = spreader_geometry(c, *extent);
     sim->add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
     if (c.spreader == "roller")
       sim->set_roller(geo->roller);
@@ -598,7 +588,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
     write_layers_h5(tmp, {layer}, true);
     H5 f{H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose};
     if (f.id < 0) throw OutputError(fmt::format("{}: cannot reopen", tmp.string()));
-    put_attr(f.id, "config", config_toml);
+    h5::write_attr(f.id, "config", config_toml);
     write_particles_group(
         f.id, "particles", p,
         {{"period_y_m", c.width_m},
@@ -607,40 +597,41 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
          {"time_s", sim->time_s()}});
     {
       H5 g{H5Gcreate2(f.id, "roller_forces", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
-      put_attr(g.id, "description",
-               std::string("force and torque (about the spreader centre) exerted by the particles "
-                           "on the spreader, sampled every output.force_sample_us"));
-      put_attr(g.id, "spreader", c.spreader);
+      h5::write_attr(
+          g.id, "description",
+          std::string("force and torque (about the spreader centre) exerted by the particles "
+                      "on the spreader, sampled every output.force_sample_us"));
+      h5::write_attr(g.id, "spreader", c.spreader);
       for (auto& [name, v] : forces.columns()) {
         const char* u = name == "time_s"              ? "s"
                         : name == "centre_x_m"        ? "m"
                         : name.rfind("force", 0) == 0 ? "N"
                                                       : "N m";
-        put_vec(g.id, name, *v, u);
+        h5::write_vector(g.id, name, *v, u);
       }
     }
     {
       H5 g{H5Gcreate2(f.id, "run", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
-      put_attr(g.id, "particles_initial", static_cast<double>(initial));
-      put_attr(g.id, "particles_in_bed", static_cast<double>(res.in_bed));
-      put_attr(g.id, "particles_in_heap", static_cast<double>(res.in_heap));
-      put_attr(g.id, "particles_lost", static_cast<double>(lost));
-      put_attr(g.id, "settle_time_s", settle_time);
-      put_attr(g.id, "settle_steps", static_cast<double>(settle_steps));
-      put_attr(g.id, "spread_time_s", sim->time_s());
-      put_attr(g.id, "spread_steps", static_cast<double>(sim->steps_done()));
-      put_attr(g.id, "dt_s", dt);
-      put_attr(g.id, "neighbour_builds", static_cast<double>(res.neighbour_builds));
+      h5::write_attr(g.id, "particles_initial", static_cast<double>(initial));
+      h5::write_attr(g.id, "particles_in_bed", static_cast<double>(res.in_bed));
+      h5::write_attr(g.id, "particles_in_heap", static_cast<double>(res.in_heap));
+      h5::write_attr(g.id, "particles_lost", static_cast<double>(lost));
+      h5::write_attr(g.id, "settle_time_s", settle_time);
+      h5::write_attr(g.id, "settle_steps", static_cast<double>(settle_steps));
+      h5::write_attr(g.id, "spread_time_s", sim->time_s());
+      h5::write_attr(g.id, "spread_steps", static_cast<double>(sim->steps_done()));
+      h5::write_attr(g.id, "dt_s", dt);
+      h5::write_attr(g.id, "neighbour_builds", static_cast<double>(res.neighbour_builds));
       const auto& pt = sim->phase_times();
-      put_attr(g.id, "time_pairs_s", pt.pairs);
-      put_attr(g.id, "time_gather_walls_s", pt.walls);
-      put_attr(g.id, "time_neighbours_s", pt.neighbours);
-      put_attr(g.id, "time_integration_s", pt.integration);
-      put_attr(g.id, "wall_time_s", res.wall_s);
-      put_attr(g.id, "particle_steps_per_s", res.particle_steps_per_s);
-      put_attr(g.id, "heap", prov["heap"]);
-      put_attr(g.id, "settled", settled ? 1.0 : 0.0);
-      put_attr(g.id, "at_rest", at_rest ? 1.0 : 0.0);
+      h5::write_attr(g.id, "time_pairs_s", pt.pairs);
+      h5::write_attr(g.id, "time_gather_walls_s", pt.walls);
+      h5::write_attr(g.id, "time_neighbours_s", pt.neighbours);
+      h5::write_attr(g.id, "time_integration_s", pt.integration);
+      h5::write_attr(g.id, "wall_time_s", res.wall_s);
+      h5::write_attr(g.id, "particle_steps_per_s", res.particle_steps_per_s);
+      h5::write_attr(g.id, "heap", prov["heap"]);
+      h5::write_attr(g.id, "settled", settled ? 1.0 : 0.0);
+      h5::write_attr(g.id, "at_rest", at_rest ? 1.0 : 0.0);
     }
     if (snapshot_count > 0) {
       H5 g{H5Gcreate2(f.id, "snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};

@@ -47,6 +47,18 @@ SpreadConfig spread_preset(const std::string& name) {
   throw ConfigError(fmt::format("unknown spread preset '{}'; expected seed or quick", name));
 }
 
+void SpreadConfig::set_material_preset(const std::string& name, const std::string& what) {
+  const std::string m = material_key(name);
+  if (m.empty()) {
+    throw ConfigError(fmt::format(
+        "{} = '{}'; expected Ti-6Al-4V or Al-10Si-Mg (other materials: set [material] name and "
+        "density_kg_m3)",
+        what, name));
+  }
+  material = m;
+  density_kg_m3 = m == "Ti-6Al-4V" ? 4430.0 : 2670.0;  // Table S1
+}
+
 void SpreadConfig::resolve() {
   const std::string m = material_key(material);
   if (!m.empty()) material = m;
@@ -142,15 +154,8 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
   SpreadConfig c = spread_preset(preset_override ? *preset_override : file_preset.value_or("seed"));
   c.source_file = file;
   c.seed = static_cast<std::uint64_t>(r.get_or<double>("seed", static_cast<double>(c.seed)));
-  if (auto s = r.get<std::string>("material.preset")) {
-    const std::string m = material_key(*s);
-    if (m.empty()) {
-      throw ConfigError(
-          fmt::format("{}: 'material.preset' = '{}'; expected Ti-6Al-4V or Al-10Si-Mg", file, *s));
-    }
-    c.material = m;
-    c.density_kg_m3 = m == "Ti-6Al-4V" ? 4430.0 : 2670.0;  // Table S1
-  }
+  if (auto s = r.get<std::string>("material.preset"))
+    c.set_material_preset(*s, file + ": 'material.preset'");
   c.material = r.get_or("material.name", c.material);
   c.density_kg_m3 = r.get_or("material.density_kg_m3", c.density_kg_m3);
   c.surface_energy_mj_m2 = r.get_or("material.surface_energy_mj_m2", c.surface_energy_mj_m2);
@@ -238,6 +243,11 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
   c.layer_name = r.get_or("output.layer_name", c.layer_name);
   r.check_unknown();
   return c;
+}
+
+SpreadConfig load_spread_config(const std::string& path,
+                                const std::optional<std::string>& preset_override) {
+  return parse_spread_config(read_config_file(path), path, preset_override);
 }
 
 namespace {

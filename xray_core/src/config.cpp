@@ -3,9 +3,7 @@
 #include <fmt/format.h>
 
 #include <toml++/toml.h>
-#include <fstream>
 #include <set>
-#include <sstream>
 
 #include "layerscope/config_reader.hpp"
 #include "layerscope/error.hpp"
@@ -199,11 +197,7 @@ XrayConfig parse_xray_config(const std::string& text, const std::string& file) {
 }
 
 XrayConfig load_xray_config(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(fmt::format("{}: cannot open the configuration file", path));
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_xray_config(ss.str(), path);
+  return parse_xray_config(read_config_file(path), path);
 }
 
 std::string XrayConfig::to_toml() const {

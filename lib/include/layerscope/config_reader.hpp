@@ -6,14 +6,25 @@
 
 #include <toml++/toml.h>
 #include <cstdint>
+#include <fstream>
 #include <optional>
 #include <set>
+#include <sstream>
 #include <string>
 #include <type_traits>
 
 #include "layerscope/error.hpp"
 
 namespace layerscope {
+
+/// The whole text of a configuration file (ConfigError naming it if it cannot be read).
+inline std::string read_config_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(fmt::format("{}: cannot open the configuration file", path));
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
 
 /// Parses TOML text read from `file` (ConfigError "file:line:column: what" on a syntax error).
 inline toml::table parse_toml(const std::string& text, const std::string& file) {

@@ -65,6 +65,9 @@ struct SpreadConfig {
 
   std::string source_file;  ///< the TOML file read, if any
 
+  /// Material preset "Ti-6Al-4V" (also ti64) or "Al-10Si-Mg" (also alsimg): name and the
+  /// Table S1 density. ConfigError naming `what` (the key or option) for anything else.
+  void set_material_preset(const std::string& name, const std::string& what);
   /// Fills the adhesion slot from γ and validates every value (ConfigError naming the key).
   void resolve();
   /// Number of particles (from `count`, or from `dose_layers`).
@@ -85,6 +88,10 @@ SpreadConfig spread_preset(const std::string& name);
 /// errors. `text` may be empty (preset only).
 SpreadConfig parse_spread_config(const std::string& text, const std::string& file,
                                  const std::optional<std::string>& preset_override);
+
+/// Reads the file and parses it as above (ConfigError naming the file if unreadable).
+SpreadConfig load_spread_config(const std::string& path,
+                                const std::optional<std::string>& preset_override);
 
 struct SpreadOptions {
   std::string output;        ///< sim.h5
