@@ -6,8 +6,9 @@
 // the time split into pairs, walls (gather + substrate + roller), neighbour builds, integration.
 // The settled heap is cached as a checkpoint in $BENCH_DIR (default /tmp/layerscope-dem-bench).
 // Usage: bench_dem_seed [settle_steps=40000] [run_steps=2000] [export.data]
-// Environment: SKIN_UM (default 6), NO_ADHESION=1, ROLLER_X0_MM (default: touching the heap's
-// upper front edge; -3.7 puts it clear of the heap, as in bench/peers/lammps_seed.in).
+// Environment: SKIN_UM (default 6), THREADS (1 or 2: one leg only), NO_ADHESION=1, ROLLER_X0_MM
+// (default: touching the heap's upper front edge; -3.7 puts it clear of the heap, as in
+// bench/peers/lammps_seed.in).
 #include <omp.h>
 
 #include <chrono>
@@ -108,7 +109,10 @@ int main(int argc, char** argv) {
           << p.z[i] << "\n";
     }
   }
+  // THREADS=1 or THREADS=2 runs one of the two legs only.
+  const int only = std::getenv("THREADS") ? std::atoi(std::getenv("THREADS")) : 0;
   for (int threads : {1, 2}) {
+    if (only > 0 && threads != only) continue;
     omp_set_num_threads(threads);
     SimulationSettings set;
     set.dt_s = 0.8e-6;
@@ -130,6 +134,19 @@ int main(int argc, char** argv) {
     ro.omega_rad_s = -500.0 * 2 * 3.141592653589793 / 60.0;
     sim.set_roller(ro);
     sim.run(50);  // warm-up: first neighbour build, first contacts
+    {
+      const auto& q = sim.particles();
+      double vmax = 0, v2 = 0;
+      std::size_t imax = 0;
+      for (std::size_t i = 0; i < q.size(); ++i) {
+        const double s2 = q.vx[i] * q.vx[i] + q.vy[i] * q.vy[i] + q.vz[i] * q.vz[i];
+        v2 += s2;
+        if (s2 > vmax) vmax = s2, imax = i;
+      }
+      std::printf(
+          "after warm-up: rms speed %.3g m/s, max %.3g m/s (particle at x %.3g mm, z %.3g mm)\n",
+          std::sqrt(v2 / q.size()), std::sqrt(vmax), q.x[imax] * 1e3, q.z[imax] * 1e3);
+    }
     const auto before = sim.phase_times();
     const auto t0 = std::chrono::steady_clock::now();
     sim.run(static_cast<std::size_t>(run_steps));

@@ -177,8 +177,7 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   sim.pairs_.resize(np);
   for (std::size_t k = 0; k < np; ++k)
     sim.pairs_[k] = {ij[2 * k], ij[2 * k + 1], h[k]};
-  sim.contrib_.assign(np, {});
-  sim.build_csr();
+  sim.build_force_plan();
   Id wg{H5Gopen2(f.id, "walls", H5P_DEFAULT), H5Gclose};
   std::vector<double> poses;
   get(wg.id, "points", H5T_NATIVE_DOUBLE, poses, sim.walls_.size(), 3, path);

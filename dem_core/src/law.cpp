@@ -6,42 +6,13 @@
 #include <cmath>
 #include <numbers>
 
+#include "layerscope/dem/contact/kernel.hpp"
 #include "layerscope/error.hpp"
 
 namespace layerscope::dem {
 
 namespace {
 constexpr double kPi = std::numbers::pi;
-
-/// Rotates a history spring into the tangent plane of n, keeping its length (PHYSICS.md A.4).
-void rotate_keep_length(Vec3& xi, const Vec3& n) {
-  const double along = dot(xi, n);
-  if (along == 0.0) return;  // already tangent (e.g. a fresh spring): nothing to rotate
-  const double old2 = dot(xi, xi);
-  xi -= along * n;
-  const double new2 = dot(xi, xi);
-  if (new2 > 1e-28) xi = xi * std::sqrt(old2 / new2);  // one square root: |ξ| kept
-}
-
-/// Spring–dashpot with a Coulomb cap and 4C's history update (A.4, reused by A.5): rotate the
-/// spring into the tangent plane keeping its length, grow it by dt·v if it stuck last step, trial
-/// force −k ξ − d v, and on slip cap it and reset the spring consistently.
-Vec3 capped_spring(Vec3& xi, bool& stick, const Vec3& n, const Vec3& v, double k, double d,
-                   double cap, double dt) {
-  rotate_keep_length(xi, n);
-  if (stick) xi += dt * v;
-  Vec3 f = -k * xi - d * v;
-  const double fm2 = dot(f, f);
-  if (fm2 > cap * cap) {
-    const double fm = std::sqrt(fm2);
-    f = fm > 0.0 ? f * (cap / fm) : Vec3{};
-    xi = -(f + d * v) / k;
-    stick = false;
-  } else {
-    stick = true;
-  }
-  return f;
-}
 
 void require(bool ok, const char* slot, const char* model, const char* key, double value,
              const char* expected) {
@@ -148,78 +119,7 @@ ContactContribution ContactLaw::compute(const ContactGeometry& g, const ContactK
 ContactContribution ContactLaw::compute(const ContactGeometry& g, const ContactKinematics& k,
                                         ContactHistory& h, double dt,
                                         const LawConstants& lc) const {
-  ContactContribution c;
-  const Vec3& n = g.n;
-  c.in_contact = g.gap < 0.0;
-  c.gap = g.gap;
-
-  // Adhesion (A.6): added separately; friction limits never see it.
-  if (lc.adhesion && g.gap < lc.cutoff) {
-    const double r_eff = g.wall ? g.r_i : g.r_i * g.r_j / (g.r_i + g.r_j);
-    double f = lc.four_pi_gamma * r_eff;  // pull-off, in contact and (unshifted) up to g0
-    if (g.gap >= 0.0) {
-      if (lc.shifted) {
-        f = lc.hamaker_over_6 * r_eff / ((g.gap + lc.g0) * (g.gap + lc.g0));
-      } else if (g.gap >= lc.g0) {
-        f = lc.hamaker_over_6 * r_eff / (g.gap * g.gap);
-      }
-    }
-    c.adhesion_force = f;
-    c.force_i += f * n;
-  }
-  if (!c.in_contact) {
-    h = ContactHistory{};
-    return c;
-  }
-  // Geometry: lever arms and relative velocity at the contact point (A.2).
-  const Vec3 r_ci = (g.r_i + 0.5 * g.gap) * n;
-  const Vec3 r_cj = -(g.r_j + 0.5 * g.gap) * n;
-  const Vec3 v_rel = (k.v_i + cross(k.w_i, r_ci)) - (k.v_j + cross(k.w_j, r_cj));
-  const double v_n = dot(v_rel, n);
-  const Vec3 v_t = v_rel - v_n * n;
-  // Normal spring and damping (A.3).
-  const double d_n = lc.damping_per_sqrt_m * std::sqrt(g.m_eff);
-  double s_reg = 1.0;
-  if (lc.damping_reg_factor > 0.0 && !g.wall) {
-    const double lim = lc.damping_reg_factor * std::min(g.r_i, g.r_j);
-    if (-g.gap < lim) s_reg = -g.gap / lim;
-  }
-  double f_n = lc.k_n * g.gap - d_n * v_n * s_reg;
-  if (lc.tension_cutoff) f_n = std::min(f_n, 0.0);
-  c.normal_force = f_n;
-  c.force_i += f_n * n;
-  const double limit_n = std::abs(f_n);
-
-  // Tangential spring–dashpot with Coulomb cap (A.4).
-  if (lc.mu_t > 0.0) {
-    const Vec3 f_t = capped_spring(h.tangential_spring, h.tangential_stick, n, v_t, lc.k_t, d_n,
-                                   lc.mu_t * limit_n, dt);
-    c.force_i += f_t;
-    c.torque_i += cross(r_ci, f_t);
-    c.torque_j += cross(f_t, r_cj);
-  }
-
-  // Rolling resistance (A.5).
-  if (lc.rolling == 1) {
-    const double r_r =
-        g.wall ? g.r_i + g.gap
-               : (g.r_i + 0.5 * g.gap) * (g.r_j + 0.5 * g.gap) / (g.r_i + g.r_j + g.gap);
-    const Vec3 v_r = g.wall ? -r_r * cross(k.w_i, n) : r_r * cross(k.w_j - k.w_i, n);
-    const Vec3 f_r = capped_spring(h.rolling_spring, h.rolling_stick, n, v_r, lc.k_r, d_n,
-                                   lc.mu_r * limit_n, dt);
-    const Vec3 m_r = r_r * cross(f_r, n);
-    c.torque_i += m_r;
-    c.torque_j -= m_r;
-  } else if (lc.rolling == 2) {
-    const double r_r = g.wall ? g.r_i : g.r_i * g.r_j / (g.r_i + g.r_j);
-    const Vec3 v_r = cross(k.w_i, n) + (g.wall ? Vec3{} : cross(n, k.w_j));
-    const double d_r = lc.viscous_factor * std::pow(0.5 * r_r, -0.2);
-    const Vec3 f_r = -d_r * f_n * v_r;
-    const Vec3 m_r = r_r * cross(f_r, n);
-    c.torque_i += m_r;
-    c.torque_j -= m_r;
-  }
-  return c;
+  return kernel::contact(g, k, h, dt, lc);
 }
 
 double critical_time_step(const ContactLaw& law, double min_mass_kg) {

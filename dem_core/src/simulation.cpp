@@ -6,8 +6,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 
+#include "layerscope/dem/contact/kernel.hpp"
 #include "layerscope/error.hpp"
 
 namespace layerscope::dem {
@@ -25,6 +27,8 @@ Simulation::Simulation(Particles particles, ContactLaw law, Domain domain,
   }
   dt_ = set_.dt_s > 0 ? set_.dt_s : critical_time_step(law_, m_min);
   if (!(set_.skin_m > 0)) throw ConfigError("simulation.skin_m: expected > 0");
+  if (set_.force_chunk_particles == 0)
+    throw ConfigError("simulation.force_chunk_particles: expected > 0");
   if (dom_.period_y_m > 0 && dom_.period_y_m < 3.0 * (2.0 * r_max_ + law_.interaction_range_m())) {
     throw ConfigError(fmt::format(
         "domain.period_y_m = {} m is less than three interaction diameters", dom_.period_y_m));
@@ -64,24 +68,42 @@ Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
 }
 
 bool Simulation::skin_exceeded() const {
+  // A pair missing from the list had d ≥ R_i + R_j + range + skin at the build; it can interact
+  // only after the two partners' displacements sum to more than the skin, so the list stays valid
+  // while the two largest displacements do (at least one particle has moved > skin/2 by then).
   if (x0_.size() != p_.size()) return true;
-  const double lim2 = 0.25 * set_.skin_m * set_.skin_m;
   const auto n = static_cast<std::ptrdiff_t>(p_.size());
-  bool moved = false;
-#pragma omp parallel for schedule(static) reduction(|| : moved)
-  for (std::ptrdiff_t k = 0; k < n; ++k) {
-    const auto i = static_cast<std::size_t>(k);
-    double dy = p_.y[i] - y0_[i];
-    if (dom_.period_y_m > 0) dy -= dom_.period_y_m * std::nearbyint(dy / dom_.period_y_m);
-    const double dx = p_.x[i] - x0_[i], dz = p_.z[i] - z0_[i];
-    moved = moved || (dx * dx + dy * dy + dz * dz > lim2);
+  const double ly = dom_.period_y_m;
+  const int nt = omp_get_max_threads();
+  std::vector<double> top(2 * static_cast<std::size_t>(nt), 0.0);  // two largest d² per thread
+#pragma omp parallel num_threads(nt)
+  {
+    double m1 = 0, m2 = 0;
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t k = 0; k < n; ++k) {
+      const auto i = static_cast<std::size_t>(k);
+      double dy = p_.y[i] - y0_[i];
+      if (ly > 0 && std::abs(dy) > 0.5 * ly) dy -= ly * std::nearbyint(dy / ly);
+      const double dx = p_.x[i] - x0_[i], dz = p_.z[i] - z0_[i];
+      const double d2 = dx * dx + dy * dy + dz * dz;
+      if (d2 > m1) {
+        m2 = m1, m1 = d2;
+      } else if (d2 > m2) {
+        m2 = d2;
+      }
+    }
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    top[2 * t] = m1, top[2 * t + 1] = m2;
   }
-  return moved;
+  std::partial_sort(top.begin(), top.begin() + 2, top.end(), std::greater<>());
+  return std::sqrt(top[0]) + std::sqrt(top[1]) > set_.skin_m;
 }
 
 namespace {
 /// Cell grid of the neighbour search: cubic cells of side `reach` in x and z over the particles'
-/// extent, and ny ≥ 3 cells across the period in y (else one).
+/// extent, and ny ≥ 3 cells across the period in y (else one). Cells are numbered with x slowest
+/// and y fastest, so a range of cells (and of particles re-sorted by cell) is a slab across the
+/// bed: compact for the long, thin beds of spreading runs.
 struct CellGrid {
   double xmin = 0, zmin = 0, reach = 1, ly = 0, cy = 1;
   long nx = 1, ny = 1, nz = 1;
@@ -94,7 +116,7 @@ struct CellGrid {
     } else {
       iy = 0;
     }
-    return (iz * ny + iy) * nx + ix;
+    return (ix * nz + iz) * ny + iy;
   }
 };
 
@@ -169,105 +191,168 @@ void Simulation::build_neighbours() {
   }
   const std::size_t n = p_.size();
   const CellGrid grid = make_grid(p_, reach, dom_.period_y_m);
-  // Counting sort of particles into cells.
-  const long ncell = grid.nx * grid.ny * grid.nz;
-  std::vector<std::uint32_t> head(static_cast<std::size_t>(ncell) + 1, 0), order(n);
-  std::vector<long> cid(n);
+  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  const double ly = dom_.period_y_m;
+  // Counting sort of the particles into cells, and a packed copy (x, y wrapped into the period
+  // when y is divided into cells, z, r) in cell order so each cell's candidates are contiguous.
+  const auto ncell = static_cast<std::size_t>(nx * ny * nz);
+  std::vector<std::uint32_t> head(ncell + 1, 0), order(n), cid(n);
   for (std::size_t i = 0; i < n; ++i) {
     long ix, iy, iz;
-    cid[i] = grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz);
-    ++head[static_cast<std::size_t>(cid[i]) + 1];
+    cid[i] = static_cast<std::uint32_t>(grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz));
+    ++head[cid[i] + 1];
   }
-  for (long c = 0; c < ncell; ++c)
-    head[static_cast<std::size_t>(c) + 1] += head[static_cast<std::size_t>(c)];
+  for (std::size_t c = 0; c < ncell; ++c)
+    head[c + 1] += head[c];
   {
     std::vector<std::uint32_t> fill(head.begin(), head.end() - 1);
     for (std::size_t i = 0; i < n; ++i)
-      order[fill[static_cast<std::size_t>(cid[i])]++] = static_cast<std::uint32_t>(i);
+      order[fill[cid[i]]++] = static_cast<std::uint32_t>(i);
   }
-  // Candidate pairs (i < j) per particle, in parallel over contiguous blocks of i; each block's
-  // list is sorted by (i, j), so their concatenation in block order is the same for any number
-  // of threads.
-  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  struct Packed {
+    double x, y, z, r;
+  };
+  std::vector<Packed> pk(n);
+  const bool wrap_cells = ny > 1;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::uint32_t i = order[k];
+    const double y = wrap_cells ? p_.y[i] - ly * std::floor(p_.y[i] / ly) : p_.y[i];
+    pk[k] = {p_.x[i], y, p_.z[i], p_.radius[i]};
+  }
+  // Half stencil: each cell against itself (b after a) and the 13 neighbour cells whose offset
+  // (dx, dz, dy) is lexicographically positive; with ny ≥ 3 the ±1 neighbours in y are distinct
+  // cells, so every pair of neighbouring cells is visited once.
+  struct Offset {
+    long dx, dz, dy;
+  };
+  std::vector<Offset> fwd;
+  for (long dx = 0; dx <= 1; ++dx)
+    for (long dz = -1; dz <= 1; ++dz)
+      for (long dy = (wrap_cells ? -1 : 0); dy <= (wrap_cells ? 1 : 0); ++dy)
+        if (dx > 0 || dz > 0 || (dz == 0 && dy > 0)) fwd.push_back({dx, dz, dy});
   const double range = lc_.range + set_.skin_m;
+  const bool min_image = ly > 0 && !wrap_cells;  // one cell across the period
   const int nthreads = omp_get_max_threads();
-  std::vector<std::vector<PairContact>> parts(static_cast<std::size_t>(nthreads));
+  std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> found(
+      static_cast<std::size_t>(nthreads));
+#pragma omp parallel num_threads(nthreads)
+  {
+    auto& out = found[static_cast<std::size_t>(omp_get_thread_num())];
+    out.reserve(8 * n / static_cast<std::size_t>(nthreads));
+    const auto test = [&](std::uint32_t a, std::uint32_t b, double shift) {
+      const Packed& A = pk[a];
+      const Packed& B = pk[b];
+      double dy = B.y + shift - A.y;
+      if (min_image) dy -= ly * std::nearbyint(dy / ly);
+      const double dx = B.x - A.x, dz = B.z - A.z, cut = A.r + B.r + range;
+      if (dx * dx + dy * dy + dz * dz < cut * cut) {
+        const std::uint32_t i = order[a], j = order[b];
+        out.emplace_back(std::min(i, j), std::max(i, j));
+      }
+    };
+#pragma omp for schedule(dynamic, 64)
+    for (std::size_t c = 0; c < ncell; ++c) {
+      const std::uint32_t a0 = head[c], a1 = head[c + 1];
+      if (a0 == a1) continue;
+      for (std::uint32_t a = a0; a < a1; ++a)
+        for (std::uint32_t b = a + 1; b < a1; ++b)
+          test(a, b, 0.0);
+      const long iy = static_cast<long>(c) % ny, iz = static_cast<long>(c) / ny % nz,
+                 ix = static_cast<long>(c) / (ny * nz);
+      for (const auto& o : fwd) {
+        const long jx = ix + o.dx, jz = iz + o.dz;
+        if (jx >= nx || jz < 0 || jz >= nz) continue;
+        long jy = iy + o.dy;
+        double shift = 0.0;
+        if (jy < 0) jy += ny, shift = -ly;
+        if (jy >= ny) jy -= ny, shift = ly;
+        const auto cc = static_cast<std::size_t>((jx * nz + jz) * ny + jy);
+        for (std::uint32_t a = a0; a < a1; ++a)
+          for (std::uint32_t b = head[cc]; b < head[cc + 1]; ++b)
+            test(a, b, shift);
+      }
+    }
+  }
+  // The pair list sorted by (i, j): counted per i, scattered, each i's partners sorted. The set
+  // of pairs does not depend on the threads, so neither does the list.
+  std::vector<std::uint32_t> start(n + 1, 0);
+  for (const auto& part : found)
+    for (const auto& ij : part)
+      ++start[ij.first + 1];
+  for (std::size_t i = 0; i < n; ++i)
+    start[i + 1] += start[i];
+  std::vector<std::uint32_t> js(start[n]);
+  {
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (const auto& part : found)
+      for (const auto& ij : part)
+        js[fill[ij.first]++] = ij.second;
+  }
+  std::vector<PairContact> pairs(start[n]);
+  const auto ni = static_cast<std::ptrdiff_t>(n);
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t ii = 0; ii < ni; ++ii) {
+    const auto i = static_cast<std::size_t>(ii);
+    std::sort(js.begin() + start[i], js.begin() + start[i + 1]);
+    for (std::uint32_t k = start[i]; k < start[i + 1]; ++k)
+      pairs[k].i = static_cast<std::uint32_t>(i), pairs[k].j = js[k];
+  }
+  // Histories carried over by a merge with the old sorted list (indices are stable between
+  // builds; removals and re-sorting remap the old list first), in parallel over blocks of pairs.
+  const auto less = [](const PairContact& a, const PairContact& b) {
+    return a.i != b.i ? a.i < b.i : a.j < b.j;
+  };
 #pragma omp parallel num_threads(nthreads)
   {
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
     const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-    const std::size_t lo = n * t / nt, hi = n * (t + 1) / nt;
-    auto& out = parts[t];
-    out.reserve((hi - lo) * 8);
-    std::vector<std::uint32_t> js;
-    for (std::size_t i = lo; i < hi; ++i) {
-      long ix, iy, iz;
-      grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz);
-      js.clear();
-      for (long dz = -1; dz <= 1; ++dz) {
-        const long jz = iz + dz;
-        if (jz < 0 || jz >= nz) continue;
-        for (long dy = (ny > 1 ? -1 : 0); dy <= (ny > 1 ? 1 : 0); ++dy) {
-          const long jy = ((iy + dy) % ny + ny) % ny;
-          for (long dx = -1; dx <= 1; ++dx) {
-            const long jx = ix + dx;
-            if (jx < 0 || jx >= nx) continue;
-            const auto c = static_cast<std::size_t>((jz * ny + jy) * nx + jx);
-            for (std::uint32_t k = head[c]; k < head[c + 1]; ++k) {
-              const std::uint32_t j = order[k];
-              if (j <= i) continue;
-              const Vec3 d = separation(i, j);
-              const double cut = p_.radius[i] + p_.radius[j] + range;
-              if (dot(d, d) < cut * cut) js.push_back(j);
-            }
-          }
-        }
+    const std::size_t lo = pairs.size() * t / nt, hi = pairs.size() * (t + 1) / nt;
+    if (lo < hi) {
+      auto q = static_cast<std::size_t>(
+          std::lower_bound(pairs_.begin(), pairs_.end(), pairs[lo], less) - pairs_.begin());
+      for (std::size_t k = lo; k < hi; ++k) {
+        auto& pc = pairs[k];
+        while (q < pairs_.size() && less(pairs_[q], pc))
+          ++q;
+        if (q < pairs_.size() && pairs_[q].i == pc.i && pairs_[q].j == pc.j)
+          pc.history = pairs_[q].history;
       }
-      std::sort(js.begin(), js.end());
-      for (std::uint32_t j : js)
-        out.push_back({static_cast<std::uint32_t>(i), j, {}});
     }
-  }
-  std::size_t total = 0;
-  for (const auto& part : parts)
-    total += part.size();
-  std::vector<PairContact> pairs;
-  pairs.reserve(total);
-  for (auto& part : parts)
-    pairs.insert(pairs.end(), part.begin(), part.end());
-  // Histories carried over by a merge of the two sorted lists (indices are stable between
-  // builds; removals and re-sorting remap the old list first).
-  std::size_t q = 0;
-  for (auto& pc : pairs) {
-    while (q < pairs_.size() &&
-           (pairs_[q].i < pc.i || (pairs_[q].i == pc.i && pairs_[q].j < pc.j))) {
-      ++q;
-    }
-    if (q < pairs_.size() && pairs_[q].i == pc.i && pairs_[q].j == pc.j)
-      pc.history = pairs_[q].history;
   }
   pairs_ = std::move(pairs);
-  contrib_.assign(pairs_.size(), {});
-  build_csr();
+  build_force_plan();
   x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
   ++builds_;
 }
 
-void Simulation::build_csr() {
-  // CSR of pair memberships per particle, in pair order.
-  const std::size_t n = p_.size();
-  csr_start_.assign(n + 1, 0);
-  for (const auto& pc : pairs_)
-    ++csr_start_[pc.i + 1], ++csr_start_[pc.j + 1];
-  for (std::size_t i = 0; i < n; ++i)
-    csr_start_[i + 1] += csr_start_[i];
-  csr_pair_.assign(csr_start_[n], 0);
-  csr_is_i_.assign(csr_start_[n], 0);
-  std::vector<std::uint32_t> fill(csr_start_.begin(), csr_start_.end() - 1);
-  for (std::uint32_t k = 0; k < pairs_.size(); ++k) {
-    csr_pair_[fill[pairs_[k].i]] = k, csr_is_i_[fill[pairs_[k].i]++] = 1;
-    csr_pair_[fill[pairs_[k].j]] = k, csr_is_i_[fill[pairs_[k].j]++] = 0;
+void Simulation::build_force_plan() {
+  const std::size_t n = p_.size(), np = pairs_.size();
+  const std::size_t chunk = set_.force_chunk_particles;
+  const std::size_t nchunks = (n + chunk - 1) / chunk;
+  chunk_pair_.assign(nchunks + 1, 0);
+  std::size_t k = 0;
+  for (std::size_t c = 0; c <= nchunks; ++c) {
+    while (k < np && pairs_[k].i < c * chunk)
+      ++k;
+    chunk_pair_[c] = static_cast<std::uint32_t>(c == nchunks ? np : k);
   }
+  pair_slot_.assign(np, kNoSlot);
+  cross_start_.assign(n + 1, 0);
+  std::uint32_t slots = 0;
+  for (std::size_t q = 0; q < np; ++q) {
+    if (pairs_[q].i / chunk != pairs_[q].j / chunk) {
+      pair_slot_[q] = slots++;
+      ++cross_start_[pairs_[q].j + 1];
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i)
+    cross_start_[i + 1] += cross_start_[i];
+  cross_slot_.assign(slots, 0);
+  std::vector<std::uint32_t> fill(cross_start_.begin(), cross_start_.end() - 1);
+  for (std::size_t q = 0; q < np; ++q)
+    if (pair_slot_[q] != kNoSlot) cross_slot_[fill[pairs_[q].j]++] = pair_slot_[q];
+  cross_f_.assign(slots, {});
+  cross_t_.assign(slots, {});
 }
 
 bool Simulation::remove_wall(const std::string& name) {
@@ -308,12 +393,10 @@ std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) 
   for (std::size_t q = 0; q < pairs_.size(); ++q) {
     const auto& pc = pairs_[q];
     if (!keep[pc.i] || !keep[pc.j]) continue;
-    pairs_[k] = {new_index[pc.i], new_index[pc.j], pc.history};
-    contrib_[k] = contrib_[q];
-    ++k;
+    pairs_[k++] = {new_index[pc.i], new_index[pc.j], pc.history};
   }
-  pairs_.resize(k), contrib_.resize(k);
-  build_csr();
+  pairs_.resize(k);
+  build_force_plan();
   return n - m;
 }
 
@@ -331,34 +414,62 @@ void Simulation::compute_forces() {
   t0 = Clock::now();
   const std::size_t n = p_.size();
   const auto np = static_cast<std::ptrdiff_t>(pairs_.size());
+  const auto nchunks = static_cast<std::ptrdiff_t>(chunk_pair_.size()) - 1;
+  const std::size_t chunk = set_.force_chunk_particles;
   const double lim = set_.overlap_limit_fraction;
   std::ptrdiff_t bad = np;  // guard: first pair overlapping beyond the limit, for any thread count
+  double* fx = p_.fx.data();
+  double* fy = p_.fy.data();
+  double* fz = p_.fz.data();
+  double* tx = p_.tx.data();
+  double* ty = p_.ty.data();
+  double* tz = p_.tz.data();
+  // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
+  // chunk adds to both partners, one crossing chunks leaves partner j's share in its slot.
 #pragma omp parallel for schedule(static) reduction(min : bad)
-  for (std::ptrdiff_t k = 0; k < np; ++k) {
-    auto& pc = pairs_[static_cast<std::size_t>(k)];
-    const std::size_t i = pc.i, j = pc.j;
-    const Vec3 d = separation(i, j);
-    const double dist = norm(d);
-    const double gap = dist - p_.radius[i] - p_.radius[j];
-    auto& out = contrib_[static_cast<std::size_t>(k)];
-    if (gap >= lc_.range || !(dist > 0)) {
-      out = {};
-      auto& h = pc.history;
-      if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
-          norm2(h.rolling_spring) > 0) {
-        h = {};
-      }
-      continue;
+  for (std::ptrdiff_t c = 0; c < nchunks; ++c) {
+    const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
+    for (std::size_t i = lo; i < hi; ++i) {
+      const double m = p_.mass[i];
+      fx[i] = m * dom_.gravity.x, fy[i] = m * dom_.gravity.y, fz[i] = m * dom_.gravity.z;
+      tx[i] = 0.0, ty[i] = 0.0, tz[i] = 0.0;
     }
-    ContactGeometry g{d / dist,
-                      gap,
-                      p_.radius[i],
-                      p_.radius[j],
-                      p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
-                      false};
-    ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
-    out = law_.compute(g, kin, pc.history, dt_, lc_);
-    if (-gap > lim * std::min(p_.radius[i], p_.radius[j])) bad = std::min(bad, k);
+    for (std::uint32_t k = chunk_pair_[static_cast<std::size_t>(c)];
+         k < chunk_pair_[static_cast<std::size_t>(c) + 1]; ++k) {
+      auto& pc = pairs_[k];
+      const std::size_t i = pc.i, j = pc.j;
+      const std::uint32_t slot = pair_slot_[k];
+      const Vec3 d = separation(i, j);
+      const double dist = norm(d);
+      const double gap = dist - p_.radius[i] - p_.radius[j];
+      if (gap >= lc_.range || !(dist > 0)) {
+        auto& h = pc.history;
+        if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
+            norm2(h.rolling_spring) > 0) {
+          h = {};
+        }
+        if (slot != kNoSlot) cross_f_[slot] = {}, cross_t_[slot] = {};
+        continue;
+      }
+      const ContactGeometry g{d / dist,
+                              gap,
+                              p_.radius[i],
+                              p_.radius[j],
+                              p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
+                              false};
+      const ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
+      const auto cc = kernel::contact(g, kin, pc.history, dt_, lc_);
+      fx[i] += cc.force_i.x, fy[i] += cc.force_i.y, fz[i] += cc.force_i.z;
+      tx[i] += cc.torque_i.x, ty[i] += cc.torque_i.y, tz[i] += cc.torque_i.z;
+      if (slot == kNoSlot) {
+        fx[j] -= cc.force_i.x, fy[j] -= cc.force_i.y, fz[j] -= cc.force_i.z;
+        tx[j] += cc.torque_j.x, ty[j] += cc.torque_j.y, tz[j] += cc.torque_j.z;
+      } else {
+        cross_f_[slot] = cc.force_i, cross_t_[slot] = cc.torque_j;
+      }
+      if (-gap > lim * std::min(p_.radius[i], p_.radius[j]))
+        bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
+    }
   }
   first_bad_pair_ = static_cast<std::size_t>(bad);
   times_.pairs += since(t0);
@@ -368,14 +479,10 @@ void Simulation::compute_forces() {
 #pragma omp parallel for schedule(static) reduction(min : nonfinite)
   for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
     const auto i = static_cast<std::size_t>(ii);
-    Vec3 f = p_.mass[i] * dom_.gravity, t;
-    for (std::uint32_t e = csr_start_[i]; e < csr_start_[i + 1]; ++e) {
-      const auto& c = contrib_[csr_pair_[e]];
-      if (csr_is_i_[e]) {
-        f += c.force_i, t += c.torque_i;
-      } else {
-        f -= c.force_i, t += c.torque_j;
-      }
+    Vec3 f{fx[i], fy[i], fz[i]}, t{tx[i], ty[i], tz[i]};
+    for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
+      f -= cross_f_[cross_slot_[e]];
+      t += cross_t_[cross_slot_[e]];
     }
     // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i.
     for (std::size_t w = 0; w < walls_.size(); ++w) {
@@ -389,7 +496,7 @@ void Simulation::compute_forces() {
       }
       ContactGeometry g{-wall.normal, gap, p_.radius[i], 0.0, p_.mass[i], true};
       ContactKinematics kin{p_.velocity(i), p_.omega(i), wall.velocity, {}};
-      const auto c = law_.compute(g, kin, h, dt_, lc_);
+      const auto c = kernel::contact(g, kin, h, dt_, lc_);
       f += c.force_i, t += c.torque_i;
     }
     if (roller_) {
@@ -405,7 +512,7 @@ void Simulation::compute_forces() {
         ContactGeometry g{rc.n, rc.gap, p_.radius[i], 0.0, p_.mass[i], true};
         ContactKinematics kin{
             p_.velocity(i), p_.omega(i), roller_->velocity_at(rc.point, force_time_), {}};
-        const auto c = law_.compute(g, kin, h, dt_, lc_);
+        const auto c = kernel::contact(g, kin, h, dt_, lc_);
         f += c.force_i, t += c.torque_i;
         fr -= c.force_i;
         tr += cross(Vec3{rc.point.x - c0.x, 0.0, rc.point.z - c0.z}, -c.force_i);
@@ -421,20 +528,21 @@ void Simulation::compute_forces() {
       } else {
         ContactGeometry g{bc->n, bc->gap, p_.radius[i], 0.0, p_.mass[i], true};
         ContactKinematics kin{p_.velocity(i), p_.omega(i), blade_->velocity(force_time_), {}};
-        const auto c = law_.compute(g, kin, h, dt_, lc_);
+        const auto c = kernel::contact(g, kin, h, dt_, lc_);
         f += c.force_i, t += c.torque_i;
       }
     }
-    p_.fx[i] = f.x, p_.fy[i] = f.y, p_.fz[i] = f.z;
-    p_.tx[i] = t.x, p_.ty[i] = t.y, p_.tz[i] = t.z;
+    fx[i] = f.x, fy[i] = f.y, fz[i] = f.z;
+    tx[i] = t.x, ty[i] = t.y, tz[i] = t.z;
     if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i] + f.x + f.y + f.z))
       nonfinite = std::min(nonfinite, ii);
   }
   first_nonfinite_ = static_cast<std::size_t>(nonfinite);
   if (roller_) {
-    roller_force_ = {}, roller_torque_ = {};
+    Vec3 fr, tr;  // local sums (the members would be stored on every iteration)
     for (std::size_t i = 0; i < n; ++i)
-      roller_force_ += roller_f_[i], roller_torque_ += roller_t_[i];
+      fr += roller_f_[i], tr += roller_t_[i];
+    roller_force_ = fr, roller_torque_ = tr;
   }
   times_.walls += since(t0);  // per-particle gather of pair forces + substrate + roller
   forces_valid_ = true;
@@ -471,7 +579,8 @@ void Simulation::step() {
     throw AnalysisError(fmt::format(
         "DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more than {} of the "
         "smaller radius; reduce the time step or check the stiffness",
-        step_ + 1, time_ + dt_, p_.id[pc.i], p_.id[pc.j], -contrib_[first_bad_pair_].gap,
+        step_ + 1, time_ + dt_, p_.id[pc.i], p_.id[pc.j],
+        p_.radius[pc.i] + p_.radius[pc.j] - norm(separation(pc.i, pc.j)),
         set_.overlap_limit_fraction));
   }
   if (first_nonfinite_ < p_.size()) {

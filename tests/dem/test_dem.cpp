@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -220,29 +221,49 @@ TEST(Periodic, ContactsAcrossTheYBoundaryUseTheMinimumImage) {
   EXPECT_NEAR(sim.separation(0, 1).y, -1.8 * kR, 1e-15);
 }
 
-TEST(Threads, ResultsAreBitIdenticalForOneAndTwoThreads) {
-  auto run = [](int threads) {
+TEST(Threads, ResultsAreBitIdenticalForOneTwoAndThreeThreads) {
+  // 200 cohesive spheres on a tight lattice with random velocities (many collisions, particles
+  // with several contacts at once) and force chunks of 16 particles: 13 chunks, many pairs
+  // across chunks.
+  std::size_t contacts = 0;
+  auto run = [&contacts](int threads) {
     omp_set_num_threads(threads);
     ContactLaw law = seed_law();
     law.adhesion = AdhesionVdWDMT{};
     Particles p;
     LogNormalRadius dist;
     const auto r = dist.sample(200, 5);
+    const double a = 2.05 * *std::max_element(r.begin(), r.end());
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u(-0.1, 0.1);
     for (int i = 0; i < 200; ++i) {
-      p.add({(i % 10) * 50e-6, 0.05e-3 + ((i / 10) % 5) * 50e-6, 30e-6 + (i / 50) * 50e-6},
-            r[static_cast<std::size_t>(i)], kRho);
+      const Vec3 v{u(rng), u(rng), u(rng)};
+      p.add({(i % 10) * a, ((i / 10) % 5 + 0.5) * a, (i / 50 + 0.5) * a},
+            r[static_cast<std::size_t>(i)], kRho, v);
     }
     Domain dom;
-    dom.period_y_m = 0.3e-3;
-    Simulation sim(p, law, dom);
+    dom.period_y_m = 5 * a;
+    SimulationSettings set;
+    set.force_chunk_particles = 16;
+    Simulation sim(p, law, dom, set);
     sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
-    sim.run(3000);
+    for (int s = 0; s < 60; ++s) {
+      sim.run(50);
+      for (const auto& pc : sim.pairs())
+        contacts += norm(sim.separation(pc.i, pc.j)) <
+                    sim.particles().radius[pc.i] + sim.particles().radius[pc.j];
+    }
     return sim.particles();
   };
-  const auto a = run(1), b = run(2);
+  const auto a = run(1), b = run(2), c = run(3);
+  omp_set_num_threads(2);
+  EXPECT_GT(contacts / 3, 500u);  // contacts summed over 60 samples (about 1 100)
   EXPECT_EQ(a.x, b.x);
   EXPECT_EQ(a.z, b.z);
   EXPECT_EQ(a.wy, b.wy);
+  EXPECT_EQ(a.x, c.x);
+  EXPECT_EQ(a.fz, c.fz);
+  EXPECT_EQ(a.wy, c.wy);
 }
 
 TEST(Guard, RunawayOverlapStopsWithParticlesNamed) {

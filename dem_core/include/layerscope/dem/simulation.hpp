@@ -3,8 +3,11 @@
 /// cell lists with a Verlet skin, velocity-Verlet time loop with named phases (STYLE.md):
 ///   first half kick and drift → move prescribed walls → neighbour update when the skin is
 ///   exceeded → forces (pairs, then walls) → guard → second half kick → advance time.
-/// Pair forces are computed in parallel into per-pair slots and gathered per particle in a fixed
-/// order (no atomics), so results are bit-identical for any thread count.
+/// Pair forces are accumulated without atomics and in an order fixed by the particle indices alone,
+/// so results are bit-identical for any thread count: particles are split into fixed chunks of
+/// SimulationSettings::force_chunk_particles indices; a pair whose partners share a chunk adds to
+/// both directly (chunks run in parallel), a pair that crosses chunks leaves its partner's share in
+/// a slot that the partner adds afterwards, in pair order.
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -39,6 +42,9 @@ struct SimulationSettings {
   int resort_every_builds = 25;
   std::size_t resort_min_particles = 1000;
   double overlap_limit_fraction = 0.5;  ///< guard: stop when overlap > fraction · min radius
+  /// Particles per force chunk (the unit of the fixed summation order; see the class comment).
+  /// Results depend on it in the last bits, never on the number of threads.
+  std::size_t force_chunk_particles = 2048;
 };
 
 /// Extra named state a driver (e.g. the spreading scenario) stores in a checkpoint beside the
@@ -123,7 +129,7 @@ class Simulation {
 
  private:
   void build_neighbours();
-  void build_csr();
+  void build_force_plan();
   void resort_by_cell(double reach);
   bool skin_exceeded() const;
 
@@ -142,10 +148,12 @@ class Simulation {
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
   std::vector<PairContact> pairs_;
-  std::vector<ContactContribution> contrib_;
-  // CSR: for particle p, entries [start[p], start[p+1]) of (pair index, is_i).
-  std::vector<std::uint32_t> csr_start_, csr_pair_;
-  std::vector<std::uint8_t> csr_is_i_;
+  // Force plan (build_force_plan): pairs of chunk c are [chunk_pair_[c], chunk_pair_[c + 1]);
+  // pair k crossing chunks writes partner j's share to slot pair_slot_[k] (else kNoSlot), and
+  // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) of cross_slot_.
+  static constexpr std::uint32_t kNoSlot = UINT32_MAX;
+  std::vector<std::uint32_t> chunk_pair_, pair_slot_, cross_start_, cross_slot_;
+  std::vector<Vec3> cross_f_, cross_t_;
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
   double dt_ = 0, time_ = 0, r_max_ = 0;
   std::uint64_t step_ = 0;
