@@ -154,6 +154,15 @@ int main(int argc, char** argv) {
     const auto& t = sim.phase_times();
     const double ps =
         static_cast<double>(run_steps) * static_cast<double>(sim.particles().size()) / s;
+    std::size_t touching = 0, attracting = 0;
+    for (const auto& pc : sim.pairs()) {
+      const double gap = norm(sim.separation(pc.i, pc.j)) - sim.particles().radius[pc.i] -
+                         sim.particles().radius[pc.j];
+      touching += gap < 0;
+      attracting += gap >= 0 && gap < sim.law().interaction_range_m();
+    }
+    std::printf("listed pairs %zu: %zu in contact, %zu within the adhesion cut-off\n",
+                sim.pairs().size(), touching, attracting);
     std::printf("skin %.1f um, ", skin * 1e6);
     std::printf(
         "%d thread(s): %ld steps in %.2f s: %.3g particle-steps/s (%.3g per core); pairs %zu; "

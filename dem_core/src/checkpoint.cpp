@@ -197,6 +197,7 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     get(wg.id, "blade_history", H5T_NATIVE_DOUBLE, bh, n, 8, path);
     sim.blade_history_ = unpack(bh);
   }
+  sim.refresh_touch();
   sim.time_ = attr_d(f.id, "time_s", path);
   sim.step_ = static_cast<std::uint64_t>(attr_d(f.id, "step", path));
   sim.force_time_ = attr_d(f.id, "force_time_s", path);

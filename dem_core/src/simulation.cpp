@@ -40,8 +40,11 @@ void Simulation::add_wall(const PlaneWall& w) {
   const double len = norm(wall.normal);
   if (!(len > 0)) throw ConfigError(fmt::format("wall '{}': normal has zero length", w.name));
   wall.normal = wall.normal / len;
+  if (walls_.size() >= kMaxWalls)
+    throw ConfigError(fmt::format("wall '{}': at most {} plane walls", w.name, kMaxWalls));
   walls_.push_back(wall);
   wall_history_.emplace_back(p_.size());
+  refresh_touch();
   forces_valid_ = false;
 }
 
@@ -51,6 +54,7 @@ void Simulation::set_roller(const Roller& r) {
   roller_history_.assign(p_.size(), {});
   roller_f_.assign(p_.size(), {});
   roller_t_.assign(p_.size(), {});
+  refresh_touch();
   forces_valid_ = false;
 }
 
@@ -58,7 +62,30 @@ void Simulation::set_blade(const Blade& b) {
   b.validate();
   blade_ = b;
   blade_history_.assign(p_.size(), {});
+  refresh_touch();
   forces_valid_ = false;
+}
+
+namespace {
+bool is_fresh(const ContactHistory& h) {
+  return h.tangential_stick && h.rolling_stick && norm2(h.tangential_spring) == 0 &&
+         norm2(h.rolling_spring) == 0;
+}
+}  // namespace
+
+void Simulation::refresh_touch() {
+  touch_.assign(p_.size(), 0);
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    std::uint32_t t = 0;
+    for (std::size_t w = 0; w < walls_.size(); ++w)
+      if (!is_fresh(wall_history_[w][i])) t |= 1u << w;
+    if (roller_ &&
+        (!is_fresh(roller_history_[i]) || norm2(roller_f_[i]) > 0 || norm2(roller_t_[i]) > 0)) {
+      t |= kRollerBit;
+    }
+    if (blade_ && !is_fresh(blade_history_[i])) t |= kBladeBit;
+    touch_[i] = t;
+  }
 }
 
 Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
@@ -168,6 +195,7 @@ void Simulation::resort_by_cell(double reach) {
     permute(h, perm);
   permute(roller_history_, perm), permute(roller_f_, perm), permute(roller_t_, perm);
   permute(blade_history_, perm);
+  permute(touch_, perm);
   // Pairs keep their histories under the new indices (i < j; a swapped pair's tangential spring
   // changes sign with the relative velocity, the rolling spring does not).
   for (auto& pc : pairs_) {
@@ -360,6 +388,7 @@ bool Simulation::remove_wall(const std::string& name) {
     if (walls_[w].name == name) {
       walls_.erase(walls_.begin() + static_cast<std::ptrdiff_t>(w));
       wall_history_.erase(wall_history_.begin() + static_cast<std::ptrdiff_t>(w));
+      refresh_touch();
       return true;
     }
   }
@@ -387,6 +416,7 @@ std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) 
   for (auto& h : wall_history_)
     squeeze(h);
   squeeze(roller_history_), squeeze(roller_f_), squeeze(roller_t_), squeeze(blade_history_);
+  squeeze(touch_);
   squeeze(x0_), squeeze(y0_), squeeze(z0_);
   // The index map is monotonic, so the (i, j) order of the pair list is preserved.
   std::size_t k = 0;
@@ -484,16 +514,20 @@ void Simulation::compute_forces() {
       f -= cross_f_[cross_slot_[e]];
       t += cross_t_[cross_slot_[e]];
     }
-    // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i.
+    // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. A history
+    // (and the roller's share) is reset only when its touch bit says it may be in use.
+    std::uint32_t touch = touch_[i];
     for (std::size_t w = 0; w < walls_.size(); ++w) {
       const auto& wall = walls_[w];
       const double dist = dot(p_.position(i) - wall.point, wall.normal);
       const double gap = dist - p_.radius[i];
+      const std::uint32_t bit = 1u << w;
       auto& h = wall_history_[w][i];
-      if (gap >= law_.interaction_range_m()) {
-        h = {};
+      if (gap >= lc_.range) {
+        if (touch & bit) h = {}, touch &= ~bit;
         continue;
       }
+      touch |= bit;
       ContactGeometry g{-wall.normal, gap, p_.radius[i], 0.0, p_.mass[i], true};
       ContactKinematics kin{p_.velocity(i), p_.omega(i), wall.velocity, {}};
       const auto c = kernel::contact(g, kin, h, dt_, lc_);
@@ -503,7 +537,11 @@ void Simulation::compute_forces() {
       Vec3 fr, tr;
       const auto contacts = roller_contacts(*roller_, p_.position(i), p_.radius[i],
                                             law_.interaction_range_m(), force_time_);
-      if (contacts.empty()) roller_history_[i] = {};
+      if (contacts.empty() && (touch & kRollerBit)) {
+        roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
+        touch &= ~kRollerBit;
+      }
+      if (!contacts.empty()) touch |= kRollerBit;
       const Vec3 c0 = roller_->centre(force_time_);
       for (std::size_t k = 0; k < contacts.size(); ++k) {
         const auto& rc = contacts[k];
@@ -517,21 +555,22 @@ void Simulation::compute_forces() {
         fr -= c.force_i;
         tr += cross(Vec3{rc.point.x - c0.x, 0.0, rc.point.z - c0.z}, -c.force_i);
       }
-      roller_f_[i] = fr;
-      roller_t_[i] = tr;
+      if (!contacts.empty()) roller_f_[i] = fr, roller_t_[i] = tr;
     }
     if (blade_) {
       const auto bc = blade_->contact(p_.position(i), p_.radius[i], force_time_);
       auto& h = blade_history_[i];
-      if (!bc || bc->gap >= law_.interaction_range_m()) {
-        h = {};
+      if (!bc || bc->gap >= lc_.range) {
+        if (touch & kBladeBit) h = {}, touch &= ~kBladeBit;
       } else {
+        touch |= kBladeBit;
         ContactGeometry g{bc->n, bc->gap, p_.radius[i], 0.0, p_.mass[i], true};
         ContactKinematics kin{p_.velocity(i), p_.omega(i), blade_->velocity(force_time_), {}};
         const auto c = kernel::contact(g, kin, h, dt_, lc_);
         f += c.force_i, t += c.torque_i;
       }
     }
+    touch_[i] = touch;
     fx[i] = f.x, fy[i] = f.y, fz[i] = f.z;
     tx[i] = t.x, ty[i] = t.y, tz[i] = t.z;
     if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i] + f.x + f.y + f.z))
@@ -541,7 +580,7 @@ void Simulation::compute_forces() {
   if (roller_) {
     Vec3 fr, tr;  // local sums (the members would be stored on every iteration)
     for (std::size_t i = 0; i < n; ++i)
-      fr += roller_f_[i], tr += roller_t_[i];
+      if (touch_[i] & kRollerBit) fr += roller_f_[i], tr += roller_t_[i];
     roller_force_ = fr, roller_torque_ = tr;
   }
   times_.walls += since(t0);  // per-particle gather of pair forces + substrate + roller

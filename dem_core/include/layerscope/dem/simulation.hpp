@@ -132,6 +132,7 @@ class Simulation {
   void build_force_plan();
   void resort_by_cell(double reach);
   bool skin_exceeded() const;
+  void refresh_touch();
 
   Particles p_;
   ContactLaw law_;
@@ -145,6 +146,11 @@ class Simulation {
   std::optional<Blade> blade_;
   std::vector<ContactHistory> blade_history_;  // [particle]
   std::vector<Vec3> roller_f_, roller_t_;      // per particle, summed in order
+  // Per particle: bit w set when wall w's history may be in use, kRollerBit / kBladeBit for the
+  // roller (history and share of its force) and the blade; a clear bit means a fresh history.
+  static constexpr std::size_t kMaxWalls = 30;
+  static constexpr std::uint32_t kRollerBit = 1u << 30, kBladeBit = 1u << 31;
+  std::vector<std::uint32_t> touch_;
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
   std::vector<PairContact> pairs_;
