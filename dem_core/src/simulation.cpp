@@ -27,6 +27,7 @@ Simulation::Simulation(Particles particles, ContactLaw law, Domain domain,
   }
   dt_ = set_.dt_s > 0 ? set_.dt_s : critical_time_step(law_, m_min);
   if (!(set_.skin_m > 0)) throw ConfigError("simulation.skin_m: expected > 0");
+  touch_.assign(p_.size(), 0);
   if (set_.force_chunk_particles == 0)
     throw ConfigError("simulation.force_chunk_particles: expected > 0");
   if (dom_.period_y_m > 0 && dom_.period_y_m < 3.0 * (2.0 * r_max_ + law_.interaction_range_m())) {
