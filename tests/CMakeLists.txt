@@ -28,8 +28,10 @@ gtest_discover_tests(layerscope_xray_tests DISCOVERY_TIMEOUT 60
 add_executable(layerscope_dem_tests dem/test_dem.cpp dem/test_depth.cpp)
 target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::core layerscope_warnings
                       GTest::gtest_main OpenMP::OpenMP_CXX ZLIB::ZLIB)
+# Each DEM test uses both cores (OpenMP); two at once oversubscribe them and run several times
+# slower, so ctest gives each the two processors.
 gtest_discover_tests(layerscope_dem_tests DISCOVERY_TIMEOUT 60
-                     PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+                     PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" PROCESSORS 2)
 
 # CLI behaviour through CTest: each case runs the real binary (tests/cli/cases.sh).
 set(_cli ${CMAKE_CURRENT_SOURCE_DIR}/cli/cases.sh)
