@@ -15,6 +15,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -154,15 +155,28 @@ int main(int argc, char** argv) {
     const auto& t = sim.phase_times();
     const double ps =
         static_cast<double>(run_steps) * static_cast<double>(sim.particles().size()) / s;
-    std::size_t touching = 0, attracting = 0;
+    std::size_t touching = 0, attracting = 0, crossing = 0;
     for (const auto& pc : sim.pairs()) {
       const double gap = norm(sim.separation(pc.i, pc.j)) - sim.particles().radius[pc.i] -
                          sim.particles().radius[pc.j];
       touching += gap < 0;
+      crossing += pc.i / 2048 != pc.j / 2048;
       attracting += gap >= 0 && gap < sim.law().interaction_range_m();
     }
-    std::printf("listed pairs %zu: %zu in contact, %zu within the adhesion cut-off\n",
-                sim.pairs().size(), touching, attracting);
+    // Bit pattern checksum of the final state: equal across thread counts and across engine
+    // changes meant to keep the results bit-identical.
+    std::uint64_t sum = 0;
+    for (const auto* v : {&sim.particles().x, &sim.particles().z, &sim.particles().wy}) {
+      for (double x : *v) {
+        std::uint64_t u;
+        std::memcpy(&u, &x, sizeof u);
+        sum = sum * 1099511628211ULL + u;
+      }
+    }
+    std::printf(
+        "listed pairs %zu: %zu in contact, %zu within the adhesion cut-off, %zu across force "
+        "chunks; state %016llx\n",
+        sim.pairs().size(), touching, attracting, crossing, static_cast<unsigned long long>(sum));
     std::printf("skin %.1f um, ", skin * 1e6);
     std::printf(
         "%d thread(s): %ld steps in %.2f s: %.3g particle-steps/s (%.3g per core); pairs %zu; "

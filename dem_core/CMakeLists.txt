@@ -8,6 +8,7 @@ add_library(layerscope_dem
   src/roller.cpp
   src/walls.cpp
   src/simulation.cpp
+  src/pair_batch.cpp
   src/checkpoint.cpp
   src/vtk.cpp
   src/depth.cpp
@@ -20,3 +21,7 @@ target_link_libraries(layerscope_dem
   PUBLIC layerscope::core
   PRIVATE layerscope_warnings fmt::fmt GSL::gsl hdf5::hdf5 PkgConfig::TOMLPP ZLIB::ZLIB spdlog::spdlog
           OpenMP::OpenMP_CXX)
+# The vectorised pair kernel: conditional square roots and divisions may be vectorised, and no
+# multiply–add contraction, so every instruction-set clone rounds exactly as the scalar kernel.
+set_source_files_properties(src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS
+  "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd")

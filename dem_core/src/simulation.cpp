@@ -11,6 +11,7 @@
 
 #include "layerscope/dem/contact/kernel.hpp"
 #include "layerscope/error.hpp"
+#include "pair_batch.hpp"
 
 namespace layerscope::dem {
 
@@ -365,21 +366,18 @@ void Simulation::build_force_plan() {
       ++k;
     chunk_pair_[c] = static_cast<std::uint32_t>(c == nchunks ? np : k);
   }
+  // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
+  // contiguously (in pair order).
   pair_slot_.assign(np, kNoSlot);
   cross_start_.assign(n + 1, 0);
-  std::uint32_t slots = 0;
-  for (std::size_t q = 0; q < np; ++q) {
-    if (pairs_[q].i / chunk != pairs_[q].j / chunk) {
-      pair_slot_[q] = slots++;
-      ++cross_start_[pairs_[q].j + 1];
-    }
-  }
+  for (std::size_t q = 0; q < np; ++q)
+    if (pairs_[q].i / chunk != pairs_[q].j / chunk) ++cross_start_[pairs_[q].j + 1];
   for (std::size_t i = 0; i < n; ++i)
     cross_start_[i + 1] += cross_start_[i];
-  cross_slot_.assign(slots, 0);
+  const std::uint32_t slots = cross_start_[n];
   std::vector<std::uint32_t> fill(cross_start_.begin(), cross_start_.end() - 1);
   for (std::size_t q = 0; q < np; ++q)
-    if (pair_slot_[q] != kNoSlot) cross_slot_[fill[pairs_[q].j]++] = pair_slot_[q];
+    if (pairs_[q].i / chunk != pairs_[q].j / chunk) pair_slot_[q] = fill[pairs_[q].j]++;
   cross_f_.assign(slots, {});
   cross_t_.assign(slots, {});
 }
@@ -455,6 +453,16 @@ void Simulation::compute_forces() {
   double* tx = p_.tx.data();
   double* ty = p_.ty.data();
   double* tz = p_.tz.data();
+  const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
+  struct Work {
+    batch::Block block;
+    batch::Attractions attract;
+    batch::Contacts contact;
+  };
+  std::vector<Work> work(static_cast<std::size_t>(omp_get_max_threads()));
+  const batch::ParticleArrays pa{p_.x.data(),  p_.y.data(),      p_.z.data(),    p_.vx.data(),
+                                 p_.vy.data(), p_.vz.data(),     p_.wx.data(),   p_.wy.data(),
+                                 p_.wz.data(), p_.radius.data(), p_.mass.data(), dom_.period_y_m};
   // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
   // chunk adds to both partners, one crossing chunks leaves partner j's share in its slot.
 #pragma omp parallel for schedule(static) reduction(min : bad)
@@ -465,41 +473,109 @@ void Simulation::compute_forces() {
       fx[i] = m * dom_.gravity.x, fy[i] = m * dom_.gravity.y, fz[i] = m * dom_.gravity.z;
       tx[i] = 0.0, ty[i] = 0.0, tz[i] = 0.0;
     }
-    for (std::uint32_t k = chunk_pair_[static_cast<std::size_t>(c)];
-         k < chunk_pair_[static_cast<std::size_t>(c) + 1]; ++k) {
-      auto& pc = pairs_[k];
-      const std::size_t i = pc.i, j = pc.j;
-      const std::uint32_t slot = pair_slot_[k];
-      const Vec3 d = separation(i, j);
-      const double dist = norm(d);
-      const double gap = dist - p_.radius[i] - p_.radius[j];
-      if (gap >= lc_.range || !(dist > 0)) {
-        auto& h = pc.history;
-        if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
-            norm2(h.rolling_spring) > 0) {
-          h = {};
+    // Blocks of pairs: separations in SIMD lanes; then each pair is far, attracting across a
+    // gap or in contact, and the last two are evaluated in SIMD lanes (or by the scalar kernel
+    // when the vectorised one lacks an option); the block's results are added in pair order.
+    auto& wk = work[static_cast<std::size_t>(omp_get_thread_num())];
+    const std::uint32_t kend = chunk_pair_[static_cast<std::size_t>(c) + 1];
+    for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;
+         k0 += batch::kBlock) {
+      const int nb = static_cast<int>(std::min<std::uint32_t>(batch::kBlock, kend - k0));
+      for (int q = 0; q < nb; ++q) {
+        const auto& pc = pairs_[k0 + static_cast<std::uint32_t>(q)];
+        wk.block.i[q] = static_cast<std::int32_t>(pc.i),
+        wk.block.j[q] = static_cast<std::int32_t>(pc.j);
+      }
+      batch::separations(wk.block, nb, pa);
+      int kind[batch::kBlock], lane[batch::kBlock];  // kind: 0 far, 1 attracting, 2 contact
+      int na = 0, nc = 0;
+      for (int q = 0; q < nb; ++q) {
+        auto& h = pairs_[k0 + static_cast<std::uint32_t>(q)].history;
+        const double gap = wk.block.gap[q], dist = wk.block.dist[q];
+        if (gap >= lc_.range || !(dist > 0)) {
+          if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
+              norm2(h.rolling_spring) > 0) {
+            h = {};
+          }
+          kind[q] = 0;
+          continue;
         }
-        if (slot != kNoSlot) cross_f_[slot] = {}, cross_t_[slot] = {};
-        continue;
+        const std::int32_t i = wk.block.i[q], j = wk.block.j[q];
+        if (-gap > lim * std::min(p_.radius[static_cast<std::size_t>(i)],
+                                  p_.radius[static_cast<std::size_t>(j)])) {
+          bad = std::min(bad, static_cast<std::ptrdiff_t>(k0) + q);
+        }
+        if (gap >= 0.0) {
+          // Across a gap the law only attracts and the history is fresh.
+          if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
+              norm2(h.rolling_spring) > 0) {
+            h = {};
+          }
+          const int l = na++;
+          kind[q] = 1, lane[q] = l;
+          auto& at = wk.attract;
+          at.i[l] = i, at.j[l] = j, at.gap[l] = gap, at.dist[l] = dist;
+          at.dx[l] = wk.block.dx[q], at.dy[l] = wk.block.dy[q], at.dz[l] = wk.block.dz[q];
+          continue;
+        }
+        const int l = nc++;
+        kind[q] = 2, lane[q] = l;
+        auto& cb = wk.contact;
+        cb.i[l] = i, cb.j[l] = j, cb.gap[l] = gap, cb.dist[l] = dist;
+        cb.dx[l] = wk.block.dx[q], cb.dy[l] = wk.block.dy[q], cb.dz[l] = wk.block.dz[q];
+        cb.tsx[l] = h.tangential_spring.x, cb.tsy[l] = h.tangential_spring.y;
+        cb.tsz[l] = h.tangential_spring.z;
+        cb.rsx[l] = h.rolling_spring.x, cb.rsy[l] = h.rolling_spring.y;
+        cb.rsz[l] = h.rolling_spring.z;
+        cb.tstick[l] = h.tangential_stick ? 1.0 : 0.0;
+        cb.rstick[l] = h.rolling_stick ? 1.0 : 0.0;
       }
-      const ContactGeometry g{d / dist,
-                              gap,
-                              p_.radius[i],
-                              p_.radius[j],
-                              p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
-                              false};
-      const ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
-      const auto cc = kernel::contact(g, kin, pc.history, dt_, lc_);
-      fx[i] += cc.force_i.x, fy[i] += cc.force_i.y, fz[i] += cc.force_i.z;
-      tx[i] += cc.torque_i.x, ty[i] += cc.torque_i.y, tz[i] += cc.torque_i.z;
-      if (slot == kNoSlot) {
-        fx[j] -= cc.force_i.x, fy[j] -= cc.force_i.y, fz[j] -= cc.force_i.z;
-        tx[j] += cc.torque_j.x, ty[j] += cc.torque_j.y, tz[j] += cc.torque_j.z;
-      } else {
-        cross_f_[slot] = cc.force_i, cross_t_[slot] = cc.torque_j;
+      if (na > 0) batch::attractions(wk.attract, na, pa, lc_);
+      if (nc > 0 && use_batch) batch::contacts(wk.contact, nc, dt_, pa, lc_);
+      for (int q = 0; q < nb; ++q) {
+        const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
+        const std::uint32_t slot = pair_slot_[k];
+        if (kind[q] == 0) {
+          if (slot != kNoSlot) cross_f_[slot] = {}, cross_t_[slot] = {};
+          continue;
+        }
+        auto& pc = pairs_[k];
+        const std::size_t i = pc.i, j = pc.j;
+        const int l = lane[q];
+        Vec3 f, ti, tj;
+        if (kind[q] == 1) {
+          f = {wk.attract.fx[l], wk.attract.fy[l], wk.attract.fz[l]};
+        } else if (use_batch) {
+          const auto& cb = wk.contact;
+          auto& h = pc.history;
+          h.tangential_spring = {cb.tsx[l], cb.tsy[l], cb.tsz[l]};
+          h.rolling_spring = {cb.rsx[l], cb.rsy[l], cb.rsz[l]};
+          h.tangential_stick = cb.tstick[l] != 0.0;
+          h.rolling_stick = cb.rstick[l] != 0.0;
+          f = {cb.fx[l], cb.fy[l], cb.fz[l]};
+          ti = {cb.tix[l], cb.tiy[l], cb.tiz[l]}, tj = {cb.tjx[l], cb.tjy[l], cb.tjz[l]};
+        } else {
+          const auto& cb = wk.contact;
+          const Vec3 d{cb.dx[l], cb.dy[l], cb.dz[l]};
+          const ContactGeometry g{d / cb.dist[l],
+                                  cb.gap[l],
+                                  p_.radius[i],
+                                  p_.radius[j],
+                                  p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
+                                  false};
+          const ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
+          const auto cc = kernel::contact(g, kin, pc.history, dt_, lc_);
+          f = cc.force_i, ti = cc.torque_i, tj = cc.torque_j;
+        }
+        fx[i] += f.x, fy[i] += f.y, fz[i] += f.z;
+        tx[i] += ti.x, ty[i] += ti.y, tz[i] += ti.z;
+        if (slot == kNoSlot) {
+          fx[j] -= f.x, fy[j] -= f.y, fz[j] -= f.z;
+          tx[j] += tj.x, ty[j] += tj.y, tz[j] += tj.z;
+        } else {
+          cross_f_[slot] = f, cross_t_[slot] = tj;
+        }
       }
-      if (-gap > lim * std::min(p_.radius[i], p_.radius[j]))
-        bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
     }
   }
   first_bad_pair_ = static_cast<std::size_t>(bad);
@@ -512,8 +588,8 @@ void Simulation::compute_forces() {
     const auto i = static_cast<std::size_t>(ii);
     Vec3 f{fx[i], fy[i], fz[i]}, t{tx[i], ty[i], tz[i]};
     for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
-      f -= cross_f_[cross_slot_[e]];
-      t += cross_t_[cross_slot_[e]];
+      f -= cross_f_[e];
+      t += cross_t_[e];
     }
     // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. A history
     // (and the roller's share) is reset only when its touch bit says it may be in use.

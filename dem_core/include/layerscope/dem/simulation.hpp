@@ -45,6 +45,8 @@ struct SimulationSettings {
   /// Particles per force chunk (the unit of the fixed summation order; see the class comment).
   /// Results depend on it in the last bits, never on the number of threads.
   std::size_t force_chunk_particles = 2048;
+  /// Contacts evaluated in SIMD lanes (bit-identical to the scalar kernel; false: scalar).
+  bool vectorised_pairs = true;
 };
 
 /// Extra named state a driver (e.g. the spreading scenario) stores in a checkpoint beside the
@@ -156,9 +158,9 @@ class Simulation {
   std::vector<PairContact> pairs_;
   // Force plan (build_force_plan): pairs of chunk c are [chunk_pair_[c], chunk_pair_[c + 1]);
   // pair k crossing chunks writes partner j's share to slot pair_slot_[k] (else kNoSlot), and
-  // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) of cross_slot_.
+  // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) in order.
   static constexpr std::uint32_t kNoSlot = UINT32_MAX;
-  std::vector<std::uint32_t> chunk_pair_, pair_slot_, cross_start_, cross_slot_;
+  std::vector<std::uint32_t> chunk_pair_, pair_slot_, cross_start_;
   std::vector<Vec3> cross_f_, cross_t_;
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
   double dt_ = 0, time_ = 0, r_max_ = 0;
