@@ -25,7 +25,9 @@ target_compile_definitions(layerscope_xray_tests PRIVATE
 gtest_discover_tests(layerscope_xray_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
-add_executable(layerscope_dem_tests dem/test_dem.cpp dem/test_depth.cpp)
+add_executable(layerscope_dem_tests dem/test_dem.cpp dem/test_depth.cpp dem/test_pair_batch.cpp)
+# The vectorised pair kernels are internal to dem_core; their test includes the header directly.
+target_include_directories(layerscope_dem_tests PRIVATE ${PROJECT_SOURCE_DIR}/dem_core/src)
 target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::core layerscope_warnings
                       GTest::gtest_main OpenMP::OpenMP_CXX ZLIB::ZLIB)
 # Each DEM test uses both cores (OpenMP); two at once oversubscribe them and run several times

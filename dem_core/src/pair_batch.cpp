@@ -51,45 +51,6 @@ namespace {
 
 }  // namespace
 
-bool supports(const LawConstants& lc) {
-  return lc.rolling != 2;
-}
-
-__attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4"))) void separations(
-    Block& b, int n, const ParticleArrays& p) {
-  const double ly = p.period_y;
-  const bool periodic = ly > 0;
-#pragma omp simd
-  for (int q = 0; q < n; ++q) {
-    const std::int32_t i = b.i[q], j = b.j[q];
-    const double dx = p.x[j] - p.x[i], dz = p.z[j] - p.z[i];
-    const double dy0 = p.y[j] - p.y[i];
-    const double dy = periodic ? dy0 - ly * std::nearbyint(dy0 / ly) : dy0;
-    const double dist = std::sqrt(dx * dx + dy * dy + dz * dz);
-    b.dx[q] = dx, b.dy[q] = dy, b.dz[q] = dz, b.dist[q] = dist;
-    b.gap[q] = dist - p.r[i] - p.r[j];
-  }
-}
-
-__attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4"))) void attractions(
-    Attractions& a, int n, const ParticleArrays& p, const LawConstants& lc) {
-  // kernel::contact for 0 ≤ g < range: the shifted curve A R*/(6 (g + g0)²), or unshifted the
-  // plateau F_po up to g0 and A R*/(6 g²) beyond; F_i = 0 + f n.
-  const double a6 = lc.hamaker_over_6, g0 = lc.g0, four_pi_gamma = lc.four_pi_gamma;
-  const bool shifted = lc.shifted, on = lc.adhesion;
-#pragma omp simd
-  for (int q = 0; q < n; ++q) {
-    const double dist = a.dist[q], gap = a.gap[q];
-    const double nx = a.dx[q] / dist, ny = a.dy[q] / dist, nz = a.dz[q] / dist;
-    const double ri = p.r[a.i[q]], rj = p.r[a.j[q]];
-    const double r_eff = ri * rj / (ri + rj);
-    const double f_sh = a6 * r_eff / ((gap + g0) * (gap + g0));
-    const double f_un = gap >= g0 ? a6 * r_eff / (gap * gap) : four_pi_gamma * r_eff;
-    const double f = !on ? 0.0 : shifted ? f_sh : f_un;  // range > 0 with γ = 0: no force
-    a.fx[q] = 0.0 + nx * f, a.fy[q] = 0.0 + ny * f, a.fz[q] = 0.0 + nz * f;
-  }
-}
-
 namespace {
 
 /// The loop over lanes for one combination of the law's slot switches (compile-time, so the loop
@@ -188,10 +149,44 @@ template <bool Tangential, bool Rolling>
   }
 }
 
+[[gnu::always_inline]] inline void separations_impl(Block& b, int n, const ParticleArrays& p) {
+  const double ly = p.period_y;
+  const bool periodic = ly > 0;
+#pragma omp simd
+  for (int q = 0; q < n; ++q) {
+    const std::int32_t i = b.i[q], j = b.j[q];
+    const double dx = p.x[j] - p.x[i], dz = p.z[j] - p.z[i];
+    const double dy0 = p.y[j] - p.y[i];
+    const double dy = periodic ? dy0 - ly * std::nearbyint(dy0 / ly) : dy0;
+    const double dist = std::sqrt(dx * dx + dy * dy + dz * dz);
+    b.dx[q] = dx, b.dy[q] = dy, b.dz[q] = dz, b.dist[q] = dist;
+    b.gap[q] = dist - p.r[i] - p.r[j];
+  }
+}
+
+[[gnu::always_inline]] inline void attractions_impl(Attractions& a, int n, const ParticleArrays& p,
+                                                    const LawConstants& lc) {
+  // kernel::contact for 0 ≤ g < range: the shifted curve A R*/(6 (g + g0)²), or unshifted the
+  // plateau F_po up to g0 and A R*/(6 g²) beyond; F_i = 0 + f n.
+  const double a6 = lc.hamaker_over_6, g0 = lc.g0, four_pi_gamma = lc.four_pi_gamma;
+  const bool shifted = lc.shifted, on = lc.adhesion;
+#pragma omp simd
+  for (int q = 0; q < n; ++q) {
+    const double dist = a.dist[q], gap = a.gap[q];
+    const double nx = a.dx[q] / dist, ny = a.dy[q] / dist, nz = a.dz[q] / dist;
+    const double ri = p.r[a.i[q]], rj = p.r[a.j[q]];
+    const double r_eff = ri * rj / (ri + rj);
+    const double f_sh = a6 * r_eff / ((gap + g0) * (gap + g0));
+    const double f_un = gap >= g0 ? a6 * r_eff / (gap * gap) : four_pi_gamma * r_eff;
+    const double f = !on ? 0.0 : shifted ? f_sh : f_un;  // range > 0 with γ = 0: no force
+    a.fx[q] = 0.0 + nx * f, a.fy[q] = 0.0 + ny * f, a.fz[q] = 0.0 + nz * f;
+  }
+}
+
 }  // namespace
 
-__attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4"))) void contacts(
-    Contacts& c, int n, double dt, const ParticleArrays& p, const LawConstants& lc) {
+[[gnu::always_inline]] inline void contacts_impl(Contacts& c, int n, double dt,
+                                                 const ParticleArrays& p, const LawConstants& lc) {
   const bool t = lc.mu_t > 0.0, r = lc.rolling == 1;
   if (t && r) {
     lanes<true, true>(c, n, dt, p, lc);
@@ -202,6 +197,92 @@ __attribute__((target_clones("default", "arch=x86-64-v3", "arch=x86-64-v4"))) vo
   } else {
     lanes<false, false>(c, n, dt, p, lc);
   }
+}
+
+// One function per instruction set (the bodies are the same inline code; the attribute lets
+// the compiler use that set's vectors), and a dispatch on what the processor has.
+#define LAYERSCOPE_BATCH_ISA(NAME, TARGET)                                                   \
+  TARGET static void separations_##NAME(Block& b, int n, const ParticleArrays& p) {          \
+    separations_impl(b, n, p);                                                               \
+  }                                                                                          \
+  TARGET static void attractions_##NAME(Attractions& a, int n, const ParticleArrays& p,      \
+                                        const LawConstants& lc) {                            \
+    attractions_impl(a, n, p, lc);                                                           \
+  }                                                                                          \
+  TARGET static void contacts_##NAME(Contacts& c, int n, double dt, const ParticleArrays& p, \
+                                     const LawConstants& lc) {                               \
+    contacts_impl(c, n, dt, p, lc);                                                          \
+  }
+LAYERSCOPE_BATCH_ISA(baseline, )
+LAYERSCOPE_BATCH_ISA(avx2, __attribute__((target("arch=x86-64-v3"))))
+LAYERSCOPE_BATCH_ISA(avx512, __attribute__((target("arch=x86-64-v4"))))
+#undef LAYERSCOPE_BATCH_ISA
+
+bool supports(const LawConstants& lc) {
+  return lc.rolling != 2;
+}
+
+Isa best_isa() {
+  static const Isa best = [] {
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("x86-64-v4")) return Isa::avx512;
+    if (__builtin_cpu_supports("x86-64-v3")) return Isa::avx2;
+    return Isa::baseline;
+  }();
+  return best;
+}
+
+bool available(Isa isa) {
+  return static_cast<int>(isa) <= static_cast<int>(best_isa());
+}
+
+const char* name(Isa isa) {
+  switch (isa) {
+    case Isa::avx512:
+      return "x86-64-v4 (AVX-512)";
+    case Isa::avx2:
+      return "x86-64-v3 (AVX2)";
+    case Isa::baseline:
+      break;
+  }
+  return "x86-64 (SSE2)";
+}
+
+void separations(Block& b, int n, const ParticleArrays& p, Isa isa) {
+  switch (isa) {
+    case Isa::avx512:
+      return separations_avx512(b, n, p);
+    case Isa::avx2:
+      return separations_avx2(b, n, p);
+    case Isa::baseline:
+      break;
+  }
+  separations_baseline(b, n, p);
+}
+
+void attractions(Attractions& a, int n, const ParticleArrays& p, const LawConstants& lc, Isa isa) {
+  switch (isa) {
+    case Isa::avx512:
+      return attractions_avx512(a, n, p, lc);
+    case Isa::avx2:
+      return attractions_avx2(a, n, p, lc);
+    case Isa::baseline:
+      break;
+  }
+  attractions_baseline(a, n, p, lc);
+}
+
+void contacts(Contacts& c, int n, double dt, const ParticleArrays& p, const LawConstants& lc,
+              Isa isa) {
+  switch (isa) {
+    case Isa::avx512:
+      return contacts_avx512(c, n, dt, p, lc);
+    case Isa::avx2:
+      return contacts_avx2(c, n, dt, p, lc);
+    case Isa::baseline:
+      break;
+  }
+  contacts_baseline(c, n, dt, p, lc);
 }
 
 }  // namespace layerscope::dem::batch

@@ -6,8 +6,8 @@
 /// whose lanes gather the particles' data themselves, and adds the results in pair order. Every
 /// lane performs exactly the operations of kernel::contact in the same order, with no contraction
 /// into fused multiply–adds, so the results are bit-identical to the scalar kernel (tests/dem:
-/// PairBatch.*) on any x86-64; the code is cloned for AVX2 and AVX-512 and the best clone is
-/// picked when the program loads.
+/// PairBatch.*) on any x86-64; the code is compiled for SSE2, AVX2 and AVX-512 and the best
+/// the processor has is used.
 #include <cstdint>
 
 #include "layerscope/dem/contact/law.hpp"
@@ -49,11 +49,19 @@ struct Contacts {
 /// True when `contacts` implements the law's options (everything but viscous rolling).
 bool supports(const LawConstants& lc);
 
+/// Instruction sets the lanes are compiled for (x86-64 levels); the results are the same.
+enum class Isa { baseline = 0, avx2 = 1, avx512 = 2 };
+Isa best_isa();  ///< the best this processor runs
+bool available(Isa isa);
+const char* name(Isa isa);
+
 /// Separation, distance and gap of pairs [0, n) of `b` (Simulation::separation's arithmetic).
-void separations(Block& b, int n, const ParticleArrays& p);
+void separations(Block& b, int n, const ParticleArrays& p, Isa isa = best_isa());
 /// Adhesion forces of lanes [0, n) (all with 0 ≤ gap < range).
-void attractions(Attractions& a, int n, const ParticleArrays& p, const LawConstants& lc);
+void attractions(Attractions& a, int n, const ParticleArrays& p, const LawConstants& lc,
+                 Isa isa = best_isa());
 /// Evaluates contacts [0, n) of `c` (all with gap < 0) with time step dt.
-void contacts(Contacts& c, int n, double dt, const ParticleArrays& p, const LawConstants& lc);
+void contacts(Contacts& c, int n, double dt, const ParticleArrays& p, const LawConstants& lc,
+              Isa isa = best_isa());
 
 }  // namespace layerscope::dem::batch
