@@ -11,6 +11,7 @@
 // bench/peers/lammps_seed.in).
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -150,8 +151,23 @@ int main(int argc, char** argv) {
     }
     const auto before = sim.phase_times();
     const auto t0 = std::chrono::steady_clock::now();
-    sim.run(static_cast<std::size_t>(run_steps));
+    // Also the fastest block of 50 steps: this machine's speed varies by tens of per cent from
+    // minute to minute, and the best block is the steadier figure for comparing engine changes.
+    double best = 1e300;
+    for (long done = 0; done < run_steps;) {
+      const long m = std::min(50L, run_steps - done);
+      const auto b0 = std::chrono::steady_clock::now();
+      sim.run(static_cast<std::size_t>(m));
+      const double bs =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - b0).count();
+      if (m == 50) best = std::min(best, bs);
+      done += m;
+    }
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (best < 1e300) {
+      std::printf("fastest 50-step block: %.3g particle-steps/s\n",
+                  50.0 * static_cast<double>(sim.particles().size()) / best / threads);
+    }
     const auto& t = sim.phase_times();
     const double ps =
         static_cast<double>(run_steps) * static_cast<double>(sim.particles().size()) / s;

@@ -478,6 +478,15 @@ void Simulation::compute_forces() {
     // when the vectorised one lacks an option); the block's results are added in pair order.
     auto& wk = work[static_cast<std::size_t>(omp_get_thread_num())];
     const std::uint32_t kend = chunk_pair_[static_cast<std::size_t>(c) + 1];
+    // The running sum of the current first partner (no pair of its run writes its arrays, as
+    // j > i, so the order of the additions is that of the pair list).
+    std::size_t run_i = SIZE_MAX;
+    Vec3 ai, bi;
+    const auto flush = [&] {
+      if (run_i == SIZE_MAX) return;
+      fx[run_i] = ai.x, fy[run_i] = ai.y, fz[run_i] = ai.z;
+      tx[run_i] = bi.x, ty[run_i] = bi.y, tz[run_i] = bi.z;
+    };
     for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;
          k0 += batch::kBlock) {
       const int nb = static_cast<int>(std::min<std::uint32_t>(batch::kBlock, kend - k0));
@@ -567,8 +576,13 @@ void Simulation::compute_forces() {
           const auto cc = kernel::contact(g, kin, pc.history, dt_, lc_);
           f = cc.force_i, ti = cc.torque_i, tj = cc.torque_j;
         }
-        fx[i] += f.x, fy[i] += f.y, fz[i] += f.z;
-        tx[i] += ti.x, ty[i] += ti.y, tz[i] += ti.z;
+        if (i != run_i) {  // pairs are sorted by i: particle i's sum stays in registers
+          flush();
+          run_i = i;
+          ai = {fx[i], fy[i], fz[i]}, bi = {tx[i], ty[i], tz[i]};
+        }
+        ai.x += f.x, ai.y += f.y, ai.z += f.z;
+        bi.x += ti.x, bi.y += ti.y, bi.z += ti.z;
         if (slot == kNoSlot) {
           fx[j] -= f.x, fy[j] -= f.y, fz[j] -= f.z;
           tx[j] += tj.x, ty[j] += tj.y, tz[j] += tj.z;
@@ -577,6 +591,7 @@ void Simulation::compute_forces() {
         }
       }
     }
+    flush();
   }
   first_bad_pair_ = static_cast<std::size_t>(bad);
   times_.pairs += since(t0);
