@@ -112,9 +112,9 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     Id pg{H5Gcreate2(f.id, "pairs", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     std::vector<std::uint32_t> ij;
     std::vector<ContactHistory> hist;
-    for (const auto& pc : pairs_)
-      ij.push_back(pc.i), ij.push_back(pc.j), hist.push_back(pc.history);
-    put(pg.id, "ij", H5T_NATIVE_UINT32, H5T_STD_U32LE, ij.data(), pairs_.size(), 2);
+    for (std::size_t k = 0; k < pi_.size(); ++k)
+      ij.push_back(pi_[k]), ij.push_back(pj_[k]), hist.push_back(ph_.get(k));
+    put(pg.id, "ij", H5T_NATIVE_UINT32, H5T_STD_U32LE, ij.data(), pi_.size(), 2);
     put_d(pg.id, "history", pack(hist), 8);
     Id wg{H5Gcreate2(f.id, "walls", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     std::vector<double> poses;
@@ -174,9 +174,10 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   get(pg.id, "ij", H5T_NATIVE_UINT32, ij, np, 2, path);
   get(pg.id, "history", H5T_NATIVE_DOUBLE, hist, np, 8, path);
   const auto h = unpack(hist);
-  sim.pairs_.resize(np);
+  sim.pi_.resize(np), sim.pj_.resize(np);
+  sim.ph_.assign_fresh(np);
   for (std::size_t k = 0; k < np; ++k)
-    sim.pairs_[k] = {ij[2 * k], ij[2 * k + 1], h[k]};
+    sim.pi_[k] = ij[2 * k], sim.pj_[k] = ij[2 * k + 1], sim.ph_.set(k, h[k]);
   sim.build_force_plan();
   Id wg{H5Gopen2(f.id, "walls", H5P_DEFAULT), H5Gclose};
   std::vector<double> poses;

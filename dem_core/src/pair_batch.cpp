@@ -49,48 +49,72 @@ namespace {
   stick = slip ? 0.0 : 1.0;
 }
 
-}  // namespace
-
-namespace {
-
-/// The loop over lanes for one combination of the law's slot switches (compile-time, so the loop
-/// has no branch and no select on them).
-template <bool Tangential, bool Rolling>
-[[gnu::always_inline]] inline void lanes(Contacts& c, int n, double dt, const ParticleArrays& p,
-                                         const LawConstants& lc) {
-  // Constants in locals (the stores into `c` could otherwise alias them). Without adhesion the
-  // pull-off is 0 (adds +0, as the scalar kernel's untouched zero); without regularisation the
-  // limit is 0 and −g < 0 never holds; without the tension cut-off the cap is +∞.
+/// The loop over lanes for one combination of the law's switches (compile-time: a select on a
+/// loop-invariant condition would keep the loop from being vectorised).
+template <bool Tangential, bool Rolling, bool Shifted>
+[[gnu::always_inline]] inline void lanes(const PairArrays& pr, std::uint32_t k0, int n, double dt,
+                                         const ParticleArrays& p, const LawConstants& lc,
+                                         BlockOut& o) {
+  // Constants in locals (the stores could otherwise alias them). Without adhesion the pull-off
+  // is 0 (adds +0, as the scalar kernel's untouched zero); without regularisation the limit is 0
+  // and −g < 0 never holds in contact; without the tension cut-off the cap is +∞.
   const double four_pi_gamma = lc.adhesion ? lc.four_pi_gamma : 0.0;
+  const double a6 = lc.hamaker_over_6, g0 = lc.g0, range = lc.range;
   const double damping = lc.damping_per_sqrt_m, reg_factor = lc.damping_reg_factor;
   const double f_n_max = lc.tension_cutoff ? 0.0 : std::numeric_limits<double>::infinity();
   const double k_n = lc.k_n, k_t = lc.k_t, k_r = lc.k_r, mu_t = lc.mu_t, mu_r = lc.mu_r;
+  // Not periodic: a huge period leaves dy exactly as it is (dy − L·nearbyint(dy/L) = dy − 0).
+  const double ly = p.period_y > 0 ? p.period_y : 1e290;
+  // Pointers in locals: the stores through them could otherwise alias the structs holding them.
+  const double* __restrict px = p.x, * __restrict py = p.y, * __restrict pz = p.z;
+  const double* __restrict pvx = p.vx, * __restrict pvy = p.vy, * __restrict pvz = p.vz;
+  const double* __restrict pwx = p.wx, * __restrict pwy = p.wy, * __restrict pwz = p.wz;
+  const double* __restrict pr_ = p.r, * __restrict pm = p.m;
+  // The block's pairs from k0 on, indexed by lane (affine in the lane).
+  const std::uint32_t* __restrict pi = pr.i + k0, * __restrict pj = pr.j + k0;
+  double* __restrict htsx = pr.tsx + k0, * __restrict htsy = pr.tsy + k0, * __restrict htsz = pr.tsz + k0;
+  double* __restrict hrsx = pr.rsx + k0, * __restrict hrsy = pr.rsy + k0, * __restrict hrsz = pr.rsz + k0;
+  double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0;
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
-    const double dist = c.dist[b];
-    const double nx = c.dx[b] / dist, ny = c.dy[b] / dist, nz = c.dz[b] / dist;
-    const std::int32_t i = c.i[b], j = c.j[b];
-    const double gap = c.gap[b], ri = p.r[i], rj = p.r[j];
-    // Adhesion in contact: the pull-off force 4πγR*.
+    const int k = b;
+    // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
+    const auto i = static_cast<std::int32_t>(pi[k]), j = static_cast<std::int32_t>(pj[k]);
+    // Simulation::separation and the gap.
+    const double dx = px[j] - px[i], dz = pz[j] - pz[i];
+    const double dy0 = py[j] - py[i];
+    const double dy = dy0 - ly * std::nearbyint(dy0 / ly);
+    const double dist = std::sqrt(dx * dx + dy * dy + dz * dz);
+    const double ri = pr_[i], rj = pr_[j];
+    const double gap = dist - ri - rj;
+    const bool far = gap >= range || !(dist > 0);
+    const bool touch = !far && gap < 0.0;
+    const double nx = dx / dist, ny = dy / dist, nz = dz / dist;
     const double r_eff = ri * rj / (ri + rj);
+    // Across a gap: the shifted curve A R*/(6 (g + g0)²), or unshifted the plateau F_po up to g0
+    // and A R*/(6 g²) beyond.
+    double f_att;
+    if constexpr (Shifted) {
+      f_att = a6 * r_eff / ((gap + g0) * (gap + g0));
+    } else {
+      f_att = gap >= g0 ? a6 * r_eff / (gap * gap) : four_pi_gamma * r_eff;
+    }
+    // In contact: the pull-off force 4πγR*, then the springs.
     const double f_ad = four_pi_gamma * r_eff;
     double fx = 0.0 + nx * f_ad, fy = 0.0 + ny * f_ad, fz = 0.0 + nz * f_ad;
     // Lever arms and relative velocity at the contact point.
     const double a = ri + 0.5 * gap, bj = -(rj + 0.5 * gap);
     const double rcix = nx * a, rciy = ny * a, rciz = nz * a;
     const double rcjx = nx * bj, rcjy = ny * bj, rcjz = nz * bj;
-    const double wix = p.wx[i], wiy = p.wy[i], wiz = p.wz[i];
-    const double wjx = p.wx[j], wjy = p.wy[j], wjz = p.wz[j];
-    const double vrx =
-        (p.vx[i] + (wiy * rciz - wiz * rciy)) - (p.vx[j] + (wjy * rcjz - wjz * rcjy));
-    const double vry =
-        (p.vy[i] + (wiz * rcix - wix * rciz)) - (p.vy[j] + (wjz * rcjx - wjx * rcjz));
-    const double vrz =
-        (p.vz[i] + (wix * rciy - wiy * rcix)) - (p.vz[j] + (wjx * rcjy - wjy * rcjx));
+    const double wix = pwx[i], wiy = pwy[i], wiz = pwz[i];
+    const double wjx = pwx[j], wjy = pwy[j], wjz = pwz[j];
+    const double vrx = (pvx[i] + (wiy * rciz - wiz * rciy)) - (pvx[j] + (wjy * rcjz - wjz * rcjy));
+    const double vry = (pvy[i] + (wiz * rcix - wix * rciz)) - (pvy[j] + (wjz * rcjx - wjx * rcjz));
+    const double vrz = (pvz[i] + (wix * rciy - wiy * rcix)) - (pvz[j] + (wjx * rcjy - wjy * rcjx));
     const double v_n = vrx * nx + vry * ny + vrz * nz;
     const double vtx = vrx - nx * v_n, vty = vry - ny * v_n, vtz = vrz - nz * v_n;
     // Normal spring and damping.
-    const double mi = p.m[i], mj = p.m[j];
+    const double mi = pm[i], mj = pm[j];
     const double d_n = damping * std::sqrt(mi * mj / (mi + mj));
     const double lim = reg_factor * (rj < ri ? rj : ri);
     const double s_reg = -gap < lim ? -gap / lim : 1.0;
@@ -99,127 +123,92 @@ template <bool Tangential, bool Rolling>
     fx = fx + nx * f_n, fy = fy + ny * f_n, fz = fz + nz * f_n;
     const double limit_n = std::abs(f_n);
     double tix = 0.0, tiy = 0.0, tiz = 0.0, tjx = 0.0, tjy = 0.0, tjz = 0.0;
-    // Tangential spring–dashpot with Coulomb cap.
-    {
-      double x = c.tsx[b], y = c.tsy[b], z = c.tsz[b], st = c.tstick[b], ftx, fty, ftz;
-      capped_spring(x, y, z, st, nx, ny, nz, vtx, vty, vtz, k_t, d_n, mu_t * limit_n, dt, ftx, fty,
-                    ftz);
-      // The slot off: history kept, no force (selects, so the loop has no branch).
-      c.tsx[b] = Tangential ? x : c.tsx[b];
-      c.tsy[b] = Tangential ? y : c.tsy[b];
-      c.tsz[b] = Tangential ? z : c.tsz[b];
-      c.tstick[b] = Tangential ? st : c.tstick[b];
-      const double ux = Tangential ? ftx : 0.0, uy = Tangential ? fty : 0.0,
-                   uz = Tangential ? ftz : 0.0;
-      fx = Tangential ? fx + ux : fx;
-      fy = Tangential ? fy + uy : fy;
-      fz = Tangential ? fz + uz : fz;
-      tix = Tangential ? tix + (rciy * uz - rciz * uy) : tix;
-      tiy = Tangential ? tiy + (rciz * ux - rcix * uz) : tiy;
-      tiz = Tangential ? tiz + (rcix * uy - rciy * ux) : tiz;
-      tjx = Tangential ? tjx + (uy * rcjz - uz * rcjy) : tjx;
-      tjy = Tangential ? tjy + (uz * rcjx - ux * rcjz) : tjy;
-      tjz = Tangential ? tjz + (ux * rcjy - uy * rcjx) : tjz;
+    // Tangential spring–dashpot with Coulomb cap (history kept when the slot is off).
+    double tsx = htsx[k], tsy = htsy[k], tsz = htsz[k], tst = htst[k];
+    if constexpr (Tangential) {
+      double ftx, fty, ftz;
+      capped_spring(tsx, tsy, tsz, tst, nx, ny, nz, vtx, vty, vtz, k_t, d_n, mu_t * limit_n, dt,
+                    ftx, fty, ftz);
+      fx = fx + ftx, fy = fy + fty, fz = fz + ftz;
+      tix = tix + (rciy * ftz - rciz * fty);
+      tiy = tiy + (rciz * ftx - rcix * ftz);
+      tiz = tiz + (rcix * fty - rciy * ftx);
+      tjx = tjx + (fty * rcjz - ftz * rcjy);
+      tjy = tjy + (ftz * rcjx - ftx * rcjz);
+      tjz = tjz + (ftx * rcjy - fty * rcjx);
     }
     // Rolling resistance, Coulomb type.
-    {
+    double rsx = hrsx[k], rsy = hrsy[k], rsz = hrsz[k], rst = hrst[k];
+    if constexpr (Rolling) {
       const double r_r = (ri + 0.5 * gap) * (rj + 0.5 * gap) / (ri + rj + gap);
       const double ux = wjx - wix, uy = wjy - wiy, uz = wjz - wiz;
       const double vx = (uy * nz - uz * ny) * r_r, vy = (uz * nx - ux * nz) * r_r,
                    vz = (ux * ny - uy * nx) * r_r;
-      double x = c.rsx[b], y = c.rsy[b], z = c.rsz[b], st = c.rstick[b], frx, fry, frz;
-      capped_spring(x, y, z, st, nx, ny, nz, vx, vy, vz, k_r, d_n, mu_r * limit_n, dt, frx, fry,
-                    frz);
-      c.rsx[b] = Rolling ? x : c.rsx[b];
-      c.rsy[b] = Rolling ? y : c.rsy[b];
-      c.rsz[b] = Rolling ? z : c.rsz[b];
-      c.rstick[b] = Rolling ? st : c.rstick[b];
+      double frx, fry, frz;
+      capped_spring(rsx, rsy, rsz, rst, nx, ny, nz, vx, vy, vz, k_r, d_n, mu_r * limit_n, dt, frx,
+                    fry, frz);
       const double mx = (fry * nz - frz * ny) * r_r, my = (frz * nx - frx * nz) * r_r,
                    mz = (frx * ny - fry * nx) * r_r;
-      tix = Rolling ? tix + mx : tix;
-      tiy = Rolling ? tiy + my : tiy;
-      tiz = Rolling ? tiz + mz : tiz;
-      tjx = Rolling ? tjx - mx : tjx;
-      tjy = Rolling ? tjy - my : tjy;
-      tjz = Rolling ? tjz - mz : tjz;
+      tix = tix + mx, tiy = tiy + my, tiz = tiz + mz;
+      tjx = tjx - mx, tjy = tjy - my, tjz = tjz - mz;
     }
-    c.fx[b] = fx, c.fy[b] = fy, c.fz[b] = fz;
-    c.tix[b] = tix, c.tiy[b] = tiy, c.tiz[b] = tiz;
-    c.tjx[b] = tjx, c.tjy[b] = tjy, c.tjz[b] = tjz;
+    // Far and across a gap the history is fresh; the outputs by kind.
+    htsx[k] = touch ? tsx : 0.0, htsy[k] = touch ? tsy : 0.0, htsz[k] = touch ? tsz : 0.0;
+    hrsx[k] = touch ? rsx : 0.0, hrsy[k] = touch ? rsy : 0.0, hrsz[k] = touch ? rsz : 0.0;
+    htst[k] = touch ? tst : 1.0, hrst[k] = touch ? rst : 1.0;
+    o.kind[b] = far ? 0.0 : touch ? 2.0 : 1.0;
+    o.gap[b] = gap;
+    o.fx[b] = touch ? fx : far ? 0.0 : 0.0 + nx * f_att;
+    o.fy[b] = touch ? fy : far ? 0.0 : 0.0 + ny * f_att;
+    o.fz[b] = touch ? fz : far ? 0.0 : 0.0 + nz * f_att;
+    o.tix[b] = touch ? tix : 0.0, o.tiy[b] = touch ? tiy : 0.0, o.tiz[b] = touch ? tiz : 0.0;
+    o.tjx[b] = touch ? tjx : 0.0, o.tjy[b] = touch ? tjy : 0.0, o.tjz[b] = touch ? tjz : 0.0;
   }
 }
 
-[[gnu::always_inline]] inline void separations_impl(Block& b, int n, const ParticleArrays& p) {
-  const double ly = p.period_y;
-  const bool periodic = ly > 0;
-#pragma omp simd
-  for (int q = 0; q < n; ++q) {
-    const std::int32_t i = b.i[q], j = b.j[q];
-    const double dx = p.x[j] - p.x[i], dz = p.z[j] - p.z[i];
-    const double dy0 = p.y[j] - p.y[i];
-    const double dy = periodic ? dy0 - ly * std::nearbyint(dy0 / ly) : dy0;
-    const double dist = std::sqrt(dx * dx + dy * dy + dz * dz);
-    b.dx[q] = dx, b.dy[q] = dy, b.dz[q] = dz, b.dist[q] = dist;
-    b.gap[q] = dist - p.r[i] - p.r[j];
-  }
-}
-
-[[gnu::always_inline]] inline void attractions_impl(Attractions& a, int n, const ParticleArrays& p,
-                                                    const LawConstants& lc) {
-  // kernel::contact for 0 ≤ g < range: the shifted curve A R*/(6 (g + g0)²), or unshifted the
-  // plateau F_po up to g0 and A R*/(6 g²) beyond; F_i = 0 + f n.
-  const double a6 = lc.hamaker_over_6, g0 = lc.g0, four_pi_gamma = lc.four_pi_gamma;
-  const bool shifted = lc.shifted, on = lc.adhesion;
-#pragma omp simd
-  for (int q = 0; q < n; ++q) {
-    const double dist = a.dist[q], gap = a.gap[q];
-    const double nx = a.dx[q] / dist, ny = a.dy[q] / dist, nz = a.dz[q] / dist;
-    const double ri = p.r[a.i[q]], rj = p.r[a.j[q]];
-    const double r_eff = ri * rj / (ri + rj);
-    const double f_sh = a6 * r_eff / ((gap + g0) * (gap + g0));
-    const double f_un = gap >= g0 ? a6 * r_eff / (gap * gap) : four_pi_gamma * r_eff;
-    const double f = !on ? 0.0 : shifted ? f_sh : f_un;  // range > 0 with γ = 0: no force
-    a.fx[q] = 0.0 + nx * f, a.fy[q] = 0.0 + ny * f, a.fz[q] = 0.0 + nz * f;
+[[gnu::always_inline]] inline void pairs_impl(const PairArrays& pr, std::uint32_t k0, int n,
+                                              double dt, const ParticleArrays& p,
+                                              const LawConstants& lc, BlockOut& o) {
+  const bool t = lc.mu_t > 0.0, r = lc.rolling == 1, sh = lc.shifted;
+  if (t && r) {
+    sh ? lanes<true, true, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<true, true, false>(pr, k0, n, dt, p, lc, o);
+  } else if (t) {
+    sh ? lanes<true, false, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<true, false, false>(pr, k0, n, dt, p, lc, o);
+  } else if (r) {
+    sh ? lanes<false, true, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<false, true, false>(pr, k0, n, dt, p, lc, o);
+  } else {
+    sh ? lanes<false, false, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<false, false, false>(pr, k0, n, dt, p, lc, o);
   }
 }
 
 }  // namespace
 
-[[gnu::always_inline]] inline void contacts_impl(Contacts& c, int n, double dt,
-                                                 const ParticleArrays& p, const LawConstants& lc) {
-  const bool t = lc.mu_t > 0.0, r = lc.rolling == 1;
-  if (t && r) {
-    lanes<true, true>(c, n, dt, p, lc);
-  } else if (t) {
-    lanes<true, false>(c, n, dt, p, lc);
-  } else if (r) {
-    lanes<false, true>(c, n, dt, p, lc);
-  } else {
-    lanes<false, false>(c, n, dt, p, lc);
-  }
+bool supports(const LawConstants& lc) {
+  // Not viscous rolling, and no adhesion model with zero surface energy (a range without force).
+  return lc.rolling != 2 && (lc.adhesion || lc.range == 0.0);
 }
 
-// One function per instruction set (the bodies are the same inline code; the attribute lets
-// the compiler use that set's vectors), and a dispatch on what the processor has.
-#define LAYERSCOPE_BATCH_ISA(NAME, TARGET)                                                   \
-  TARGET static void separations_##NAME(Block& b, int n, const ParticleArrays& p) {          \
-    separations_impl(b, n, p);                                                               \
-  }                                                                                          \
-  TARGET static void attractions_##NAME(Attractions& a, int n, const ParticleArrays& p,      \
-                                        const LawConstants& lc) {                            \
-    attractions_impl(a, n, p, lc);                                                           \
-  }                                                                                          \
-  TARGET static void contacts_##NAME(Contacts& c, int n, double dt, const ParticleArrays& p, \
-                                     const LawConstants& lc) {                               \
-    contacts_impl(c, n, dt, p, lc);                                                          \
-  }
-LAYERSCOPE_BATCH_ISA(baseline, )
-LAYERSCOPE_BATCH_ISA(avx2, __attribute__((target("arch=x86-64-v3"))))
-LAYERSCOPE_BATCH_ISA(avx512, __attribute__((target("arch=x86-64-v4"))))
-#undef LAYERSCOPE_BATCH_ISA
-
-bool supports(const LawConstants& lc) {
-  return lc.rolling != 2;
+// One function per instruction set (the same inline code; the attribute lets the compiler use
+// that set's vectors), and a dispatch on what the processor has.
+__attribute__((target("arch=x86-64-v4"))) static void pairs_avx512(
+    const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
+    const LawConstants& lc, BlockOut& o) {
+  pairs_impl(pr, k0, n, dt, p, lc, o);
+}
+__attribute__((target("arch=x86-64-v3"))) static void pairs_avx2(const PairArrays& pr,
+                                                                 std::uint32_t k0, int n, double dt,
+                                                                 const ParticleArrays& p,
+                                                                 const LawConstants& lc,
+                                                                 BlockOut& o) {
+  pairs_impl(pr, k0, n, dt, p, lc, o);
+}
+static void pairs_baseline(const PairArrays& pr, std::uint32_t k0, int n, double dt,
+                           const ParticleArrays& p, const LawConstants& lc, BlockOut& o) {
+  pairs_impl(pr, k0, n, dt, p, lc, o);
 }
 
 Isa best_isa() {
@@ -248,41 +237,17 @@ const char* name(Isa isa) {
   return "x86-64 (SSE2)";
 }
 
-void separations(Block& b, int n, const ParticleArrays& p, Isa isa) {
+void pairs(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
+           const LawConstants& lc, BlockOut& out, Isa isa) {
   switch (isa) {
     case Isa::avx512:
-      return separations_avx512(b, n, p);
+      return pairs_avx512(pr, k0, n, dt, p, lc, out);
     case Isa::avx2:
-      return separations_avx2(b, n, p);
+      return pairs_avx2(pr, k0, n, dt, p, lc, out);
     case Isa::baseline:
       break;
   }
-  separations_baseline(b, n, p);
-}
-
-void attractions(Attractions& a, int n, const ParticleArrays& p, const LawConstants& lc, Isa isa) {
-  switch (isa) {
-    case Isa::avx512:
-      return attractions_avx512(a, n, p, lc);
-    case Isa::avx2:
-      return attractions_avx2(a, n, p, lc);
-    case Isa::baseline:
-      break;
-  }
-  attractions_baseline(a, n, p, lc);
-}
-
-void contacts(Contacts& c, int n, double dt, const ParticleArrays& p, const LawConstants& lc,
-              Isa isa) {
-  switch (isa) {
-    case Isa::avx512:
-      return contacts_avx512(c, n, dt, p, lc);
-    case Isa::avx2:
-      return contacts_avx2(c, n, dt, p, lc);
-    case Isa::baseline:
-      break;
-  }
-  contacts_baseline(c, n, dt, p, lc);
+  pairs_baseline(pr, k0, n, dt, p, lc, out);
 }
 
 }  // namespace layerscope::dem::batch

@@ -68,6 +68,39 @@ void Simulation::set_blade(const Blade& b) {
   forces_valid_ = false;
 }
 
+void PairHistories::assign_fresh(std::size_t n) {
+  for (auto* v : arrays())
+    v->assign(n, 0.0);
+  tstick.assign(n, 1.0), rstick.assign(n, 1.0);
+}
+
+ContactHistory PairHistories::get(std::size_t k) const {
+  return {{tsx[k], tsy[k], tsz[k]}, {rsx[k], rsy[k], rsz[k]}, tstick[k] != 0.0, rstick[k] != 0.0};
+}
+
+void PairHistories::set(std::size_t k, const ContactHistory& h) {
+  tsx[k] = h.tangential_spring.x, tsy[k] = h.tangential_spring.y, tsz[k] = h.tangential_spring.z;
+  rsx[k] = h.rolling_spring.x, rsy[k] = h.rolling_spring.y, rsz[k] = h.rolling_spring.z;
+  tstick[k] = h.tangential_stick ? 1.0 : 0.0, rstick[k] = h.rolling_stick ? 1.0 : 0.0;
+}
+
+void PairHistories::copy(std::size_t k, const PairHistories& f, std::size_t q) {
+  tsx[k] = f.tsx[q], tsy[k] = f.tsy[q], tsz[k] = f.tsz[q];
+  rsx[k] = f.rsx[q], rsy[k] = f.rsy[q], rsz[k] = f.rsz[q];
+  tstick[k] = f.tstick[q], rstick[k] = f.rstick[q];
+}
+
+std::vector<std::vector<double>*> PairHistories::arrays() {
+  return {&tsx, &tsy, &tsz, &rsx, &rsy, &rsz, &tstick, &rstick};
+}
+
+std::vector<PairContact> Simulation::pairs() const {
+  std::vector<PairContact> out(pi_.size());
+  for (std::size_t k = 0; k < pi_.size(); ++k)
+    out[k] = {pi_[k], pj_[k], ph_.get(k)};
+  return out;
+}
+
 namespace {
 bool is_fresh(const ContactHistory& h) {
   return h.tangential_stick && h.rolling_stick && norm2(h.tangential_spring) == 0 &&
@@ -200,17 +233,25 @@ void Simulation::resort_by_cell(double reach) {
   permute(touch_, perm);
   // Pairs keep their histories under the new indices (i < j; a swapped pair's tangential spring
   // changes sign with the relative velocity, the rolling spring does not).
-  for (auto& pc : pairs_) {
-    std::uint32_t i = inv[pc.i], j = inv[pc.j];
+  const std::size_t np = pi_.size();
+  for (std::size_t k = 0; k < np; ++k) {
+    std::uint32_t i = inv[pi_[k]], j = inv[pj_[k]];
     if (i > j) {
       std::swap(i, j);
-      pc.history.tangential_spring = -1.0 * pc.history.tangential_spring;
+      ph_.tsx[k] = ph_.tsx[k] * -1.0, ph_.tsy[k] = ph_.tsy[k] * -1.0;
+      ph_.tsz[k] = ph_.tsz[k] * -1.0;
     }
-    pc.i = i, pc.j = j;
+    pi_[k] = i, pj_[k] = j;
   }
-  std::sort(pairs_.begin(), pairs_.end(), [](const PairContact& a, const PairContact& b) {
-    return a.i != b.i ? a.i < b.i : a.j < b.j;
+  std::vector<std::uint32_t> ord(np);  // the pairs in (i, j) order
+  for (std::size_t k = 0; k < np; ++k)
+    ord[k] = static_cast<std::uint32_t>(k);
+  std::sort(ord.begin(), ord.end(), [this](std::uint32_t a, std::uint32_t b) {
+    return pi_[a] != pi_[b] ? pi_[a] < pi_[b] : pj_[a] < pj_[b];
   });
+  permute(pi_, ord), permute(pj_, ord);
+  for (auto* v : ph_.arrays())
+    permute(*v, ord);
 }
 
 void Simulation::build_neighbours() {
@@ -318,51 +359,63 @@ void Simulation::build_neighbours() {
       for (const auto& ij : part)
         js[fill[ij.first]++] = ij.second;
   }
-  std::vector<PairContact> pairs(start[n]);
-  const auto ni = static_cast<std::ptrdiff_t>(n);
+  const std::size_t total = start[n];
+  std::vector<std::uint32_t> ni(total), nj(total);
+  const auto nn_i = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static)
-  for (std::ptrdiff_t ii = 0; ii < ni; ++ii) {
+  for (std::ptrdiff_t ii = 0; ii < nn_i; ++ii) {
     const auto i = static_cast<std::size_t>(ii);
     std::sort(js.begin() + start[i], js.begin() + start[i + 1]);
     for (std::uint32_t k = start[i]; k < start[i + 1]; ++k)
-      pairs[k].i = static_cast<std::uint32_t>(i), pairs[k].j = js[k];
+      ni[k] = static_cast<std::uint32_t>(i), nj[k] = js[k];
   }
   // Histories carried over by a merge with the old sorted list (indices are stable between
   // builds; removals and re-sorting remap the old list first), in parallel over blocks of pairs.
-  const auto less = [](const PairContact& a, const PairContact& b) {
-    return a.i != b.i ? a.i < b.i : a.j < b.j;
+  PairHistories nh;
+  nh.assign_fresh(total);
+  const auto key = [](std::uint32_t i, std::uint32_t j) {
+    return (static_cast<std::uint64_t>(i) << 32) | j;
   };
+  const std::size_t nold = pi_.size();
 #pragma omp parallel num_threads(nthreads)
   {
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
     const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-    const std::size_t lo = pairs.size() * t / nt, hi = pairs.size() * (t + 1) / nt;
+    const std::size_t lo = total * t / nt, hi = total * (t + 1) / nt;
     if (lo < hi) {
-      auto q = static_cast<std::size_t>(
-          std::lower_bound(pairs_.begin(), pairs_.end(), pairs[lo], less) - pairs_.begin());
+      std::size_t q = 0, top = nold;  // first old pair not before pair lo
+      const std::uint64_t first = key(ni[lo], nj[lo]);
+      while (q < top) {
+        const std::size_t mid = (q + top) / 2;
+        if (key(pi_[mid], pj_[mid]) < first) {
+          q = mid + 1;
+        } else {
+          top = mid;
+        }
+      }
       for (std::size_t k = lo; k < hi; ++k) {
-        auto& pc = pairs[k];
-        while (q < pairs_.size() && less(pairs_[q], pc))
+        const std::uint64_t kk = key(ni[k], nj[k]);
+        while (q < nold && key(pi_[q], pj_[q]) < kk)
           ++q;
-        if (q < pairs_.size() && pairs_[q].i == pc.i && pairs_[q].j == pc.j)
-          pc.history = pairs_[q].history;
+        if (q < nold && key(pi_[q], pj_[q]) == kk) nh.copy(k, ph_, q);
       }
     }
   }
-  pairs_ = std::move(pairs);
+  pi_ = std::move(ni), pj_ = std::move(nj);
+  ph_ = std::move(nh);
   build_force_plan();
   x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
   ++builds_;
 }
 
 void Simulation::build_force_plan() {
-  const std::size_t n = p_.size(), np = pairs_.size();
+  const std::size_t n = p_.size(), np = pi_.size();
   const std::size_t chunk = set_.force_chunk_particles;
   const std::size_t nchunks = (n + chunk - 1) / chunk;
   chunk_pair_.assign(nchunks + 1, 0);
   std::size_t k = 0;
   for (std::size_t c = 0; c <= nchunks; ++c) {
-    while (k < np && pairs_[k].i < c * chunk)
+    while (k < np && pi_[k] < c * chunk)
       ++k;
     chunk_pair_[c] = static_cast<std::uint32_t>(c == nchunks ? np : k);
   }
@@ -371,13 +424,13 @@ void Simulation::build_force_plan() {
   pair_slot_.assign(np, kNoSlot);
   cross_start_.assign(n + 1, 0);
   for (std::size_t q = 0; q < np; ++q)
-    if (pairs_[q].i / chunk != pairs_[q].j / chunk) ++cross_start_[pairs_[q].j + 1];
+    if (pi_[q] / chunk != pj_[q] / chunk) ++cross_start_[pj_[q] + 1];
   for (std::size_t i = 0; i < n; ++i)
     cross_start_[i + 1] += cross_start_[i];
   const std::uint32_t slots = cross_start_[n];
   std::vector<std::uint32_t> fill(cross_start_.begin(), cross_start_.end() - 1);
   for (std::size_t q = 0; q < np; ++q)
-    if (pairs_[q].i / chunk != pairs_[q].j / chunk) pair_slot_[q] = fill[pairs_[q].j]++;
+    if (pi_[q] / chunk != pj_[q] / chunk) pair_slot_[q] = fill[pj_[q]]++;
   cross_f_.assign(slots, {});
   cross_t_.assign(slots, {});
 }
@@ -419,12 +472,17 @@ std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) 
   squeeze(x0_), squeeze(y0_), squeeze(z0_);
   // The index map is monotonic, so the (i, j) order of the pair list is preserved.
   std::size_t k = 0;
-  for (std::size_t q = 0; q < pairs_.size(); ++q) {
-    const auto& pc = pairs_[q];
-    if (!keep[pc.i] || !keep[pc.j]) continue;
-    pairs_[k++] = {new_index[pc.i], new_index[pc.j], pc.history};
+  const auto arrays = ph_.arrays();
+  for (std::size_t q = 0; q < pi_.size(); ++q) {
+    if (!keep[pi_[q]] || !keep[pj_[q]]) continue;
+    pi_[k] = new_index[pi_[q]], pj_[k] = new_index[pj_[q]];
+    for (auto* v : arrays)
+      (*v)[k] = (*v)[q];
+    ++k;
   }
-  pairs_.resize(k);
+  pi_.resize(k), pj_.resize(k);
+  for (auto* v : arrays)
+    v->resize(k);
   build_force_plan();
   return n - m;
 }
@@ -442,7 +500,7 @@ void Simulation::compute_forces() {
   times_.neighbours += since(t0);
   t0 = Clock::now();
   const std::size_t n = p_.size();
-  const auto np = static_cast<std::ptrdiff_t>(pairs_.size());
+  const auto np = static_cast<std::ptrdiff_t>(pi_.size());
   const auto nchunks = static_cast<std::ptrdiff_t>(chunk_pair_.size()) - 1;
   const std::size_t chunk = set_.force_chunk_particles;
   const double lim = set_.overlap_limit_fraction;
@@ -454,12 +512,40 @@ void Simulation::compute_forces() {
   double* ty = p_.ty.data();
   double* tz = p_.tz.data();
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
-  struct Work {
-    batch::Block block;
-    batch::Attractions attract;
-    batch::Contacts contact;
+  std::vector<batch::BlockOut> out(static_cast<std::size_t>(omp_get_max_threads()));
+  const batch::PairArrays pr{pi_.data(),        pj_.data(),       ph_.tsx.data(), ph_.tsy.data(),
+                             ph_.tsz.data(),    ph_.rsx.data(),   ph_.rsy.data(), ph_.rsz.data(),
+                             ph_.tstick.data(), ph_.rstick.data()};
+  // The scalar kernel on a block (laws the lanes lack, and vectorised_pairs = false).
+  const auto scalar_pairs = [&](std::uint32_t k0, int nb, batch::BlockOut& o) {
+    for (int q = 0; q < nb; ++q) {
+      const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
+      const std::size_t i = pi_[k], j = pj_[k];
+      const Vec3 d = separation(i, j);
+      const double dist = norm(d);
+      const double gap = dist - p_.radius[i] - p_.radius[j];
+      o.gap[q] = gap;
+      if (gap >= lc_.range || !(dist > 0)) {
+        ph_.set(k, {});
+        o.kind[q] = 0.0;
+        continue;
+      }
+      ContactHistory h = ph_.get(k);
+      const ContactGeometry g{d / dist,
+                              gap,
+                              p_.radius[i],
+                              p_.radius[j],
+                              p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
+                              false};
+      const ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
+      const auto cc = kernel::contact(g, kin, h, dt_, lc_);
+      ph_.set(k, h);
+      o.kind[q] = gap < 0.0 ? 2.0 : 1.0;
+      o.fx[q] = cc.force_i.x, o.fy[q] = cc.force_i.y, o.fz[q] = cc.force_i.z;
+      o.tix[q] = cc.torque_i.x, o.tiy[q] = cc.torque_i.y, o.tiz[q] = cc.torque_i.z;
+      o.tjx[q] = cc.torque_j.x, o.tjy[q] = cc.torque_j.y, o.tjz[q] = cc.torque_j.z;
+    }
   };
-  std::vector<Work> work(static_cast<std::size_t>(omp_get_max_threads()));
   const batch::ParticleArrays pa{p_.x.data(),  p_.y.data(),      p_.z.data(),    p_.vx.data(),
                                  p_.vy.data(), p_.vz.data(),     p_.wx.data(),   p_.wy.data(),
                                  p_.wz.data(), p_.radius.data(), p_.mass.data(), dom_.period_y_m};
@@ -473,10 +559,8 @@ void Simulation::compute_forces() {
       fx[i] = m * dom_.gravity.x, fy[i] = m * dom_.gravity.y, fz[i] = m * dom_.gravity.z;
       tx[i] = 0.0, ty[i] = 0.0, tz[i] = 0.0;
     }
-    // Blocks of pairs: separations in SIMD lanes; then each pair is far, attracting across a
-    // gap or in contact, and the last two are evaluated in SIMD lanes (or by the scalar kernel
-    // when the vectorised one lacks an option); the block's results are added in pair order.
-    auto& wk = work[static_cast<std::size_t>(omp_get_thread_num())];
+    // Blocks of pairs evaluated in SIMD lanes (or by the scalar kernel for a law the lanes
+    // lack), then added in pair order.
     const std::uint32_t kend = chunk_pair_[static_cast<std::size_t>(c) + 1];
     // The running sum of the current first partner (no pair of its run writes its arrays, as
     // j > i, so the order of the additions is that of the pair list).
@@ -490,104 +574,35 @@ void Simulation::compute_forces() {
     for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;
          k0 += batch::kBlock) {
       const int nb = static_cast<int>(std::min<std::uint32_t>(batch::kBlock, kend - k0));
-      for (int q = 0; q < nb; ++q) {
-        const auto& pc = pairs_[k0 + static_cast<std::uint32_t>(q)];
-        wk.block.i[q] = static_cast<std::int32_t>(pc.i),
-        wk.block.j[q] = static_cast<std::int32_t>(pc.j);
+      auto& o = out[static_cast<std::size_t>(omp_get_thread_num())];
+      if (use_batch) {
+        batch::pairs(pr, k0, nb, dt_, pa, lc_, o);
+      } else {
+        scalar_pairs(k0, nb, o);
       }
-      batch::separations(wk.block, nb, pa);
-      int kind[batch::kBlock], lane[batch::kBlock];  // kind: 0 far, 1 attracting, 2 contact
-      int na = 0, nc = 0;
-      for (int q = 0; q < nb; ++q) {
-        auto& h = pairs_[k0 + static_cast<std::uint32_t>(q)].history;
-        const double gap = wk.block.gap[q], dist = wk.block.dist[q];
-        if (gap >= lc_.range || !(dist > 0)) {
-          if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
-              norm2(h.rolling_spring) > 0) {
-            h = {};
-          }
-          kind[q] = 0;
-          continue;
-        }
-        const std::int32_t i = wk.block.i[q], j = wk.block.j[q];
-        if (-gap > lim * std::min(p_.radius[static_cast<std::size_t>(i)],
-                                  p_.radius[static_cast<std::size_t>(j)])) {
-          bad = std::min(bad, static_cast<std::ptrdiff_t>(k0) + q);
-        }
-        if (gap >= 0.0) {
-          // Across a gap the law only attracts and the history is fresh.
-          if (!h.tangential_stick || !h.rolling_stick || norm2(h.tangential_spring) > 0 ||
-              norm2(h.rolling_spring) > 0) {
-            h = {};
-          }
-          const int l = na++;
-          kind[q] = 1, lane[q] = l;
-          auto& at = wk.attract;
-          at.i[l] = i, at.j[l] = j, at.gap[l] = gap, at.dist[l] = dist;
-          at.dx[l] = wk.block.dx[q], at.dy[l] = wk.block.dy[q], at.dz[l] = wk.block.dz[q];
-          continue;
-        }
-        const int l = nc++;
-        kind[q] = 2, lane[q] = l;
-        auto& cb = wk.contact;
-        cb.i[l] = i, cb.j[l] = j, cb.gap[l] = gap, cb.dist[l] = dist;
-        cb.dx[l] = wk.block.dx[q], cb.dy[l] = wk.block.dy[q], cb.dz[l] = wk.block.dz[q];
-        cb.tsx[l] = h.tangential_spring.x, cb.tsy[l] = h.tangential_spring.y;
-        cb.tsz[l] = h.tangential_spring.z;
-        cb.rsx[l] = h.rolling_spring.x, cb.rsy[l] = h.rolling_spring.y;
-        cb.rsz[l] = h.rolling_spring.z;
-        cb.tstick[l] = h.tangential_stick ? 1.0 : 0.0;
-        cb.rstick[l] = h.rolling_stick ? 1.0 : 0.0;
-      }
-      if (na > 0) batch::attractions(wk.attract, na, pa, lc_);
-      if (nc > 0 && use_batch) batch::contacts(wk.contact, nc, dt_, pa, lc_);
       for (int q = 0; q < nb; ++q) {
         const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
         const std::uint32_t slot = pair_slot_[k];
-        if (kind[q] == 0) {
+        if (o.kind[q] == 0.0) {
           if (slot != kNoSlot) cross_f_[slot] = {}, cross_t_[slot] = {};
           continue;
         }
-        auto& pc = pairs_[k];
-        const std::size_t i = pc.i, j = pc.j;
-        const int l = lane[q];
-        Vec3 f, ti, tj;
-        if (kind[q] == 1) {
-          f = {wk.attract.fx[l], wk.attract.fy[l], wk.attract.fz[l]};
-        } else if (use_batch) {
-          const auto& cb = wk.contact;
-          auto& h = pc.history;
-          h.tangential_spring = {cb.tsx[l], cb.tsy[l], cb.tsz[l]};
-          h.rolling_spring = {cb.rsx[l], cb.rsy[l], cb.rsz[l]};
-          h.tangential_stick = cb.tstick[l] != 0.0;
-          h.rolling_stick = cb.rstick[l] != 0.0;
-          f = {cb.fx[l], cb.fy[l], cb.fz[l]};
-          ti = {cb.tix[l], cb.tiy[l], cb.tiz[l]}, tj = {cb.tjx[l], cb.tjy[l], cb.tjz[l]};
-        } else {
-          const auto& cb = wk.contact;
-          const Vec3 d{cb.dx[l], cb.dy[l], cb.dz[l]};
-          const ContactGeometry g{d / cb.dist[l],
-                                  cb.gap[l],
-                                  p_.radius[i],
-                                  p_.radius[j],
-                                  p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
-                                  false};
-          const ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
-          const auto cc = kernel::contact(g, kin, pc.history, dt_, lc_);
-          f = cc.force_i, ti = cc.torque_i, tj = cc.torque_j;
-        }
+        const std::size_t i = pi_[k], j = pj_[k];
+        if (-o.gap[q] > lim * std::min(p_.radius[i], p_.radius[j]))
+          bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
+        const Vec3 f{o.fx[q], o.fy[q], o.fz[q]};
         if (i != run_i) {  // pairs are sorted by i: particle i's sum stays in registers
           flush();
           run_i = i;
           ai = {fx[i], fy[i], fz[i]}, bi = {tx[i], ty[i], tz[i]};
         }
         ai.x += f.x, ai.y += f.y, ai.z += f.z;
-        bi.x += ti.x, bi.y += ti.y, bi.z += ti.z;
+        bi.x += o.tix[q], bi.y += o.tiy[q], bi.z += o.tiz[q];
         if (slot == kNoSlot) {
           fx[j] -= f.x, fy[j] -= f.y, fz[j] -= f.z;
-          tx[j] += tj.x, ty[j] += tj.y, tz[j] += tj.z;
+          tx[j] += o.tjx[q], ty[j] += o.tjy[q], tz[j] += o.tjz[q];
         } else {
-          cross_f_[slot] = f, cross_t_[slot] = tj;
+          cross_f_[slot] = f, cross_t_[slot] = {o.tjx[q], o.tjy[q], o.tjz[q]};
         }
       }
     }
@@ -705,8 +720,8 @@ void Simulation::step() {
   t0 = Clock::now();
   // Guard (evaluated inside compute_forces): NaN or runaway overlap stops the run with step,
   // particle and contact named.
-  if (first_bad_pair_ < pairs_.size()) {
-    const auto& pc = pairs_[first_bad_pair_];
+  if (first_bad_pair_ < pi_.size()) {
+    const PairContact pc{pi_[first_bad_pair_], pj_[first_bad_pair_], {}};
     throw AnalysisError(fmt::format(
         "DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more than {} of the "
         "smaller radius; reduce the time step or check the stiffness",
@@ -748,7 +763,7 @@ double Simulation::kinetic_energy() const {
 double Simulation::spring_energy() const {
   double e = 0.0;
   const double k = law_.normal.stiffness_n_m;
-  for (const auto& pc : pairs_) {
+  for (const auto& pc : pairs()) {
     const double gap = norm(separation(pc.i, pc.j)) - p_.radius[pc.i] - p_.radius[pc.j];
     if (gap < 0) e += 0.5 * k * gap * gap;
   }

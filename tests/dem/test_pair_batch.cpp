@@ -1,9 +1,11 @@
-// The vectorised pair kernels against the scalar reference kernel (ContactLaw::compute): every
-// instruction set this processor runs must give bit-identical forces, torques and histories for
-// random contacts (sticking and slipping springs, fresh and rotated histories) under several
-// laws, and the same separations as Simulation::separation.
+// The vectorised pair kernel against the scalar reference (Simulation::separation and
+// ContactLaw::compute): every instruction set this processor runs must give bit-identical
+// kinds, gaps, forces, torques and histories for random pairs (in contact with sticking and
+// slipping springs and fresh or rotated histories, attracting across a gap, far; images across
+// the periodic boundary) under several laws.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <bit>
 #include <cstdint>
 #include <random>
@@ -19,40 +21,11 @@ namespace {
 
 constexpr double kR = 13.4968e-6;
 constexpr double kRho = 4430.0;
+constexpr double kLy = 1e-3;
+constexpr batch::Isa kIsas[] = {batch::Isa::baseline, batch::Isa::avx2, batch::Isa::avx512};
 
 bool same(double a, double b) {
   return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
-}
-
-struct Lanes {
-  std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, r, m;
-  batch::ParticleArrays arrays(double ly) const {
-    return {x.data(),  y.data(),  z.data(),  vx.data(), vy.data(), vz.data(),
-            wx.data(), wy.data(), wz.data(), r.data(),  m.data(),  ly};
-  }
-};
-
-/// kBlock pairs (2b, 2b + 1) with gaps drawn from [gap_lo, gap_hi) · R, random velocities of
-/// scale v (m/s) and spin of scale v/R.
-Lanes random_pairs(std::mt19937& rng, double gap_lo, double gap_hi, double v) {
-  Lanes L;
-  std::uniform_real_distribution<double> u(-1.0, 1.0), g(gap_lo, gap_hi), s(0.6, 1.6);
-  for (int b = 0; b < batch::kBlock; ++b) {
-    const double ri = kR * s(rng), rj = kR * s(rng);
-    Vec3 dir{u(rng), u(rng), u(rng)};
-    dir = dir / norm(dir);
-    const double d = ri + rj + g(rng) * kR;
-    const Vec3 xi{1e-3 * u(rng), 0.5e-3 + 0.4e-3 * u(rng), 1e-3 * u(rng)};
-    const Vec3 xj = xi + d * dir;
-    for (const auto& [p, r] : {std::pair{xi, ri}, std::pair{xj, rj}}) {
-      L.x.push_back(p.x), L.y.push_back(p.y), L.z.push_back(p.z), L.r.push_back(r);
-      L.m.push_back(kRho * 4.18879020478639 * r * r * r);
-      L.vx.push_back(v * u(rng)), L.vy.push_back(v * u(rng)), L.vz.push_back(v * u(rng));
-      L.wx.push_back(v / r * u(rng)), L.wy.push_back(v / r * u(rng)),
-          L.wz.push_back(v / r * u(rng));
-    }
-  }
-  return L;
 }
 
 ContactLaw seed_law() {
@@ -61,168 +34,156 @@ ContactLaw seed_law() {
   return law;
 }
 
-/// Runs the scalar kernel and every available vectorised one on the same contacts and compares.
-void check_contacts(const ContactLaw& law, double v, unsigned seed) {
+/// kBlock pairs (2b, 2b + 1) with gaps drawn from [gap_lo, gap_hi) · R, velocities of scale v
+/// (m/s), spins of scale v/R, some partners one period away in y, and random histories.
+struct Case {
+  Particles p;
+  std::vector<std::uint32_t> i, j;
+  PairHistories h;
+  batch::ParticleArrays arrays() const {
+    return {p.x.data(),  p.y.data(),  p.z.data(),  p.vx.data(),     p.vy.data(),   p.vz.data(),
+            p.wx.data(), p.wy.data(), p.wz.data(), p.radius.data(), p.mass.data(), kLy};
+  }
+  batch::PairArrays pairs(PairHistories& hh) const {
+    return {i.data(),      j.data(),      hh.tsx.data(), hh.tsy.data(),    hh.tsz.data(),
+            hh.rsx.data(), hh.rsy.data(), hh.rsz.data(), hh.tstick.data(), hh.rstick.data()};
+  }
+};
+
+Case make_case(unsigned seed, double gap_lo, double gap_hi, double v) {
   std::mt19937 rng(seed);
-  const LawConstants lc = law.constants();
-  const Lanes L = random_pairs(rng, -0.3, -1e-6, v);
-  const auto pa = L.arrays(0.0);
-  const double dt = 1e-6;
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::vector<ContactHistory> hist(batch::kBlock);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), g(gap_lo, gap_hi), s(0.6, 1.6);
+  Case c;
+  c.h.assign_fresh(batch::kBlock);
   for (int b = 0; b < batch::kBlock; ++b) {
-    auto& h = hist[static_cast<std::size_t>(b)];
-    if (b % 4 == 0) continue;                       // fresh
+    const double ri = kR * s(rng), rj = kR * s(rng);
+    Vec3 dir{u(rng), u(rng), u(rng)};
+    dir = dir / norm(dir);
+    const Vec3 xi{1e-3 * u(rng), 0.5e-3 + 0.45e-3 * u(rng), 1e-3 * u(rng)};
+    Vec3 xj = xi + (ri + rj + g(rng) * kR) * dir;
+    if (b % 5 == 1) xj.y += kLy * (b % 2 ? 1.0 : -1.0);  // an image one period away
+    for (const auto& [x, r] : {std::pair{xi, ri}, std::pair{xj, rj}}) {
+      c.p.add(x, r, kRho, {v * u(rng), v * u(rng), v * u(rng)});
+      c.p.wx.back() = v / r * u(rng), c.p.wy.back() = v / r * u(rng);
+      c.p.wz.back() = v / r * u(rng);
+    }
+    c.i.push_back(static_cast<std::uint32_t>(2 * b));
+    c.j.push_back(static_cast<std::uint32_t>(2 * b + 1));
+    if (b % 4 == 0) continue;                       // fresh history
     const double scale = b % 4 == 1 ? 1e-9 : 1e-7;  // sticking, slipping
-    h.tangential_spring = {scale * u(rng), scale * u(rng), scale * u(rng)};
-    h.rolling_spring = {scale * u(rng), scale * u(rng), scale * u(rng)};
-    h.tangential_stick = b % 3 != 0;
-    h.rolling_stick = b % 5 != 0;
+    ContactHistory hb;
+    hb.tangential_spring = {scale * u(rng), scale * u(rng), scale * u(rng)};
+    hb.rolling_spring = {scale * u(rng), scale * u(rng), scale * u(rng)};
+    hb.tangential_stick = b % 3 != 0;
+    hb.rolling_stick = b % 5 != 0;
+    c.h.set(static_cast<std::size_t>(b), hb);
   }
-  batch::Contacts c{};
-  for (int b = 0; b < batch::kBlock; ++b) {
-    const std::size_t i = 2 * static_cast<std::size_t>(b), j = i + 1;
-    c.i[b] = static_cast<std::int32_t>(i), c.j[b] = static_cast<std::int32_t>(j);
-    c.dx[b] = L.x[j] - L.x[i], c.dy[b] = L.y[j] - L.y[i], c.dz[b] = L.z[j] - L.z[i];
-    c.dist[b] = std::sqrt(c.dx[b] * c.dx[b] + c.dy[b] * c.dy[b] + c.dz[b] * c.dz[b]);
-    c.gap[b] = c.dist[b] - L.r[i] - L.r[j];
-    const auto& h = hist[static_cast<std::size_t>(b)];
-    c.tsx[b] = h.tangential_spring.x, c.tsy[b] = h.tangential_spring.y;
-    c.tsz[b] = h.tangential_spring.z;
-    c.rsx[b] = h.rolling_spring.x, c.rsy[b] = h.rolling_spring.y, c.rsz[b] = h.rolling_spring.z;
-    c.tstick[b] = h.tangential_stick ? 1.0 : 0.0, c.rstick[b] = h.rolling_stick ? 1.0 : 0.0;
-  }
-  int slipped = 0;
-  for (auto isa : {batch::Isa::baseline, batch::Isa::avx2, batch::Isa::avx512}) {
+  return c;
+}
+
+/// Runs the scalar reference and every available instruction set on the case and compares;
+/// returns how many pairs were of each kind (far, attracting, contact) and how many slipped.
+std::array<int, 4> check(const ContactLaw& law, const Case& c) {
+  const LawConstants lc = law.constants();
+  const double dt = 1e-6;
+  Domain dom;
+  dom.period_y_m = kLy;
+  const Simulation sim(c.p, law, dom);
+  std::array<int, 4> count{};
+  for (auto isa : kIsas) {
     if (!batch::available(isa)) continue;
     SCOPED_TRACE(batch::name(isa));
-    batch::Contacts out = c;
-    batch::contacts(out, batch::kBlock, dt, pa, lc, isa);
+    PairHistories hh = c.h;
+    batch::BlockOut o{};
+    batch::pairs(c.pairs(hh), 0, batch::kBlock, dt, c.arrays(), lc, o, isa);
+    count = {};
     for (int b = 0; b < batch::kBlock; ++b) {
-      const std::size_t i = 2 * static_cast<std::size_t>(b), j = i + 1;
-      ContactHistory h = hist[static_cast<std::size_t>(b)];
-      const Vec3 d{c.dx[b], c.dy[b], c.dz[b]};
-      const ContactGeometry g{
-          d / c.dist[b], c.gap[b], L.r[i], L.r[j], L.m[i] * L.m[j] / (L.m[i] + L.m[j]), false};
-      const ContactKinematics kin{{L.vx[i], L.vy[i], L.vz[i]},
-                                  {L.wx[i], L.wy[i], L.wz[i]},
-                                  {L.vx[j], L.vy[j], L.vz[j]},
-                                  {L.wx[j], L.wy[j], L.wz[j]}};
-      const auto ref = law.compute(g, kin, h, dt, lc);
-      slipped += !h.tangential_stick;
       SCOPED_TRACE(b);
-      EXPECT_TRUE(same(out.fx[b], ref.force_i.x) && same(out.fy[b], ref.force_i.y) &&
-                  same(out.fz[b], ref.force_i.z));
-      EXPECT_TRUE(same(out.tix[b], ref.torque_i.x) && same(out.tiy[b], ref.torque_i.y) &&
-                  same(out.tiz[b], ref.torque_i.z));
-      EXPECT_TRUE(same(out.tjx[b], ref.torque_j.x) && same(out.tjy[b], ref.torque_j.y) &&
-                  same(out.tjz[b], ref.torque_j.z));
-      EXPECT_TRUE(same(out.tsx[b], h.tangential_spring.x) &&
-                  same(out.tsy[b], h.tangential_spring.y) &&
-                  same(out.tsz[b], h.tangential_spring.z));
-      EXPECT_TRUE(same(out.rsx[b], h.rolling_spring.x) && same(out.rsy[b], h.rolling_spring.y) &&
-                  same(out.rsz[b], h.rolling_spring.z));
-      EXPECT_EQ(out.tstick[b] != 0.0, h.tangential_stick);
-      EXPECT_EQ(out.rstick[b] != 0.0, h.rolling_stick);
+      const std::size_t i = c.i[static_cast<std::size_t>(b)], j = c.j[static_cast<std::size_t>(b)];
+      const Vec3 d = sim.separation(i, j);
+      const double dist = norm(d);
+      const double gap = dist - c.p.radius[i] - c.p.radius[j];
+      EXPECT_TRUE(same(o.gap[b], gap));
+      ContactHistory h = c.h.get(static_cast<std::size_t>(b));
+      ContactContribution ref;
+      double kind = 0.0;
+      if (gap >= lc.range || !(dist > 0)) {
+        h = {};
+      } else {
+        const ContactGeometry g{d / dist,
+                                gap,
+                                c.p.radius[i],
+                                c.p.radius[j],
+                                c.p.mass[i] * c.p.mass[j] / (c.p.mass[i] + c.p.mass[j]),
+                                false};
+        const ContactKinematics kin{c.p.velocity(i), c.p.omega(i), c.p.velocity(j), c.p.omega(j)};
+        ref = law.compute(g, kin, h, dt, lc);
+        kind = gap < 0 ? 2.0 : 1.0;
+      }
+      ++count[static_cast<std::size_t>(kind)];
+      count[3] += kind == 2.0 && !h.tangential_stick;
+      EXPECT_EQ(o.kind[b], kind);
+      if (kind > 0) {
+        EXPECT_TRUE(same(o.fx[b], ref.force_i.x) && same(o.fy[b], ref.force_i.y) &&
+                    same(o.fz[b], ref.force_i.z));
+        EXPECT_TRUE(same(o.tix[b], ref.torque_i.x) && same(o.tiy[b], ref.torque_i.y) &&
+                    same(o.tiz[b], ref.torque_i.z));
+        EXPECT_TRUE(same(o.tjx[b], ref.torque_j.x) && same(o.tjy[b], ref.torque_j.y) &&
+                    same(o.tjz[b], ref.torque_j.z));
+      }
+      const ContactHistory got = hh.get(static_cast<std::size_t>(b));
+      EXPECT_TRUE(same(got.tangential_spring.x, h.tangential_spring.x) &&
+                  same(got.tangential_spring.y, h.tangential_spring.y) &&
+                  same(got.tangential_spring.z, h.tangential_spring.z));
+      EXPECT_TRUE(same(got.rolling_spring.x, h.rolling_spring.x) &&
+                  same(got.rolling_spring.y, h.rolling_spring.y) &&
+                  same(got.rolling_spring.z, h.rolling_spring.z));
+      EXPECT_EQ(got.tangential_stick, h.tangential_stick);
+      EXPECT_EQ(got.rolling_stick, h.rolling_stick);
     }
   }
-  if (law.tangential.friction > 0) {
-    EXPECT_GT(slipped, 0);  // both branches of the Coulomb cap are exercised
-  }
+  return count;
 }
 
 }  // namespace
 
 TEST(PairBatch, ContactsAreBitIdenticalToTheScalarKernel) {
-  check_contacts(seed_law(), 0.05, 1);
-  check_contacts(seed_law(), 1e-4, 2);  // mostly sticking
+  const auto fast = check(seed_law(), make_case(1, -0.3, -1e-6, 0.05));
+  EXPECT_EQ(fast[2], batch::kBlock);
+  EXPECT_GT(fast[3], 0);  // the Coulomb cap's slip branch is exercised
+  const auto slow = check(seed_law(), make_case(2, -0.3, -1e-6, 1e-4));  // mostly sticking
+  EXPECT_LT(slow[3], fast[3]);
 }
 
-TEST(PairBatch, ContactsWithoutCutoffWithRegularisedDampingAndSlotsOff) {
+TEST(PairBatch, MixedKindsAcrossThePeriodicBoundary) {
+  // Gaps from −0.3 R to +0.3 R: contacts, attraction within the 2.5 µm cut-off (0.185 R), far.
+  const auto n = check(seed_law(), make_case(3, -0.3, 0.3, 0.05));
+  EXPECT_GT(n[0], 5);
+  EXPECT_GT(n[1], 5);
+  EXPECT_GT(n[2], 5);
+}
+
+TEST(PairBatch, LawsWithoutCutoffWithRegularisedDampingUnshiftedAndSlotsOff) {
   ContactLaw a = seed_law();
   a.normal.tension_cutoff = false;
   a.normal.damping_reg_factor = 0.2;
-  check_contacts(a, 0.05, 3);
+  check(a, make_case(4, -0.3, 0.3, 0.05));
   ContactLaw b = seed_law();
   b.tangential.friction = 0.0;
   b.rolling = std::monostate{};
-  check_contacts(b, 0.05, 4);
-  ContactLaw c;  // no adhesion
-  check_contacts(c, 0.05, 5);
+  check(b, make_case(5, -0.3, 0.3, 0.05));
+  ContactLaw c;  // no adhesion: range 0
+  check(c, make_case(6, -0.3, 0.3, 0.05));
   ContactLaw d = seed_law();
   d.rolling = std::monostate{};
-  check_contacts(d, 0.05, 6);
-}
-
-TEST(PairBatch, AttractionsAreBitIdenticalShiftedAndUnshifted) {
-  for (bool shifted : {true, false}) {
-    ContactLaw law = seed_law();
-    std::get<AdhesionVdWDMT>(law.adhesion).shifted = shifted;
-    const LawConstants lc = law.constants();
-    std::mt19937 rng(7);
-    // Gaps from 0 to just under the cut-off (2.5 µm = 0.185 R), some below g0 (0.33 nm).
-    const Lanes L = random_pairs(rng, 0.0, 0.18, 0.01);
-    batch::Attractions a{};
-    for (int b = 0; b < batch::kBlock; ++b) {
-      const std::size_t i = 2 * static_cast<std::size_t>(b), j = i + 1;
-      a.i[b] = static_cast<std::int32_t>(i), a.j[b] = static_cast<std::int32_t>(j);
-      a.dx[b] = L.x[j] - L.x[i], a.dy[b] = L.y[j] - L.y[i], a.dz[b] = L.z[j] - L.z[i];
-      a.dist[b] = std::sqrt(a.dx[b] * a.dx[b] + a.dy[b] * a.dy[b] + a.dz[b] * a.dz[b]);
-      a.gap[b] = b < 4 ? lc.g0 * (0.5 * b) : a.dist[b] - L.r[i] - L.r[j];  // 0, g0/2, g0, 1.5 g0
-    }
-    for (auto isa : {batch::Isa::baseline, batch::Isa::avx2, batch::Isa::avx512}) {
-      if (!batch::available(isa)) continue;
-      SCOPED_TRACE(batch::name(isa));
-      batch::Attractions out = a;
-      batch::attractions(out, batch::kBlock, L.arrays(0.0), lc, isa);
-      for (int b = 0; b < batch::kBlock; ++b) {
-        const std::size_t i = 2 * static_cast<std::size_t>(b), j = i + 1;
-        ContactHistory h;
-        const Vec3 d{a.dx[b], a.dy[b], a.dz[b]};
-        const ContactGeometry g{d / a.dist[b], a.gap[b], L.r[i], L.r[j], 1.0, false};
-        const auto ref = law.compute(g, ContactKinematics{}, h, 1e-6, lc);
-        EXPECT_GT(ref.adhesion_force, 0.0);
-        EXPECT_TRUE(same(out.fx[b], ref.force_i.x) && same(out.fy[b], ref.force_i.y) &&
-                    same(out.fz[b], ref.force_i.z))
-            << "lane " << b << " gap " << a.gap[b];
-      }
-    }
-  }
-}
-
-TEST(PairBatch, SeparationsMatchTheSimulationsMinimumImage) {
-  std::mt19937 rng(9);
-  Lanes L = random_pairs(rng, -0.2, 0.2, 0.0);
-  const double ly = 1e-3;
-  for (std::size_t k = 1; k < L.y.size(); k += 4)
-    L.y[k] += ly * static_cast<double>(k % 3) - ly;  // images one period away, both sides
-  Particles p;
-  for (std::size_t k = 0; k < L.x.size(); ++k)
-    p.add({L.x[k], L.y[k], L.z[k]}, L.r[k], kRho);
-  Domain dom;
-  dom.period_y_m = ly;
-  const Simulation sim(p, ContactLaw{}, dom);
-  batch::Block blk{};
-  for (int b = 0; b < batch::kBlock; ++b)
-    blk.i[b] = 2 * b, blk.j[b] = 2 * b + 1;
-  for (auto isa : {batch::Isa::baseline, batch::Isa::avx2, batch::Isa::avx512}) {
-    if (!batch::available(isa)) continue;
-    SCOPED_TRACE(batch::name(isa));
-    batch::Block out = blk;
-    batch::separations(out, batch::kBlock, L.arrays(ly), isa);
-    for (int b = 0; b < batch::kBlock; ++b) {
-      const auto i = static_cast<std::size_t>(2 * b), j = i + 1;
-      const Vec3 d = sim.separation(i, j);
-      EXPECT_TRUE(same(out.dx[b], d.x) && same(out.dy[b], d.y) && same(out.dz[b], d.z)) << b;
-      EXPECT_TRUE(same(out.dist[b], norm(d)));
-      EXPECT_TRUE(same(out.gap[b], norm(d) - L.r[i] - L.r[j]));
-      EXPECT_LT(std::abs(out.dy[b]), 0.5 * ly);
-    }
-  }
+  std::get<AdhesionVdWDMT>(d.adhesion).shifted = false;
+  // Unshifted: gaps below g0 (0.33 nm) sit on the plateau F_po.
+  const auto n = check(d, make_case(7, -1e-5, 0.2, 0.05));
+  EXPECT_GT(n[1], 5);
 }
 
 TEST(PairBatch, ScalarAndVectorisedSimulationsAreBitIdentical) {
-  // A cohesive pour of 300 spheres, its contacts in SIMD lanes or by the scalar kernel.
+  // A cohesive pour of 300 spheres, its pairs in SIMD lanes or by the scalar kernel.
   auto run = [](bool vectorised) {
     ContactLaw law = seed_law();
     Particles p;

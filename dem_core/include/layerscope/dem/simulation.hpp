@@ -62,6 +62,19 @@ struct PairContact {
   ContactHistory history;
 };
 
+/// Pair histories as structure of arrays (the SIMD lanes read and write them contiguously):
+/// tangential and rolling springs, stick flags as 1.0 / 0.0.
+struct PairHistories {
+  std::vector<double> tsx, tsy, tsz, rsx, rsy, rsz, tstick, rstick;
+  std::size_t size() const { return tsx.size(); }
+  void assign_fresh(std::size_t n);
+  ContactHistory get(std::size_t k) const;
+  void set(std::size_t k, const ContactHistory& h);
+  /// Copies entry q of `from` to entry k.
+  void copy(std::size_t k, const PairHistories& from, std::size_t q);
+  std::vector<std::vector<double>*> arrays();
+};
+
 class Simulation {
  public:
   Simulation(Particles particles, ContactLaw law, Domain domain, SimulationSettings settings = {});
@@ -96,7 +109,9 @@ class Simulation {
   const Particles& particles() const { return p_; }
   Particles& particles() { return p_; }
   const ContactLaw& law() const { return law_; }
-  const std::vector<PairContact>& pairs() const { return pairs_; }
+  /// The listed pairs (i < j, sorted) with their histories (a copy, for tests and tools).
+  std::vector<PairContact> pairs() const;
+  std::size_t pair_count() const { return pi_.size(); }
   std::size_t neighbour_builds() const { return builds_; }
   /// Wall-clock seconds spent per phase since construction.
   struct PhaseTimes {
@@ -155,7 +170,8 @@ class Simulation {
   std::vector<std::uint32_t> touch_;
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
-  std::vector<PairContact> pairs_;
+  std::vector<std::uint32_t> pi_, pj_;  // the pair list, sorted by (i, j)
+  PairHistories ph_;
   // Force plan (build_force_plan): pairs of chunk c are [chunk_pair_[c], chunk_pair_[c + 1]);
   // pair k crossing chunks writes partner j's share to slot pair_slot_[k] (else kNoSlot), and
   // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) in order.
