@@ -90,6 +90,7 @@ LawConstants ContactLaw::constants() const {
   c.mu_t = tangential.friction;
   c.k_t = tangential.kappa() * normal.stiffness_n_m;
   c.k_r = c.k_t;
+  c.inv_k_t = 1.0 / c.k_t, c.inv_k_r = 1.0 / c.k_r;
   if (const auto* rc = std::get_if<RollingCoulomb>(&rolling); rc && rc->friction > 0.0) {
     c.rolling = 1, c.mu_r = rc->friction;
   } else if (const auto* rv = std::get_if<RollingViscous>(&rolling); rv && rv->friction > 0.0) {

@@ -13,9 +13,9 @@ namespace {
 /// kernel::capped_spring on one lane, branch-free (selects instead of branches), same operations.
 [[gnu::always_inline]] inline void capped_spring(double& x, double& y, double& z, double& stick,
                                                  double nx, double ny, double nz, double vx,
-                                                 double vy, double vz, double k, double d,
-                                                 double cap, double dt, double& fx, double& fy,
-                                                 double& fz) {
+                                                 double vy, double vz, double k, double inv_k,
+                                                 double d, double cap, double dt, double& fx,
+                                                 double& fy, double& fz) {
   // Rotate into the tangent plane keeping the length (skipped when already tangent).
   const double along = x * nx + y * ny + z * nz;
   const double old2 = x * x + y * y + z * z;
@@ -43,9 +43,9 @@ namespace {
   fx = slip ? cx : tx;
   fy = slip ? cy : ty;
   fz = slip ? cz : tz;
-  x = slip ? -(cx + vx * d) / k : qx;
-  y = slip ? -(cy + vy * d) / k : qy;
-  z = slip ? -(cz + vz * d) / k : qz;
+  x = slip ? -(cx + vx * d) * inv_k : qx;
+  y = slip ? -(cy + vy * d) * inv_k : qy;
+  z = slip ? -(cz + vz * d) * inv_k : qz;
   stick = slip ? 0.0 : 1.0;
 }
 
@@ -63,6 +63,7 @@ template <bool Tangential, bool Rolling, bool Shifted>
   const double damping = lc.damping_per_sqrt_m, reg_factor = lc.damping_reg_factor;
   const double f_n_max = lc.tension_cutoff ? 0.0 : std::numeric_limits<double>::infinity();
   const double k_n = lc.k_n, k_t = lc.k_t, k_r = lc.k_r, mu_t = lc.mu_t, mu_r = lc.mu_r;
+  const double inv_k_t = lc.inv_k_t, inv_k_r = lc.inv_k_r;
   // Not periodic: a huge period leaves dy exactly as it is (dy − L·nearbyint(dy/L) = dy − 0).
   const double ly = p.period_y > 0 ? p.period_y : 1e290;
   // Pointers in locals: the stores through them could otherwise alias the structs holding them.
@@ -89,7 +90,8 @@ template <bool Tangential, bool Rolling, bool Shifted>
     const double gap = dist - ri - rj;
     const bool far = gap >= range || !(dist > 0);
     const bool touch = !far && gap < 0.0;
-    const double nx = dx / dist, ny = dy / dist, nz = dz / dist;
+    const double inv_dist = 1.0 / dist;
+    const double nx = dx * inv_dist, ny = dy * inv_dist, nz = dz * inv_dist;
     const double r_eff = ri * rj / (ri + rj);
     // Across a gap: the shifted curve A R*/(6 (g + g0)²), or unshifted the plateau F_po up to g0
     // and A R*/(6 g²) beyond.
@@ -127,8 +129,8 @@ template <bool Tangential, bool Rolling, bool Shifted>
     double tsx = htsx[k], tsy = htsy[k], tsz = htsz[k], tst = htst[k];
     if constexpr (Tangential) {
       double ftx, fty, ftz;
-      capped_spring(tsx, tsy, tsz, tst, nx, ny, nz, vtx, vty, vtz, k_t, d_n, mu_t * limit_n, dt,
-                    ftx, fty, ftz);
+      capped_spring(tsx, tsy, tsz, tst, nx, ny, nz, vtx, vty, vtz, k_t, inv_k_t, d_n,
+                    mu_t * limit_n, dt, ftx, fty, ftz);
       fx = fx + ftx, fy = fy + fty, fz = fz + ftz;
       tix = tix + (rciy * ftz - rciz * fty);
       tiy = tiy + (rciz * ftx - rcix * ftz);
@@ -145,8 +147,8 @@ template <bool Tangential, bool Rolling, bool Shifted>
       const double vx = (uy * nz - uz * ny) * r_r, vy = (uz * nx - ux * nz) * r_r,
                    vz = (ux * ny - uy * nx) * r_r;
       double frx, fry, frz;
-      capped_spring(rsx, rsy, rsz, rst, nx, ny, nz, vx, vy, vz, k_r, d_n, mu_r * limit_n, dt, frx,
-                    fry, frz);
+      capped_spring(rsx, rsy, rsz, rst, nx, ny, nz, vx, vy, vz, k_r, inv_k_r, d_n, mu_r * limit_n,
+                    dt, frx, fry, frz);
       const double mx = (fry * nz - frz * ny) * r_r, my = (frz * nx - frx * nz) * r_r,
                    mz = (frx * ny - fry * nx) * r_r;
       tix = tix + mx, tiy = tiy + my, tiz = tiz + mz;

@@ -6,8 +6,8 @@
 /// selects instead of branches. It writes the force and torques into the block's outputs and the
 /// history back (fresh unless in contact). The simulation then adds the outputs in pair order.
 ///
-/// Every lane performs exactly the operations of Simulation::separation and kernel::contact in
-/// the same order, with no contraction into fused multiply–adds, so the results are
+/// Every lane performs exactly the operations of Simulation::separation, n = d·(1/|d|) and
+/// kernel::contact in the same order, with no contraction into fused multiply–adds, so the results are
 /// bit-identical to the scalar kernel (tests/dem: PairBatch.*) whichever instruction set runs
 /// them: the code is compiled for SSE2, AVX2 and AVX-512 and the best the processor has is used.
 #include <cstdint>

@@ -531,7 +531,7 @@ void Simulation::compute_forces() {
         continue;
       }
       ContactHistory h = ph_.get(k);
-      const ContactGeometry g{d / dist,
+      const ContactGeometry g{d * (1.0 / dist),
                               gap,
                               p_.radius[i],
                               p_.radius[j],

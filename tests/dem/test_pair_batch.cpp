@@ -110,7 +110,7 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
       if (gap >= lc.range || !(dist > 0)) {
         h = {};
       } else {
-        const ContactGeometry g{d / dist,
+        const ContactGeometry g{d * (1.0 / dist),
                                 gap,
                                 c.p.radius[i],
                                 c.p.radius[j],

@@ -23,8 +23,8 @@ namespace layerscope::dem::kernel {
 /// spring into the tangent plane keeping its length, grow it by dt·v if it stuck last step, trial
 /// force −k ξ − d v, and on slip cap it and reset the spring consistently.
 [[gnu::always_inline]] inline Vec3 capped_spring(Vec3& xi, bool& stick, const Vec3& n,
-                                                 const Vec3& v, double k, double d, double cap,
-                                                 double dt) {
+                                                 const Vec3& v, double k, double inv_k, double d,
+                                                 double cap, double dt) {
   rotate_keep_length(xi, n);
   if (stick) xi += dt * v;
   Vec3 f = -k * xi - d * v;
@@ -32,7 +32,7 @@ namespace layerscope::dem::kernel {
   if (fm2 > cap * cap) {
     const double fm = std::sqrt(fm2);
     f = fm > 0.0 ? f * (cap / fm) : Vec3{};
-    xi = -(f + d * v) / k;
+    xi = -(f + d * v) * inv_k;  // 1/k precomputed: no division per contact
     stick = false;
   } else {
     stick = true;
@@ -89,8 +89,8 @@ namespace layerscope::dem::kernel {
 
   // Tangential spring–dashpot with Coulomb cap (A.4).
   if (lc.mu_t > 0.0) {
-    const Vec3 f_t = capped_spring(h.tangential_spring, h.tangential_stick, n, v_t, lc.k_t, d_n,
-                                   lc.mu_t * limit_n, dt);
+    const Vec3 f_t = capped_spring(h.tangential_spring, h.tangential_stick, n, v_t, lc.k_t,
+                                   lc.inv_k_t, d_n, lc.mu_t * limit_n, dt);
     c.force_i += f_t;
     c.torque_i += cross(r_ci, f_t);
     c.torque_j += cross(f_t, r_cj);
@@ -102,8 +102,8 @@ namespace layerscope::dem::kernel {
         g.wall ? g.r_i + g.gap
                : (g.r_i + 0.5 * g.gap) * (g.r_j + 0.5 * g.gap) / (g.r_i + g.r_j + g.gap);
     const Vec3 v_r = g.wall ? -r_r * cross(k.w_i, n) : r_r * cross(k.w_j - k.w_i, n);
-    const Vec3 f_r = capped_spring(h.rolling_spring, h.rolling_stick, n, v_r, lc.k_r, d_n,
-                                   lc.mu_r * limit_n, dt);
+    const Vec3 f_r = capped_spring(h.rolling_spring, h.rolling_stick, n, v_r, lc.k_r, lc.inv_k_r,
+                                   d_n, lc.mu_r * limit_n, dt);
     const Vec3 m_r = r_r * cross(f_r, n);
     c.torque_i += m_r;
     c.torque_j -= m_r;

@@ -101,7 +101,8 @@ struct LawConstants {
   double k_t = 0, mu_t = 0;
   int rolling = 0;  ///< 0 none, 1 Coulomb, 2 viscous
   double k_r = 0, mu_r = 0;
-  double viscous_factor = 0;  ///< viscous: d_R = viscous_factor · (r_R / 2)^−0.2
+  double inv_k_t = 0, inv_k_r = 0;  ///< 1/k_T, 1/k_R (the slip update multiplies)
+  double viscous_factor = 0;        ///< viscous: d_R = viscous_factor · (r_R / 2)^−0.2
   bool adhesion = false, shifted = true;
   double four_pi_gamma = 0, hamaker_over_6 = 0, g0 = 0, cutoff = 0;
   double range = 0;  ///< interaction_range_m()
