@@ -76,11 +76,13 @@ template <bool Tangential, bool Rolling, bool Shifted>
   double* __restrict htsx = pr.tsx + k0, * __restrict htsy = pr.tsy + k0, * __restrict htsz = pr.tsz + k0;
   double* __restrict hrsx = pr.rsx + k0, * __restrict hrsy = pr.rsy + k0, * __restrict hrsz = pr.rsz + k0;
   double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0;
+  // Pass 1, every pair: separation, gap, kind, the attraction across a gap; fresh histories for
+  // the pairs not in contact; the contacts' normal, gap and R* kept for pass 3.
+  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
-    const int k = b;
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
-    const auto i = static_cast<std::int32_t>(pi[k]), j = static_cast<std::int32_t>(pj[k]);
+    const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
     // Simulation::separation and the gap.
     const double dx = px[j] - px[i], dz = pz[j] - pz[i];
     const double dy0 = py[j] - py[i];
@@ -101,7 +103,40 @@ template <bool Tangential, bool Rolling, bool Shifted>
     } else {
       f_att = gap >= g0 ? a6 * r_eff / (gap * gap) : four_pi_gamma * r_eff;
     }
-    // In contact: the pull-off force 4πγR*, then the springs.
+    snx[b] = nx, sny[b] = ny, snz[b] = nz, sreff[b] = r_eff;
+    htsx[b] = touch ? htsx[b] : 0.0, htsy[b] = touch ? htsy[b] : 0.0;
+    htsz[b] = touch ? htsz[b] : 0.0, htst[b] = touch ? htst[b] : 1.0;
+    hrsx[b] = touch ? hrsx[b] : 0.0, hrsy[b] = touch ? hrsy[b] : 0.0;
+    hrsz[b] = touch ? hrsz[b] : 0.0, hrst[b] = touch ? hrst[b] : 1.0;
+    o.kind[b] = far ? 0.0 : touch ? 2.0 : 1.0;
+    o.gap[b] = gap;
+    o.fx[b] = far ? 0.0 : 0.0 + nx * f_att;
+    o.fy[b] = far ? 0.0 : 0.0 + ny * f_att;
+    o.fz[b] = far ? 0.0 : 0.0 + nz * f_att;
+    o.tix[b] = 0.0, o.tiy[b] = 0.0, o.tiz[b] = 0.0;
+    o.tjx[b] = 0.0, o.tjy[b] = 0.0, o.tjz[b] = 0.0;
+  }
+  // Pass 2: the contacts, packed into lanes.
+  alignas(64) std::int32_t cl[kBlock];
+  int nc = 0;
+  for (int b = 0; b < n; ++b) {
+    o.lane[b] = -1;
+    if (o.kind[b] == 2.0) o.lane[b] = nc, cl[nc++] = b;
+  }
+  // Pass 3, the contacts: the law (kernel::contact in contact), results by lane.
+  alignas(64) double ctsx[kBlock], ctsy[kBlock], ctsz[kBlock], ctst[kBlock];
+  alignas(64) double crsx[kBlock], crsy[kBlock], crsz[kBlock], crst[kBlock];
+  // (Through pointers: gathers from the arrays themselves are not recognised.)
+  const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
+  const double* __restrict ggap = o.gap, * __restrict greff = sreff;
+  const std::int32_t* __restrict lanes_b = cl;
+#pragma omp simd
+  for (int c = 0; c < nc; ++c) {
+    const std::int32_t b = lanes_b[c];
+    const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
+    const double nx = gnx[b], ny = gny[b], nz = gnz[b], gap = ggap[b], r_eff = greff[b];
+    const double ri = pr_[i], rj = pr_[j];
+    // The pull-off force 4πγR*, then the springs.
     const double f_ad = four_pi_gamma * r_eff;
     double fx = 0.0 + nx * f_ad, fy = 0.0 + ny * f_ad, fz = 0.0 + nz * f_ad;
     // Lever arms and relative velocity at the contact point.
@@ -126,7 +161,7 @@ template <bool Tangential, bool Rolling, bool Shifted>
     const double limit_n = std::abs(f_n);
     double tix = 0.0, tiy = 0.0, tiz = 0.0, tjx = 0.0, tjy = 0.0, tjz = 0.0;
     // Tangential spring–dashpot with Coulomb cap (history kept when the slot is off).
-    double tsx = htsx[k], tsy = htsy[k], tsz = htsz[k], tst = htst[k];
+    double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
     if constexpr (Tangential) {
       double ftx, fty, ftz;
       capped_spring(tsx, tsy, tsz, tst, nx, ny, nz, vtx, vty, vtz, k_t, inv_k_t, d_n,
@@ -140,7 +175,7 @@ template <bool Tangential, bool Rolling, bool Shifted>
       tjz = tjz + (ftx * rcjy - fty * rcjx);
     }
     // Rolling resistance, Coulomb type.
-    double rsx = hrsx[k], rsy = hrsy[k], rsz = hrsz[k], rst = hrst[k];
+    double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
     if constexpr (Rolling) {
       const double r_r = (ri + 0.5 * gap) * (rj + 0.5 * gap) / (ri + rj + gap);
       const double ux = wjx - wix, uy = wjy - wiy, uz = wjz - wiz;
@@ -154,17 +189,17 @@ template <bool Tangential, bool Rolling, bool Shifted>
       tix = tix + mx, tiy = tiy + my, tiz = tiz + mz;
       tjx = tjx - mx, tjy = tjy - my, tjz = tjz - mz;
     }
-    // Far and across a gap the history is fresh; the outputs by kind.
-    htsx[k] = touch ? tsx : 0.0, htsy[k] = touch ? tsy : 0.0, htsz[k] = touch ? tsz : 0.0;
-    hrsx[k] = touch ? rsx : 0.0, hrsy[k] = touch ? rsy : 0.0, hrsz[k] = touch ? rsz : 0.0;
-    htst[k] = touch ? tst : 1.0, hrst[k] = touch ? rst : 1.0;
-    o.kind[b] = far ? 0.0 : touch ? 2.0 : 1.0;
-    o.gap[b] = gap;
-    o.fx[b] = touch ? fx : far ? 0.0 : 0.0 + nx * f_att;
-    o.fy[b] = touch ? fy : far ? 0.0 : 0.0 + ny * f_att;
-    o.fz[b] = touch ? fz : far ? 0.0 : 0.0 + nz * f_att;
-    o.tix[b] = touch ? tix : 0.0, o.tiy[b] = touch ? tiy : 0.0, o.tiz[b] = touch ? tiz : 0.0;
-    o.tjx[b] = touch ? tjx : 0.0, o.tjy[b] = touch ? tjy : 0.0, o.tjz[b] = touch ? tjz : 0.0;
+    ctsx[c] = tsx, ctsy[c] = tsy, ctsz[c] = tsz, ctst[c] = tst;
+    crsx[c] = rsx, crsy[c] = rsy, crsz[c] = rsz, crst[c] = rst;
+    o.cfx[c] = fx, o.cfy[c] = fy, o.cfz[c] = fz;
+    o.ctix[c] = tix, o.ctiy[c] = tiy, o.ctiz[c] = tiz;
+    o.ctjx[c] = tjx, o.ctjy[c] = tjy, o.ctjz[c] = tjz;
+  }
+  // Pass 4: the contacts' histories back in place.
+  for (int c = 0; c < nc; ++c) {
+    const int b = cl[c];
+    htsx[b] = ctsx[c], htsy[b] = ctsy[c], htsz[b] = ctsz[c], htst[b] = ctst[c];
+    hrsx[b] = crsx[c], hrsy[b] = crsy[c], hrsz[b] = crsz[c], hrst[b] = crst[c];
   }
 }
 

@@ -525,6 +525,7 @@ void Simulation::compute_forces() {
       const double dist = norm(d);
       const double gap = dist - p_.radius[i] - p_.radius[j];
       o.gap[q] = gap;
+      o.lane[q] = -1;
       if (gap >= lc_.range || !(dist > 0)) {
         ph_.set(k, {});
         o.kind[q] = 0.0;
@@ -590,19 +591,21 @@ void Simulation::compute_forces() {
         const std::size_t i = pi_[k], j = pj_[k];
         if (-o.gap[q] > lim * std::min(p_.radius[i], p_.radius[j]))
           bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
-        const Vec3 f{o.fx[q], o.fy[q], o.fz[q]};
+        double fo[3], to_i[3], to_j[3];
+        o.get(q, fo, to_i, to_j);
+        const Vec3 f{fo[0], fo[1], fo[2]};
         if (i != run_i) {  // pairs are sorted by i: particle i's sum stays in registers
           flush();
           run_i = i;
           ai = {fx[i], fy[i], fz[i]}, bi = {tx[i], ty[i], tz[i]};
         }
         ai.x += f.x, ai.y += f.y, ai.z += f.z;
-        bi.x += o.tix[q], bi.y += o.tiy[q], bi.z += o.tiz[q];
+        bi.x += to_i[0], bi.y += to_i[1], bi.z += to_i[2];
         if (slot == kNoSlot) {
           fx[j] -= f.x, fy[j] -= f.y, fz[j] -= f.z;
-          tx[j] += o.tjx[q], ty[j] += o.tjy[q], tz[j] += o.tjz[q];
+          tx[j] += to_j[0], ty[j] += to_j[1], tz[j] += to_j[2];
         } else {
-          cross_f_[slot] = f, cross_t_[slot] = {o.tjx[q], o.tjy[q], o.tjz[q]};
+          cross_f_[slot] = f, cross_t_[slot] = {to_j[0], to_j[1], to_j[2]};
         }
       }
     }

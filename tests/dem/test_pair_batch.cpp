@@ -124,12 +124,15 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
       count[3] += kind == 2.0 && !h.tangential_stick;
       EXPECT_EQ(o.kind[b], kind);
       if (kind > 0) {
-        EXPECT_TRUE(same(o.fx[b], ref.force_i.x) && same(o.fy[b], ref.force_i.y) &&
-                    same(o.fz[b], ref.force_i.z));
-        EXPECT_TRUE(same(o.tix[b], ref.torque_i.x) && same(o.tiy[b], ref.torque_i.y) &&
-                    same(o.tiz[b], ref.torque_i.z));
-        EXPECT_TRUE(same(o.tjx[b], ref.torque_j.x) && same(o.tjy[b], ref.torque_j.y) &&
-                    same(o.tjz[b], ref.torque_j.z));
+        double f[3], ti[3], tj[3];
+        o.get(b, f, ti, tj);
+        EXPECT_EQ(o.lane[b] >= 0, kind == 2.0);
+        EXPECT_TRUE(same(f[0], ref.force_i.x) && same(f[1], ref.force_i.y) &&
+                    same(f[2], ref.force_i.z));
+        EXPECT_TRUE(same(ti[0], ref.torque_i.x) && same(ti[1], ref.torque_i.y) &&
+                    same(ti[2], ref.torque_i.z));
+        EXPECT_TRUE(same(tj[0], ref.torque_j.x) && same(tj[1], ref.torque_j.y) &&
+                    same(tj[2], ref.torque_j.z));
       }
       const ContactHistory got = hh.get(static_cast<std::size_t>(b));
       EXPECT_TRUE(same(got.tangential_spring.x, h.tangential_spring.x) &&
