@@ -84,6 +84,11 @@ void PairHistories::set(std::size_t k, const ContactHistory& h) {
   tstick[k] = h.tangential_stick ? 1.0 : 0.0, rstick[k] = h.rolling_stick ? 1.0 : 0.0;
 }
 
+void PairHistories::set_fresh(std::size_t k) {
+  tsx[k] = 0.0, tsy[k] = 0.0, tsz[k] = 0.0, rsx[k] = 0.0, rsy[k] = 0.0, rsz[k] = 0.0;
+  tstick[k] = 1.0, rstick[k] = 1.0;
+}
+
 void PairHistories::copy(std::size_t k, const PairHistories& f, std::size_t q) {
   tsx[k] = f.tsx[q], tsy[k] = f.tsy[q], tsz[k] = f.tsz[q];
   rsx[k] = f.rsx[q], rsy[k] = f.rsy[q], rsz[k] = f.rsz[q];
@@ -371,8 +376,10 @@ void Simulation::build_neighbours() {
   }
   // Histories carried over by a merge with the old sorted list (indices are stable between
   // builds; removals and re-sorting remap the old list first), in parallel over blocks of pairs.
-  PairHistories nh;
-  nh.assign_fresh(total);
+  // Into the spare buffer (its capacity kept between builds); every entry is written below.
+  PairHistories& nh = ph_spare_;
+  for (auto* v : nh.arrays())
+    v->resize(total);
   const auto key = [](std::uint32_t i, std::uint32_t j) {
     return (static_cast<std::uint64_t>(i) << 32) | j;
   };
@@ -397,12 +404,16 @@ void Simulation::build_neighbours() {
         const std::uint64_t kk = key(ni[k], nj[k]);
         while (q < nold && key(pi_[q], pj_[q]) < kk)
           ++q;
-        if (q < nold && key(pi_[q], pj_[q]) == kk) nh.copy(k, ph_, q);
+        if (q < nold && key(pi_[q], pj_[q]) == kk) {
+          nh.copy(k, ph_, q);
+        } else {
+          nh.set_fresh(k);
+        }
       }
     }
   }
   pi_ = std::move(ni), pj_ = std::move(nj);
-  ph_ = std::move(nh);
+  std::swap(ph_, ph_spare_);
   build_force_plan();
   x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
   ++builds_;
@@ -420,17 +431,23 @@ void Simulation::build_force_plan() {
     chunk_pair_[c] = static_cast<std::uint32_t>(c == nchunks ? np : k);
   }
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
-  // contiguously (in pair order).
+  // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
+  // when j is at or beyond the chunk's end (no division).
   pair_slot_.assign(np, kNoSlot);
   cross_start_.assign(n + 1, 0);
-  for (std::size_t q = 0; q < np; ++q)
-    if (pi_[q] / chunk != pj_[q] / chunk) ++cross_start_[pj_[q] + 1];
+  const auto crossing = [&](auto&& f) {
+    for (std::size_t c = 0; c < nchunks; ++c) {
+      const std::size_t end = (c + 1) * chunk;
+      for (std::size_t q = chunk_pair_[c]; q < chunk_pair_[c + 1]; ++q)
+        if (pj_[q] >= end) f(q);
+    }
+  };
+  crossing([&](std::size_t q) { ++cross_start_[pj_[q] + 1]; });
   for (std::size_t i = 0; i < n; ++i)
     cross_start_[i + 1] += cross_start_[i];
   const std::uint32_t slots = cross_start_[n];
   std::vector<std::uint32_t> fill(cross_start_.begin(), cross_start_.end() - 1);
-  for (std::size_t q = 0; q < np; ++q)
-    if (pi_[q] / chunk != pj_[q] / chunk) pair_slot_[q] = fill[pj_[q]]++;
+  crossing([&](std::size_t q) { pair_slot_[q] = fill[pj_[q]]++; });
   cross_f_.assign(slots, {});
   cross_t_.assign(slots, {});
 }

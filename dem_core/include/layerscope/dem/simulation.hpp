@@ -70,6 +70,7 @@ struct PairHistories {
   void assign_fresh(std::size_t n);
   ContactHistory get(std::size_t k) const;
   void set(std::size_t k, const ContactHistory& h);
+  void set_fresh(std::size_t k);
   /// Copies entry q of `from` to entry k.
   void copy(std::size_t k, const PairHistories& from, std::size_t q);
   std::vector<std::vector<double>*> arrays();
@@ -171,7 +172,7 @@ class Simulation {
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
   std::vector<std::uint32_t> pi_, pj_;  // the pair list, sorted by (i, j)
-  PairHistories ph_;
+  PairHistories ph_, ph_spare_;         // the spare receives the next build's histories
   // Force plan (build_force_plan): pairs of chunk c are [chunk_pair_[c], chunk_pair_[c + 1]);
   // pair k crossing chunks writes partner j's share to slot pair_slot_[k] (else kNoSlot), and
   // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) in order.
