@@ -176,7 +176,7 @@ int main(int argc, char** argv) {
       const double gap = norm(sim.separation(pc.i, pc.j)) - sim.particles().radius[pc.i] -
                          sim.particles().radius[pc.j];
       touching += gap < 0;
-      crossing += pc.i / 2048 != pc.j / 2048;
+      crossing += pc.i / 1750 != pc.j / 1750;  // the automatic chunk for 42 000
       attracting += gap >= 0 && gap < sim.law().interaction_range_m();
     }
     // Bit pattern checksum of the final state: equal across thread counts and across engine

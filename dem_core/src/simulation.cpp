@@ -29,8 +29,6 @@ Simulation::Simulation(Particles particles, ContactLaw law, Domain domain,
   dt_ = set_.dt_s > 0 ? set_.dt_s : critical_time_step(law_, m_min);
   if (!(set_.skin_m > 0)) throw ConfigError("simulation.skin_m: expected > 0");
   touch_.assign(p_.size(), 0);
-  if (set_.force_chunk_particles == 0)
-    throw ConfigError("simulation.force_chunk_particles: expected > 0");
   if (dom_.period_y_m > 0 && dom_.period_y_m < 3.0 * (2.0 * r_max_ + law_.interaction_range_m())) {
     throw ConfigError(fmt::format(
         "domain.period_y_m = {} m is less than three interaction diameters", dom_.period_y_m));
@@ -421,7 +419,11 @@ void Simulation::build_neighbours() {
 
 void Simulation::build_force_plan() {
   const std::size_t n = p_.size(), np = pi_.size();
-  const std::size_t chunk = set_.force_chunk_particles;
+  // Automatic: about 24 chunks (a dozen per thread on two cores, balanced however the pairs
+  // fall), of 256 to 4096 particles. The size depends on the particle count only.
+  chunk_ = set_.force_chunk_particles > 0 ? set_.force_chunk_particles
+                                          : std::clamp<std::size_t>((n + 23) / 24, 256, 4096);
+  const std::size_t chunk = chunk_;
   const std::size_t nchunks = (n + chunk - 1) / chunk;
   chunk_pair_.assign(nchunks + 1, 0);
   std::size_t k = 0;
@@ -519,7 +521,7 @@ void Simulation::compute_forces() {
   const std::size_t n = p_.size();
   const auto np = static_cast<std::ptrdiff_t>(pi_.size());
   const auto nchunks = static_cast<std::ptrdiff_t>(chunk_pair_.size()) - 1;
-  const std::size_t chunk = set_.force_chunk_particles;
+  const std::size_t chunk = chunk_;
   const double lim = set_.overlap_limit_fraction;
   std::ptrdiff_t bad = np;  // guard: first pair overlapping beyond the limit, for any thread count
   double* fx = p_.fx.data();

@@ -42,9 +42,10 @@ struct SimulationSettings {
   int resort_every_builds = 25;
   std::size_t resort_min_particles = 1000;
   double overlap_limit_fraction = 0.5;  ///< guard: stop when overlap > fraction · min radius
-  /// Particles per force chunk (the unit of the fixed summation order; see the class comment).
-  /// Results depend on it in the last bits, never on the number of threads.
-  std::size_t force_chunk_particles = 2048;
+  /// Particles per force chunk (the unit of the fixed summation order; see the class comment);
+  /// 0: from the particle count alone (about 24 chunks of 256 to 4096). Results depend on it in
+  /// the last bits, never on the number of threads.
+  std::size_t force_chunk_particles = 0;
   /// Contacts evaluated in SIMD lanes (bit-identical to the scalar kernel; false: scalar).
   bool vectorised_pairs = true;
 };
@@ -177,6 +178,7 @@ class Simulation {
   // pair k crossing chunks writes partner j's share to slot pair_slot_[k] (else kNoSlot), and
   // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) in order.
   static constexpr std::uint32_t kNoSlot = UINT32_MAX;
+  std::size_t chunk_ = 1;  // particles per chunk (build_force_plan)
   std::vector<std::uint32_t> chunk_pair_, pair_slot_, cross_start_;
   std::vector<Vec3> cross_f_, cross_t_;
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
