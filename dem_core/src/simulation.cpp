@@ -524,12 +524,10 @@ void Simulation::compute_forces() {
   const std::size_t chunk = chunk_;
   const double lim = set_.overlap_limit_fraction;
   std::ptrdiff_t bad = np;  // guard: first pair overlapping beyond the limit, for any thread count
-  double* fx = p_.fx.data();
-  double* fy = p_.fy.data();
-  double* fz = p_.fz.data();
-  double* tx = p_.tx.data();
-  double* ty = p_.ty.data();
-  double* tz = p_.tz.data();
+  // Pair sums go to one record per particle (force and torque in one cache line: a partner's
+  // update touches one line, not six); the particle loop below moves them into the arrays.
+  acc_.resize(n);
+  Acc* acc = acc_.data();
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
   std::vector<batch::BlockOut> out(static_cast<std::size_t>(omp_get_max_threads()));
   const batch::PairArrays pr{pi_.data(),        pj_.data(),       ph_.tsx.data(), ph_.tsy.data(),
@@ -576,8 +574,7 @@ void Simulation::compute_forces() {
     const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
     for (std::size_t i = lo; i < hi; ++i) {
       const double m = p_.mass[i];
-      fx[i] = m * dom_.gravity.x, fy[i] = m * dom_.gravity.y, fz[i] = m * dom_.gravity.z;
-      tx[i] = 0.0, ty[i] = 0.0, tz[i] = 0.0;
+      acc[i] = {m * dom_.gravity.x, m * dom_.gravity.y, m * dom_.gravity.z, 0.0, 0.0, 0.0};
     }
     // Blocks of pairs evaluated in SIMD lanes (or by the scalar kernel for a law the lanes
     // lack), then added in pair order.
@@ -588,8 +585,7 @@ void Simulation::compute_forces() {
     Vec3 ai, bi;
     const auto flush = [&] {
       if (run_i == SIZE_MAX) return;
-      fx[run_i] = ai.x, fy[run_i] = ai.y, fz[run_i] = ai.z;
-      tx[run_i] = bi.x, ty[run_i] = bi.y, tz[run_i] = bi.z;
+      acc[run_i] = {ai.x, ai.y, ai.z, bi.x, bi.y, bi.z};
     };
     for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;
          k0 += batch::kBlock) {
@@ -616,13 +612,14 @@ void Simulation::compute_forces() {
         if (i != run_i) {  // pairs are sorted by i: particle i's sum stays in registers
           flush();
           run_i = i;
-          ai = {fx[i], fy[i], fz[i]}, bi = {tx[i], ty[i], tz[i]};
+          ai = {acc[i].fx, acc[i].fy, acc[i].fz}, bi = {acc[i].tx, acc[i].ty, acc[i].tz};
         }
         ai.x += f.x, ai.y += f.y, ai.z += f.z;
         bi.x += to_i[0], bi.y += to_i[1], bi.z += to_i[2];
         if (slot == kNoSlot) {
-          fx[j] -= f.x, fy[j] -= f.y, fz[j] -= f.z;
-          tx[j] += to_j[0], ty[j] += to_j[1], tz[j] += to_j[2];
+          Acc& aj = acc[j];
+          aj.fx -= f.x, aj.fy -= f.y, aj.fz -= f.z;
+          aj.tx += to_j[0], aj.ty += to_j[1], aj.tz += to_j[2];
         } else {
           cross_f_[slot] = f, cross_t_[slot] = {to_j[0], to_j[1], to_j[2]};
         }
@@ -638,7 +635,7 @@ void Simulation::compute_forces() {
 #pragma omp parallel for schedule(static) reduction(min : nonfinite)
   for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
     const auto i = static_cast<std::size_t>(ii);
-    Vec3 f{fx[i], fy[i], fz[i]}, t{tx[i], ty[i], tz[i]};
+    Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
     for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
       f -= cross_f_[e];
       t += cross_t_[e];
@@ -700,8 +697,8 @@ void Simulation::compute_forces() {
       }
     }
     touch_[i] = touch;
-    fx[i] = f.x, fy[i] = f.y, fz[i] = f.z;
-    tx[i] = t.x, ty[i] = t.y, tz[i] = t.z;
+    p_.fx[i] = f.x, p_.fy[i] = f.y, p_.fz[i] = f.z;
+    p_.tx[i] = t.x, p_.ty[i] = t.y, p_.tz[i] = t.z;
     if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i] + f.x + f.y + f.z))
       nonfinite = std::min(nonfinite, ii);
   }

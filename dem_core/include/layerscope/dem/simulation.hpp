@@ -181,6 +181,10 @@ class Simulation {
   std::size_t chunk_ = 1;  // particles per chunk (build_force_plan)
   std::vector<std::uint32_t> chunk_pair_, pair_slot_, cross_start_;
   std::vector<Vec3> cross_f_, cross_t_;
+  struct Acc {
+    double fx, fy, fz, tx, ty, tz;
+  };
+  std::vector<Acc> acc_;              // per particle: pair sums (compute_forces)
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
   double dt_ = 0, time_ = 0, r_max_ = 0;
   std::uint64_t step_ = 0;
