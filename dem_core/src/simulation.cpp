@@ -631,6 +631,11 @@ void Simulation::compute_forces() {
   times_.pairs += since(t0);
   t0 = Clock::now();
   const auto nn = static_cast<std::ptrdiff_t>(n);
+  // Beyond this distance from the roller axis no particle reaches its surface (the facets lie
+  // inside the circle).
+  const Vec3 roller_c = roller_ ? roller_->centre(force_time_) : Vec3{};
+  const double roller_reach = roller_ ? roller_->radius_m + r_max_ + lc_.range : 0.0;
+  const double roller_reach2 = roller_reach * roller_reach;
   std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position or force
 #pragma omp parallel for schedule(static) reduction(min : nonfinite)
   for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
@@ -661,8 +666,12 @@ void Simulation::compute_forces() {
     }
     if (roller_) {
       Vec3 fr, tr;
-      const auto contacts = roller_contacts(*roller_, p_.position(i), p_.radius[i],
-                                            law_.interaction_range_m(), force_time_);
+      // Most particles are far from the roller: one distance test before the facet search.
+      const double rdx = p_.x[i] - roller_c.x, rdz = p_.z[i] - roller_c.z;
+      const auto contacts =
+          rdx * rdx + rdz * rdz > roller_reach2
+              ? std::vector<RollerContact>{}
+              : roller_contacts(*roller_, p_.position(i), p_.radius[i], lc_.range, force_time_);
       if (contacts.empty() && (touch & kRollerBit)) {
         roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
         touch &= ~kRollerBit;
