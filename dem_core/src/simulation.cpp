@@ -270,12 +270,19 @@ void Simulation::build_neighbours() {
   // Counting sort of the particles into cells, and a packed copy (x, y wrapped into the period
   // when y is divided into cells, z, r) in cell order so each cell's candidates are contiguous.
   const auto ncell = static_cast<std::size_t>(nx * ny * nz);
-  std::vector<std::uint32_t> head(ncell + 1, 0), order(n), cid(n);
-  for (std::size_t i = 0; i < n; ++i) {
+  // Scratch kept between builds (no fresh pages to fault in and zero at every build).
+  auto& sc = build_scratch_;
+  auto &head = sc.head, &order = sc.order, &cid = sc.cid;
+  head.assign(ncell + 1, 0), order.resize(n), cid.resize(n);
+  const auto nn_c = static_cast<std::ptrdiff_t>(n);
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t ii = 0; ii < nn_c; ++ii) {
+    const auto i = static_cast<std::size_t>(ii);
     long ix, iy, iz;
     cid[i] = static_cast<std::uint32_t>(grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz));
-    ++head[cid[i] + 1];
   }
+  for (std::size_t i = 0; i < n; ++i)
+    ++head[cid[i] + 1];
   for (std::size_t c = 0; c < ncell; ++c)
     head[c + 1] += head[c];
   {
@@ -283,10 +290,8 @@ void Simulation::build_neighbours() {
     for (std::size_t i = 0; i < n; ++i)
       order[fill[cid[i]]++] = static_cast<std::uint32_t>(i);
   }
-  struct Packed {
-    double x, y, z, r;
-  };
-  std::vector<Packed> pk(n);
+  auto& pk = sc.packed;
+  pk.resize(n);
   const bool wrap_cells = ny > 1;
   for (std::size_t k = 0; k < n; ++k) {
     const std::uint32_t i = order[k];
@@ -307,15 +312,15 @@ void Simulation::build_neighbours() {
   const double range = lc_.range + set_.skin_m;
   const bool min_image = ly > 0 && !wrap_cells;  // one cell across the period
   const int nthreads = omp_get_max_threads();
-  std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> found(
-      static_cast<std::size_t>(nthreads));
+  auto& found = sc.found;
+  found.resize(static_cast<std::size_t>(nthreads));
 #pragma omp parallel num_threads(nthreads)
   {
     auto& out = found[static_cast<std::size_t>(omp_get_thread_num())];
-    out.reserve(8 * n / static_cast<std::size_t>(nthreads));
+    out.clear();
     const auto test = [&](std::uint32_t a, std::uint32_t b, double shift) {
-      const Packed& A = pk[a];
-      const Packed& B = pk[b];
+      const BuildScratch::Packed& A = pk[a];
+      const BuildScratch::Packed& B = pk[b];
       double dy = B.y + shift - A.y;
       if (min_image) dy -= ly * std::nearbyint(dy / ly);
       const double dx = B.x - A.x, dz = B.z - A.z, cut = A.r + B.r + range;
@@ -349,13 +354,15 @@ void Simulation::build_neighbours() {
   }
   // The pair list sorted by (i, j): counted per i, scattered, each i's partners sorted. The set
   // of pairs does not depend on the threads, so neither does the list.
-  std::vector<std::uint32_t> start(n + 1, 0);
+  auto& start = sc.start;
+  start.assign(n + 1, 0);
   for (const auto& part : found)
     for (const auto& ij : part)
       ++start[ij.first + 1];
   for (std::size_t i = 0; i < n; ++i)
     start[i + 1] += start[i];
-  std::vector<std::uint32_t> js(start[n]);
+  auto& js = sc.js;
+  js.resize(start[n]);
   {
     std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
     for (const auto& part : found)
@@ -363,7 +370,8 @@ void Simulation::build_neighbours() {
         js[fill[ij.first]++] = ij.second;
   }
   const std::size_t total = start[n];
-  std::vector<std::uint32_t> ni(total), nj(total);
+  auto &ni = sc.ni, &nj = sc.nj;  // swapped with the pair list below
+  ni.resize(total), nj.resize(total);
   const auto nn_i = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t ii = 0; ii < nn_i; ++ii) {
@@ -410,7 +418,7 @@ void Simulation::build_neighbours() {
       }
     }
   }
-  pi_ = std::move(ni), pj_ = std::move(nj);
+  std::swap(pi_, ni), std::swap(pj_, nj);
   std::swap(ph_, ph_spare_);
   build_force_plan();
   x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;

@@ -13,6 +13,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "layerscope/dem/contact/law.hpp"
@@ -174,6 +175,15 @@ class Simulation {
   double force_time_ = 0;
   std::vector<std::uint32_t> pi_, pj_;  // the pair list, sorted by (i, j)
   PairHistories ph_, ph_spare_;         // the spare receives the next build's histories
+  struct BuildScratch {                 // build_neighbours' buffers, kept between builds
+    struct Packed {
+      double x, y, z, r;
+    };
+    std::vector<std::uint32_t> head, order, cid, start, js, ni, nj;
+    std::vector<Packed> packed;
+    std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> found;
+  };
+  BuildScratch build_scratch_;
   // Force plan (build_force_plan): pairs of chunk c are [chunk_pair_[c], chunk_pair_[c + 1]);
   // pair k crossing chunks writes partner j's share to slot pair_slot_[k] (else kNoSlot), and
   // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) in order.
