@@ -6,9 +6,9 @@
 // the time split into pairs, walls (gather + substrate + roller), neighbour builds, integration.
 // The settled heap is cached as a checkpoint in $BENCH_DIR (default /tmp/layerscope-dem-bench).
 // Usage: bench_dem_seed [settle_steps=40000] [run_steps=2000] [export.data]
-// Environment: SKIN_UM (default 6), THREADS (1 or 2: one leg only), NO_ADHESION=1, ROLLER_X0_MM
-// (default: touching the heap's upper front edge; -3.7 puts it clear of the heap, as in
-// bench/peers/lammps_seed.in).
+// Environment: SKIN_UM (default 3, the fastest of 2, 3, 4 and 6 here), THREADS (1 or 2: one leg
+// only), NO_ADHESION=1, ROLLER_X0_MM (default: touching the heap's upper front edge; -3.7 puts it
+// clear of the heap, as in bench/peers/lammps_seed.in).
 #include <omp.h>
 
 #include <algorithm>
@@ -91,7 +91,7 @@ Simulation settle(const std::string& cache, long steps) {
 int main(int argc, char** argv) {
   const long settle_steps = argc > 1 ? std::atol(argv[1]) : 40000;
   const long run_steps = argc > 2 ? std::atol(argv[2]) : 2000;
-  const double skin = std::getenv("SKIN_UM") ? std::atof(std::getenv("SKIN_UM")) * 1e-6 : 6e-6;
+  const double skin = std::getenv("SKIN_UM") ? std::atof(std::getenv("SKIN_UM")) * 1e-6 : 3e-6;
   const char* env = std::getenv("BENCH_DIR");
   const std::string dir = env ? env : "/tmp/layerscope-dem-bench";
   std::filesystem::create_directories(dir);
