@@ -119,10 +119,8 @@ template <bool Tangential, bool Rolling, bool Shifted>
   // Pass 2: the contacts, packed into lanes.
   alignas(64) std::int32_t cl[kBlock];
   int nc = 0;
-  for (int b = 0; b < n; ++b) {
-    o.lane[b] = -1;
-    if (o.kind[b] == 2.0) o.lane[b] = nc, cl[nc++] = b;
-  }
+  for (int b = 0; b < n; ++b)
+    if (o.kind[b] == 2.0) cl[nc++] = b;
   // Pass 3, the contacts: the law (kernel::contact in contact), results by lane.
   alignas(64) double ctsx[kBlock], ctsy[kBlock], ctsz[kBlock], ctst[kBlock];
   alignas(64) double crsx[kBlock], crsy[kBlock], crsz[kBlock], crst[kBlock];
@@ -195,11 +193,15 @@ template <bool Tangential, bool Rolling, bool Shifted>
     o.ctix[c] = tix, o.ctiy[c] = tiy, o.ctiz[c] = tiz;
     o.ctjx[c] = tjx, o.ctjy[c] = tjy, o.ctjz[c] = tjz;
   }
-  // Pass 4: the contacts' histories back in place.
+  // Pass 4: the contacts' histories and results back in place (so the caller reads every pair's
+  // results at its own index, without a branch on its kind).
   for (int c = 0; c < nc; ++c) {
     const int b = cl[c];
     htsx[b] = ctsx[c], htsy[b] = ctsy[c], htsz[b] = ctsz[c], htst[b] = ctst[c];
     hrsx[b] = crsx[c], hrsy[b] = crsy[c], hrsz[b] = crsz[c], hrst[b] = crst[c];
+    o.fx[b] = o.cfx[c], o.fy[b] = o.cfy[c], o.fz[b] = o.cfz[c];
+    o.tix[b] = o.ctix[c], o.tiy[b] = o.ctiy[c], o.tiz[b] = o.ctiz[c];
+    o.tjx[b] = o.ctjx[c], o.tjy[b] = o.ctjy[c], o.tjz[b] = o.ctjz[c];
   }
 }
 

@@ -31,30 +31,16 @@ struct PairArrays {
   double *tsx, *tsy, *tsz, *rsx, *rsy, *rsz, *tstick, *rstick;
 };
 
-/// Per pair b of a block: kind (0 far, 1 attracting across a gap, 2 in contact) and gap. The
-/// force on i and the torques on i and j of a pair not in contact are at b (zero when far); a
-/// contact's are at its lane, lane[b] (−1 for the others): the lanes are packed contacts.
+/// Per pair b of a block: kind (0 far, 1 attracting across a gap, 2 in contact), gap, force on i
+/// and torques on i and j (zero when far); cf*, ct*: the contacts' results by packed lane
+/// (scratch).
 struct BlockOut {
   alignas(64) double kind[kBlock], gap[kBlock];
   alignas(64) double fx[kBlock], fy[kBlock], fz[kBlock];
   alignas(64) double tix[kBlock], tiy[kBlock], tiz[kBlock], tjx[kBlock], tjy[kBlock], tjz[kBlock];
-  alignas(64) std::int32_t lane[kBlock];
   alignas(64) double cfx[kBlock], cfy[kBlock], cfz[kBlock];
   alignas(64) double ctix[kBlock], ctiy[kBlock], ctiz[kBlock];
   alignas(64) double ctjx[kBlock], ctjy[kBlock], ctjz[kBlock];
-  /// Force on i and torques on i and j of pair b, whatever its kind.
-  void get(int b, double f[3], double ti[3], double tj[3]) const {
-    const int l = lane[b];
-    if (l >= 0) {
-      f[0] = cfx[l], f[1] = cfy[l], f[2] = cfz[l];
-      ti[0] = ctix[l], ti[1] = ctiy[l], ti[2] = ctiz[l];
-      tj[0] = ctjx[l], tj[1] = ctjy[l], tj[2] = ctjz[l];
-    } else {
-      f[0] = fx[b], f[1] = fy[b], f[2] = fz[b];
-      ti[0] = tix[b], ti[1] = tiy[b], ti[2] = tiz[b];
-      tj[0] = tjx[b], tj[1] = tjy[b], tj[2] = tjz[b];
-    }
-  }
 };
 
 /// True when the lanes implement the law's options (all but viscous rolling and an adhesion

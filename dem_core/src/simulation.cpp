@@ -550,7 +550,6 @@ void Simulation::compute_forces() {
       const double dist = norm(d);
       const double gap = dist - p_.radius[i] - p_.radius[j];
       o.gap[q] = gap;
-      o.lane[q] = -1;
       if (gap >= lc_.range || !(dist > 0)) {
         ph_.set(k, {});
         o.kind[q] = 0.0;
@@ -614,9 +613,9 @@ void Simulation::compute_forces() {
         const std::size_t i = pi_[k], j = pj_[k];
         if (-o.gap[q] > lim * std::min(p_.radius[i], p_.radius[j]))
           bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
-        double fo[3], to_i[3], to_j[3];
-        o.get(q, fo, to_i, to_j);
-        const Vec3 f{fo[0], fo[1], fo[2]};
+        const Vec3 f{o.fx[q], o.fy[q], o.fz[q]};
+        const double to_i[3] = {o.tix[q], o.tiy[q], o.tiz[q]};
+        const double to_j[3] = {o.tjx[q], o.tjy[q], o.tjz[q]};
         if (i != run_i) {  // pairs are sorted by i: particle i's sum stays in registers
           flush();
           run_i = i;

@@ -124,9 +124,9 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
       count[3] += kind == 2.0 && !h.tangential_stick;
       EXPECT_EQ(o.kind[b], kind);
       if (kind > 0) {
-        double f[3], ti[3], tj[3];
-        o.get(b, f, ti, tj);
-        EXPECT_EQ(o.lane[b] >= 0, kind == 2.0);
+        const double f[3] = {o.fx[b], o.fy[b], o.fz[b]};
+        const double ti[3] = {o.tix[b], o.tiy[b], o.tiz[b]};
+        const double tj[3] = {o.tjx[b], o.tjy[b], o.tjz[b]};
         EXPECT_TRUE(same(f[0], ref.force_i.x) && same(f[1], ref.force_i.y) &&
                     same(f[2], ref.force_i.z));
         EXPECT_TRUE(same(ti[0], ref.torque_i.x) && same(ti[1], ref.torque_i.y) &&
