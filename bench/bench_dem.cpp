@@ -46,7 +46,7 @@ void BM_DemSeedBed(benchmark::State& state) {
   state.counters["particle_steps_per_s"] = benchmark::Counter(
       static_cast<double>(state.iterations()) * static_cast<double>(sim.particles().size()),
       benchmark::Counter::kIsRate);
-  state.counters["pairs"] = static_cast<double>(sim.pairs().size());
+  state.counters["pairs"] = static_cast<double>(sim.pair_count());
 }
 
 }  // namespace

@@ -537,7 +537,6 @@ void Simulation::compute_forces() {
   acc_.resize(n);
   Acc* acc = acc_.data();
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
-  std::vector<batch::BlockOut> out(static_cast<std::size_t>(omp_get_max_threads()));
   const batch::PairArrays pr{pi_.data(),        pj_.data(),       ph_.tsx.data(), ph_.tsy.data(),
                              ph_.tsz.data(),    ph_.rsx.data(),   ph_.rsy.data(), ph_.rsz.data(),
                              ph_.tstick.data(), ph_.rstick.data()};
@@ -597,7 +596,7 @@ void Simulation::compute_forces() {
     for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;
          k0 += batch::kBlock) {
       const int nb = static_cast<int>(std::min<std::uint32_t>(batch::kBlock, kend - k0));
-      auto& o = out[static_cast<std::size_t>(omp_get_thread_num())];
+      static thread_local batch::BlockOut o;  // one block's results per thread (L1-sized)
       if (use_batch) {
         batch::pairs(pr, k0, nb, dt_, pa, lc_, o);
       } else {
@@ -798,8 +797,8 @@ double Simulation::kinetic_energy() const {
 double Simulation::spring_energy() const {
   double e = 0.0;
   const double k = law_.normal.stiffness_n_m;
-  for (const auto& pc : pairs()) {
-    const double gap = norm(separation(pc.i, pc.j)) - p_.radius[pc.i] - p_.radius[pc.j];
+  for (std::size_t q = 0; q < pi_.size(); ++q) {
+    const double gap = norm(separation(pi_[q], pj_[q])) - p_.radius[pi_[q]] - p_.radius[pj_[q]];
     if (gap < 0) e += 0.5 * k * gap * gap;
   }
   for (const auto& w : walls_) {

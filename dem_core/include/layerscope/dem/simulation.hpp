@@ -68,7 +68,6 @@ struct PairContact {
 /// tangential and rolling springs, stick flags as 1.0 / 0.0.
 struct PairHistories {
   std::vector<double> tsx, tsy, tsz, rsx, rsy, rsz, tstick, rstick;
-  std::size_t size() const { return tsx.size(); }
   void assign_fresh(std::size_t n);
   ContactHistory get(std::size_t k) const;
   void set(std::size_t k, const ContactHistory& h);
