@@ -24,4 +24,4 @@ target_link_libraries(layerscope_dem
 # The vectorised pair kernel: conditional square roots and divisions may be vectorised, and no
 # multiply–add contraction, so every instruction-set clone rounds exactly as the scalar kernel.
 set_source_files_properties(src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS
-  "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd")
+  "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd;-mtune-ctrl=use_gather")

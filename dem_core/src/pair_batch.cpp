@@ -116,11 +116,18 @@ template <bool Tangential, bool Rolling, bool Shifted>
     o.tix[b] = 0.0, o.tiy[b] = 0.0, o.tiz[b] = 0.0;
     o.tjx[b] = 0.0, o.tjy[b] = 0.0, o.tjz[b] = 0.0;
   }
-  // Pass 2: the contacts, packed into lanes.
+  // Pass 2: the contacts, packed into lanes (branch-free: in contact or not is a coin toss for
+  // the branch predictor). The count is padded to a multiple of 8 lanes with copies of the last
+  // contact, so no contact runs in a scalar remainder loop; the copies' results are not used.
   alignas(64) std::int32_t cl[kBlock];
   int nc = 0;
-  for (int b = 0; b < n; ++b)
-    if (o.kind[b] == 2.0) cl[nc++] = b;
+  for (int b = 0; b < n; ++b) {
+    cl[nc] = b;
+    nc += o.kind[b] == 2.0;
+  }
+  const int n_lanes = nc == 0 ? 0 : (nc + 7) & ~7;
+  for (int c = nc; c < n_lanes; ++c)
+    cl[c] = cl[nc - 1];
   // Pass 3, the contacts: the law (kernel::contact in contact), results by lane.
   alignas(64) double ctsx[kBlock], ctsy[kBlock], ctsz[kBlock], ctst[kBlock];
   alignas(64) double crsx[kBlock], crsy[kBlock], crsz[kBlock], crst[kBlock];
@@ -129,7 +136,7 @@ template <bool Tangential, bool Rolling, bool Shifted>
   const double* __restrict ggap = o.gap, * __restrict greff = sreff;
   const std::int32_t* __restrict lanes_b = cl;
 #pragma omp simd
-  for (int c = 0; c < nc; ++c) {
+  for (int c = 0; c < n_lanes; ++c) {
     const std::int32_t b = lanes_b[c];
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
     const double nx = gnx[b], ny = gny[b], nz = gnz[b], gap = ggap[b], r_eff = greff[b];
