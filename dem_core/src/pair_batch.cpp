@@ -51,7 +51,7 @@ namespace {
 
 /// The loop over lanes for one combination of the law's switches (compile-time: a select on a
 /// loop-invariant condition would keep the loop from being vectorised).
-template <bool Tangential, bool Rolling, bool Shifted>
+template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
 [[gnu::always_inline]] inline void lanes(const PairArrays& pr, std::uint32_t k0, int n, double dt,
                                          const ParticleArrays& p, const LawConstants& lc,
                                          BlockOut& o) {
@@ -65,7 +65,7 @@ template <bool Tangential, bool Rolling, bool Shifted>
   const double k_n = lc.k_n, k_t = lc.k_t, k_r = lc.k_r, mu_t = lc.mu_t, mu_r = lc.mu_r;
   const double inv_k_t = lc.inv_k_t, inv_k_r = lc.inv_k_r;
   // Not periodic: a huge period leaves dy exactly as it is (dy − L·nearbyint(dy/L) = dy − 0).
-  const double ly = p.period_y > 0 ? p.period_y : 1e290;
+  const double ly = p.period_y > 0 ? p.period_y : 1e290, inv_ly = 1.0 / ly;
   // Pointers in locals: the stores through them could otherwise alias the structs holding them.
   const double* __restrict px = p.x, * __restrict py = p.y, * __restrict pz = p.z;
   const double* __restrict pvx = p.vx, * __restrict pvy = p.vy, * __restrict pvz = p.vz;
@@ -86,7 +86,7 @@ template <bool Tangential, bool Rolling, bool Shifted>
     // Simulation::separation and the gap.
     const double dx = px[j] - px[i], dz = pz[j] - pz[i];
     const double dy0 = py[j] - py[i];
-    const double dy = dy0 - ly * std::nearbyint(dy0 / ly);
+    const double dy = dy0 - ly * std::nearbyint(dy0 * inv_ly);
     const double dist = std::sqrt(dx * dx + dy * dy + dz * dz);
     const double ri = pr_[i], rj = pr_[j];
     const double gap = dist - ri - rj;
@@ -158,9 +158,14 @@ template <bool Tangential, bool Rolling, bool Shifted>
     // Normal spring and damping.
     const double mi = pm[i], mj = pm[j];
     const double d_n = damping * std::sqrt(mi * mj / (mi + mj));
-    const double lim = reg_factor * (rj < ri ? rj : ri);
-    const double s_reg = -gap < lim ? -gap / lim : 1.0;
-    double f_n = k_n * gap - d_n * v_n * s_reg;
+    double f_n;
+    if constexpr (Regularised) {
+      const double lim = reg_factor * (rj < ri ? rj : ri);
+      const double s_reg = -gap < lim ? -gap / lim : 1.0;
+      f_n = k_n * gap - d_n * v_n * s_reg;
+    } else {
+      f_n = k_n * gap - d_n * v_n;  // s_reg = 1 exactly: the same bits without the division
+    }
     f_n = f_n_max < f_n ? f_n_max : f_n;  // std::min(f_n, 0.0) with the cut-off
     fx = fx + nx * f_n, fy = fy + ny * f_n, fz = fz + nz * f_n;
     const double limit_n = std::abs(f_n);
@@ -216,18 +221,22 @@ template <bool Tangential, bool Rolling, bool Shifted>
                                               double dt, const ParticleArrays& p,
                                               const LawConstants& lc, BlockOut& o) {
   const bool t = lc.mu_t > 0.0, r = lc.rolling == 1, sh = lc.shifted;
-  if (t && r) {
-    sh ? lanes<true, true, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<true, true, false>(pr, k0, n, dt, p, lc, o);
+  // Without damping regularisation (the default) the full law skips a division; the other
+  // combinations keep the general form (fewer instantiations).
+  if (t && r && sh && lc.damping_reg_factor == 0.0) {
+    lanes<true, true, true, false>(pr, k0, n, dt, p, lc, o);
+  } else if (t && r) {
+    sh ? lanes<true, true, true, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<true, true, false, true>(pr, k0, n, dt, p, lc, o);
   } else if (t) {
-    sh ? lanes<true, false, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<true, false, false>(pr, k0, n, dt, p, lc, o);
+    sh ? lanes<true, false, true, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<true, false, false, true>(pr, k0, n, dt, p, lc, o);
   } else if (r) {
-    sh ? lanes<false, true, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<false, true, false>(pr, k0, n, dt, p, lc, o);
+    sh ? lanes<false, true, true, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<false, true, false, true>(pr, k0, n, dt, p, lc, o);
   } else {
-    sh ? lanes<false, false, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<false, false, false>(pr, k0, n, dt, p, lc, o);
+    sh ? lanes<false, false, true, true>(pr, k0, n, dt, p, lc, o)
+       : lanes<false, false, false, true>(pr, k0, n, dt, p, lc, o);
   }
 }
 

@@ -29,6 +29,7 @@ Simulation::Simulation(Particles particles, ContactLaw law, Domain domain,
   dt_ = set_.dt_s > 0 ? set_.dt_s : critical_time_step(law_, m_min);
   if (!(set_.skin_m > 0)) throw ConfigError("simulation.skin_m: expected > 0");
   touch_.assign(p_.size(), 0);
+  inv_period_y_ = dom_.period_y_m > 0 ? 1.0 / dom_.period_y_m : 0.0;
   if (dom_.period_y_m > 0 && dom_.period_y_m < 3.0 * (2.0 * r_max_ + law_.interaction_range_m())) {
     throw ConfigError(fmt::format(
         "domain.period_y_m = {} m is less than three interaction diameters", dom_.period_y_m));
@@ -113,6 +114,7 @@ bool is_fresh(const ContactHistory& h) {
 
 void Simulation::refresh_touch() {
   touch_.assign(p_.size(), 0);
+  inv_period_y_ = dom_.period_y_m > 0 ? 1.0 / dom_.period_y_m : 0.0;
   for (std::size_t i = 0; i < p_.size(); ++i) {
     std::uint32_t t = 0;
     for (std::size_t w = 0; w < walls_.size(); ++w)
@@ -128,7 +130,7 @@ void Simulation::refresh_touch() {
 
 Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
   Vec3 d{p_.x[j] - p_.x[i], p_.y[j] - p_.y[i], p_.z[j] - p_.z[i]};
-  if (dom_.period_y_m > 0) d.y -= dom_.period_y_m * std::nearbyint(d.y / dom_.period_y_m);
+  if (dom_.period_y_m > 0) d.y -= dom_.period_y_m * std::nearbyint(d.y * inv_period_y_);
   return d;
 }
 
@@ -421,6 +423,7 @@ void Simulation::build_neighbours() {
   std::swap(pi_, ni), std::swap(pj_, nj);
   std::swap(ph_, ph_spare_);
   build_force_plan();
+  r_min_ = *std::min_element(p_.radius.begin(), p_.radius.end());
   x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
   ++builds_;
 }
@@ -530,7 +533,7 @@ void Simulation::compute_forces() {
   const auto np = static_cast<std::ptrdiff_t>(pi_.size());
   const auto nchunks = static_cast<std::ptrdiff_t>(chunk_pair_.size()) - 1;
   const std::size_t chunk = chunk_;
-  const double lim = set_.overlap_limit_fraction;
+  const double lim = set_.overlap_limit_fraction, lim_min = lim * r_min_;
   std::ptrdiff_t bad = np;  // guard: first pair overlapping beyond the limit, for any thread count
   // Pair sums go to one record per particle (force and torque in one cache line: a partner's
   // update touches one line, not six); the particle loop below moves them into the arrays.
@@ -552,6 +555,8 @@ void Simulation::compute_forces() {
       if (gap >= lc_.range || !(dist > 0)) {
         ph_.set(k, {});
         o.kind[q] = 0.0;
+        o.fx[q] = o.fy[q] = o.fz[q] = 0.0;
+        o.tix[q] = o.tiy[q] = o.tiz[q] = o.tjx[q] = o.tjy[q] = o.tjz[q] = 0.0;
         continue;
       }
       ContactHistory h = ph_.get(k);
@@ -605,12 +610,11 @@ void Simulation::compute_forces() {
       for (int q = 0; q < nb; ++q) {
         const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
         const std::uint32_t slot = pair_slot_[k];
-        if (o.kind[q] == 0.0) {
-          if (slot != kNoSlot) cross_f_[slot] = {}, cross_t_[slot] = {};
-          continue;
-        }
+        // A far pair's results are zeros: added without a branch on its kind.
         const std::size_t i = pi_[k], j = pj_[k];
-        if (-o.gap[q] > lim * std::min(p_.radius[i], p_.radius[j]))
+        // Guard: the smallest radius first (overlaps are tiny; the radii are read only when
+        // this conservative test fails).
+        if (-o.gap[q] > lim_min && -o.gap[q] > lim * std::min(p_.radius[i], p_.radius[j]))
           bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
         const Vec3 f{o.fx[q], o.fy[q], o.fz[q]};
         const double to_i[3] = {o.tix[q], o.tiy[q], o.tiz[q]};

@@ -196,6 +196,8 @@ class Simulation {
   std::vector<Acc> acc_;              // per particle: pair sums (compute_forces)
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
   double dt_ = 0, time_ = 0, r_max_ = 0;
+  double r_min_ = 0;         ///< smallest radius at the last neighbour build (guard pre-test)
+  double inv_period_y_ = 0;  ///< 1 / domain period in y (0: not periodic)
   std::uint64_t step_ = 0;
   std::size_t builds_ = 0;
   bool forces_valid_ = false;
