@@ -9,3 +9,7 @@ target_link_libraries(bench_dem PRIVATE layerscope::dem layerscope_warnings benc
                       OpenMP::OpenMP_CXX)
 add_executable(bench_dem_seed bench_dem_seed.cpp)
 target_link_libraries(bench_dem_seed PRIVATE layerscope::dem layerscope_warnings OpenMP::OpenMP_CXX)
+# The pair kernel alone (internal header from dem_core/src).
+add_executable(bench_pair_kernel bench_pair_kernel.cpp)
+target_include_directories(bench_pair_kernel PRIVATE ${PROJECT_SOURCE_DIR}/dem_core/src)
+target_link_libraries(bench_pair_kernel PRIVATE layerscope::dem layerscope_warnings)

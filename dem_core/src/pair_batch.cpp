@@ -70,12 +70,13 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   const double* __restrict px = p.x, * __restrict py = p.y, * __restrict pz = p.z;
   const double* __restrict pvx = p.vx, * __restrict pvy = p.vy, * __restrict pvz = p.vz;
   const double* __restrict pwx = p.wx, * __restrict pwy = p.wy, * __restrict pwz = p.wz;
-  const double* __restrict pr_ = p.r, * __restrict pm = p.m;
+  const double* __restrict pr_ = p.r;
   // The block's pairs from k0 on, indexed by lane (affine in the lane).
   const std::uint32_t* __restrict pi = pr.i + k0, * __restrict pj = pr.j + k0;
   double* __restrict htsx = pr.tsx + k0, * __restrict htsy = pr.tsy + k0, * __restrict htsz = pr.tsz + k0;
   double* __restrict hrsx = pr.rsx + k0, * __restrict hrsy = pr.rsy + k0, * __restrict hrsz = pr.rsz + k0;
   double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0;
+  const double* __restrict pre = pr.r_eff + k0, * __restrict psm = pr.sqrt_m_eff + k0;
   // Pass 1, every pair: separation, gap, kind, the attraction across a gap; fresh histories for
   // the pairs not in contact; the contacts' normal, gap and R* kept for pass 3.
   alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
@@ -94,7 +95,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
     const bool touch = !far && gap < 0.0;
     const double inv_dist = 1.0 / dist;
     const double nx = dx * inv_dist, ny = dy * inv_dist, nz = dz * inv_dist;
-    const double r_eff = ri * rj / (ri + rj);
+    const double r_eff = pre[b];
     // Across a gap: the shifted curve A R*/(6 (g + g0)²), or unshifted the plateau F_po up to g0
     // and A R*/(6 g²) beyond.
     double f_att;
@@ -156,8 +157,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
     const double v_n = vrx * nx + vry * ny + vrz * nz;
     const double vtx = vrx - nx * v_n, vty = vry - ny * v_n, vtz = vrz - nz * v_n;
     // Normal spring and damping.
-    const double mi = pm[i], mj = pm[j];
-    const double d_n = damping * std::sqrt(mi * mj / (mi + mj));
+    const double d_n = damping * psm[b];
     double f_n;
     if constexpr (Regularised) {
       const double lim = reg_factor * (rj < ri ? rj : ri);
@@ -241,6 +241,15 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
 }
 
 }  // namespace
+
+void set_constants(const std::uint32_t* i, const std::uint32_t* j, const double* r, const double* m,
+                   std::size_t lo, std::size_t hi, double* r_eff, double* sqrt_m_eff) {
+  for (std::size_t k = lo; k < hi; ++k) {
+    const double ri = r[i[k]], rj = r[j[k]], mi = m[i[k]], mj = m[j[k]];
+    r_eff[k] = ri * rj / (ri + rj);
+    sqrt_m_eff[k] = std::sqrt(mi * mj / (mi + mj));
+  }
+}
 
 bool supports(const LawConstants& lc) {
   // Not viscous rolling, and no adhesion model with zero surface energy (a range without force).

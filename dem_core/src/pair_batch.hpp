@@ -11,6 +11,7 @@
 /// kernel::contact in the same order, with no contraction into fused multiply–adds, so the results
 /// are bit-identical to the scalar kernel (tests/dem: PairBatch.*) whichever instruction set runs
 /// them: the code is compiled for SSE2, AVX2 and AVX-512 and the best the processor has is used.
+#include <cstddef>
 #include <cstdint>
 
 #include "layerscope/dem/contact/law.hpp"
@@ -25,11 +26,18 @@ struct ParticleArrays {
   double period_y = 0;  ///< 0: not periodic
 };
 
-/// The pair list: partners (i < j) and histories (springs, stick flags as 1.0 / 0.0).
+/// The pair list: partners (i < j), histories (springs, stick flags as 1.0 / 0.0) and the
+/// pair's constants R* = R_i R_j / (R_i + R_j) and sqrt(m*) = sqrt(m_i m_j / (m_i + m_j)), the
+/// scalar kernel's expressions (set_constants), so the lanes do no division for them.
 struct PairArrays {
   const std::uint32_t *i, *j;
   double *tsx, *tsy, *tsz, *rsx, *rsy, *rsz, *tstick, *rstick;
+  const double *r_eff, *sqrt_m_eff;
 };
+
+/// R* and sqrt(m*) of pairs [lo, hi) from the radii r and masses m.
+void set_constants(const std::uint32_t* i, const std::uint32_t* j, const double* r, const double* m,
+                   std::size_t lo, std::size_t hi, double* r_eff, double* sqrt_m_eff);
 
 /// Per pair b of a block: kind (0 far, 1 attracting across a gap, 2 in contact), gap, force on i
 /// and torques on i and j (zero when far); cf*, ct*: the contacts' results by packed lane

@@ -463,6 +463,15 @@ void Simulation::build_force_plan() {
   crossing([&](std::size_t q) { pair_slot_[q] = fill[pj_[q]]++; });
   cross_f_.assign(slots, {});
   cross_t_.assign(slots, {});
+  // The pairs' constants for the lanes (the scalar kernel computes the same from the arrays).
+  pair_r_eff_.resize(np), pair_sqrt_m_eff_.resize(np);
+  const auto snp = static_cast<std::ptrdiff_t>(np);
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t b = 0; b < snp; b += 4096) {
+    const auto lo = static_cast<std::size_t>(b);
+    batch::set_constants(pi_.data(), pj_.data(), p_.radius.data(), p_.mass.data(), lo,
+                         std::min(np, lo + 4096), pair_r_eff_.data(), pair_sqrt_m_eff_.data());
+  }
 }
 
 bool Simulation::remove_wall(const std::string& name) {
@@ -540,9 +549,10 @@ void Simulation::compute_forces() {
   acc_.resize(n);
   Acc* acc = acc_.data();
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
-  const batch::PairArrays pr{pi_.data(),        pj_.data(),       ph_.tsx.data(), ph_.tsy.data(),
-                             ph_.tsz.data(),    ph_.rsx.data(),   ph_.rsy.data(), ph_.rsz.data(),
-                             ph_.tstick.data(), ph_.rstick.data()};
+  const batch::PairArrays pr{pi_.data(),        pj_.data(),         ph_.tsx.data(),
+                             ph_.tsy.data(),    ph_.tsz.data(),     ph_.rsx.data(),
+                             ph_.rsy.data(),    ph_.rsz.data(),     ph_.tstick.data(),
+                             ph_.rstick.data(), pair_r_eff_.data(), pair_sqrt_m_eff_.data()};
   // The scalar kernel on a block (laws the lanes lack, and vectorised_pairs = false).
   const auto scalar_pairs = [&](std::uint32_t k0, int nb, batch::BlockOut& o) {
     for (int q = 0; q < nb; ++q) {

@@ -44,9 +44,11 @@ struct Case {
     return {p.x.data(),  p.y.data(),  p.z.data(),  p.vx.data(),     p.vy.data(),   p.vz.data(),
             p.wx.data(), p.wy.data(), p.wz.data(), p.radius.data(), p.mass.data(), kLy};
   }
+  std::vector<double> r_eff, sqrt_m_eff;  // the pairs' constants (set_constants)
   batch::PairArrays pairs(PairHistories& hh) const {
-    return {i.data(),      j.data(),      hh.tsx.data(), hh.tsy.data(),    hh.tsz.data(),
-            hh.rsx.data(), hh.rsy.data(), hh.rsz.data(), hh.tstick.data(), hh.rstick.data()};
+    return {i.data(),         j.data(),         hh.tsx.data(), hh.tsy.data(),
+            hh.tsz.data(),    hh.rsx.data(),    hh.rsy.data(), hh.rsz.data(),
+            hh.tstick.data(), hh.rstick.data(), r_eff.data(),  sqrt_m_eff.data()};
   }
 };
 
@@ -78,6 +80,9 @@ Case make_case(unsigned seed, double gap_lo, double gap_hi, double v) {
     hb.rolling_stick = b % 5 != 0;
     c.h.set(static_cast<std::size_t>(b), hb);
   }
+  c.r_eff.resize(batch::kBlock), c.sqrt_m_eff.resize(batch::kBlock);
+  batch::set_constants(c.i.data(), c.j.data(), c.p.radius.data(), c.p.mass.data(), 0, batch::kBlock,
+                       c.r_eff.data(), c.sqrt_m_eff.data());
   return c;
 }
 

@@ -174,7 +174,8 @@ class Simulation {
   double force_time_ = 0;
   std::vector<std::uint32_t> pi_, pj_;  // the pair list, sorted by (i, j)
   PairHistories ph_, ph_spare_;         // the spare receives the next build's histories
-  struct BuildScratch {                 // build_neighbours' buffers, kept between builds
+  std::vector<double> pair_r_eff_, pair_sqrt_m_eff_;  // per pair: R*, sqrt(m*) (the lanes')
+  struct BuildScratch {  // build_neighbours' buffers, kept between builds
     struct Packed {
       double x, y, z, r;
     };

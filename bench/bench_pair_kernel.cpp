@@ -1,0 +1,84 @@
+// The vectorised pair kernel alone (batch::pairs) on the seed benchmark's pair list: loads the
+// settled heap cached by bench_dem_seed (run it first), takes the pair list after 50 steps with
+// the roller, and times the kernel over every block of the list, many times. Prints the fastest
+// pass in ns per listed pair and per contact. A steadier figure than whole steps for kernel
+// changes (short, so A/B runs can alternate quickly).
+//
+//   build/bench/bench_pair_kernel [repetitions=40]   (BENCH_DIR as for bench_dem_seed)
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "layerscope/dem/simulation.hpp"
+#include "pair_batch.hpp"
+
+using namespace layerscope::dem;
+
+int main(int argc, char** argv) {
+  const int reps = argc > 1 ? std::atoi(argv[1]) : 40;
+  const char* env = std::getenv("BENCH_DIR");
+  const std::string cache = std::string(env ? env : "/tmp/layerscope-dem-bench") + "/heap.h5";
+  if (!std::filesystem::exists(cache)) {
+    std::fprintf(stderr, "bench_pair_kernel: %s not found (run bench_dem_seed first)\n",
+                 cache.c_str());
+    return 1;
+  }
+  ContactLaw law;
+  law.adhesion = AdhesionVdWDMT{0.1e-3, 4e-19, 2.5e-6, true};
+  Domain dom;
+  dom.period_y_m = 1e-3;
+  SimulationSettings set;
+  set.dt_s = 0.8e-6;
+  set.skin_m = 3e-6;
+  const std::vector<PlaneWall> walls = {{{0, 0, 0}, {0, 0, 1}, {}, "substrate"},
+                                        {{0.5e-3, 0, 0}, {1, 0, 0}, {}, "x_lo"},
+                                        {{3.5e-3, 0, 0}, {-1, 0, 0}, {}, "x_hi"}};
+  Simulation sim = Simulation::load_checkpoint(cache, law, dom, set, walls, std::nullopt);
+  sim.run(50);
+  const auto list = sim.pairs();
+  const Particles& p = sim.particles();
+  std::vector<std::uint32_t> pi, pj;
+  PairHistories h;
+  h.assign_fresh(list.size());
+  for (std::size_t k = 0; k < list.size(); ++k) {
+    pi.push_back(list[k].i), pj.push_back(list[k].j);
+    h.set(k, list[k].history);
+  }
+  std::vector<double> r_eff(list.size()), sqrt_m(list.size());
+  batch::set_constants(pi.data(), pj.data(), p.radius.data(), p.mass.data(), 0, list.size(),
+                       r_eff.data(), sqrt_m.data());
+  const batch::PairArrays pr{pi.data(),       pj.data(),       h.tsx.data(), h.tsy.data(),
+                             h.tsz.data(),    h.rsx.data(),    h.rsy.data(), h.rsz.data(),
+                             h.tstick.data(), h.rstick.data(), r_eff.data(), sqrt_m.data()};
+  const batch::ParticleArrays pa{p.x.data(),  p.y.data(),      p.z.data(),    p.vx.data(),
+                                 p.vy.data(), p.vz.data(),     p.wx.data(),   p.wy.data(),
+                                 p.wz.data(), p.radius.data(), p.mass.data(), dom.period_y_m};
+  const LawConstants lc = law.constants();
+  batch::BlockOut o{};
+  double best = 1e300, sink = 0;
+  std::size_t contacts = 0;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::size_t nc = 0;
+    for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
+      const int n = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
+      batch::pairs(pr, static_cast<std::uint32_t>(k0), n, set.dt_s, pa, lc, o);
+      for (int b = 0; b < n; ++b)
+        nc += o.kind[b] == 2.0;
+      sink += o.fx[0];
+    }
+    best = std::min(best,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    contacts = nc;
+  }
+  std::printf(
+      "%zu pairs, %zu contacts (%s): fastest pass %.3f ms, %.2f ns per pair, %.2f ns per "
+      "contact (checksum %g)\n",
+      list.size(), contacts, batch::name(batch::best_isa()), best * 1e3,
+      best * 1e9 / static_cast<double>(list.size()), best * 1e9 / static_cast<double>(contacts),
+      sink);
+}
