@@ -44,9 +44,22 @@ int main(int argc, char** argv) {
   std::vector<std::uint32_t> pi, pj;
   PairHistories h;
   h.assign_fresh(list.size());
-  for (std::size_t k = 0; k < list.size(); ++k) {
-    pi.push_back(list[k].i), pj.push_back(list[k].j);
-    h.set(k, list[k].history);
+  // SPLIT=1: the pairs in contact first (the dense form), then the others (the sparse form).
+  const bool split = std::getenv("SPLIT") != nullptr;
+  std::size_t n_dense = 0;
+  std::vector<std::size_t> order;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      const bool touching =
+          norm(sim.separation(list[k].i, list[k].j)) < p.radius[list[k].i] + p.radius[list[k].j];
+      if (!split ? pass == 0 : touching == (pass == 0)) order.push_back(k);
+    }
+    if (pass == 0) n_dense = order.size();
+  }
+  for (std::size_t q = 0; q < order.size(); ++q) {
+    const auto& pc = list[order[q]];
+    pi.push_back(pc.i), pj.push_back(pc.j);
+    h.set(q, pc.history);
   }
   std::vector<double> r_eff(list.size()), sqrt_m(list.size());
   batch::set_constants(pi.data(), pj.data(), p.radius.data(), p.mass.data(), 0, list.size(),
@@ -59,14 +72,22 @@ int main(int argc, char** argv) {
                                  p.wz.data(), p.radius.data(), p.mass.data(), dom.period_y_m};
   const LawConstants lc = law.constants();
   batch::BlockOut o{};
+  const bool dense = std::getenv("DENSE") != nullptr;
   double best = 1e300, sink = 0;
   std::size_t contacts = 0;
+  const bool cold = std::getenv("COLD") != nullptr;
   for (int r = 0; r < reps; ++r) {
+    if (cold) sim.run(1);  // caches as a step leaves them (the list's data is not updated)
     const auto t0 = std::chrono::steady_clock::now();
     std::size_t nc = 0;
     for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
       const int n = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
-      batch::pairs(pr, static_cast<std::uint32_t>(k0), n, set.dt_s, pa, lc, o);
+      const bool d = split ? k0 < n_dense : dense;
+      const int nb =
+          split && k0 < n_dense ? static_cast<int>(std::min<std::size_t>(n, n_dense - k0)) : n;
+      batch::pairs(pr, static_cast<std::uint32_t>(k0), nb, set.dt_s, pa, lc, o, batch::best_isa(),
+                   d);
+      if (nb < n) k0 -= static_cast<std::size_t>(n - nb);
       for (int b = 0; b < n; ++b)
         nc += o.kind[b] == 2.0;
       sink += o.fx[0];

@@ -49,61 +49,159 @@ namespace {
   stick = slip ? 0.0 : 1.0;
 }
 
-/// The loop over lanes for one combination of the law's switches (compile-time: a select on a
-/// loop-invariant condition would keep the loop from being vectorised).
-template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
-[[gnu::always_inline]] inline void lanes(const PairArrays& pr, std::uint32_t k0, int n, double dt,
-                                         const ParticleArrays& p, const LawConstants& lc,
-                                         BlockOut& o) {
-  // Constants in locals (the stores could otherwise alias them). Without adhesion the pull-off
-  // is 0 (adds +0, as the scalar kernel's untouched zero); without regularisation the limit is 0
-  // and −g < 0 never holds in contact; without the tension cut-off the cap is +∞.
-  const double four_pi_gamma = lc.adhesion ? lc.four_pi_gamma : 0.0;
-  const double a6 = lc.hamaker_over_6, g0 = lc.g0, range = lc.range;
-  const double damping = lc.damping_per_sqrt_m, reg_factor = lc.damping_reg_factor;
-  const double f_n_max = lc.tension_cutoff ? 0.0 : std::numeric_limits<double>::infinity();
-  const double k_n = lc.k_n, k_t = lc.k_t, k_r = lc.k_r, mu_t = lc.mu_t, mu_r = lc.mu_r;
-  const double inv_k_t = lc.inv_k_t, inv_k_r = lc.inv_k_r;
-  // Not periodic: a huge period leaves dy exactly as it is (dy − L·nearbyint(dy/L) = dy − 0).
-  const double ly = p.period_y > 0 ? p.period_y : 1e290, inv_ly = 1.0 / ly;
-  // Pointers in locals: the stores through them could otherwise alias the structs holding them.
-  const double* __restrict px = p.x, * __restrict py = p.y, * __restrict pz = p.z;
-  const double* __restrict pvx = p.vx, * __restrict pvy = p.vy, * __restrict pvz = p.vz;
-  const double* __restrict pwx = p.wx, * __restrict pwy = p.wy, * __restrict pwz = p.wz;
-  const double* __restrict pr_ = p.r;
-  // The block's pairs from k0 on, indexed by lane (affine in the lane).
-  const std::uint32_t* __restrict pi = pr.i + k0, * __restrict pj = pr.j + k0;
-  double* __restrict htsx = pr.tsx + k0, * __restrict htsy = pr.tsy + k0, * __restrict htsz = pr.tsz + k0;
-  double* __restrict hrsx = pr.rsx + k0, * __restrict hrsy = pr.rsy + k0, * __restrict hrsz = pr.rsz + k0;
-  double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0;
-  const double* __restrict pre = pr.r_eff + k0, * __restrict psm = pr.sqrt_m_eff + k0;
-  // Pass 1, every pair: separation, gap, kind, the attraction across a gap; fresh histories for
-  // the pairs not in contact; the contacts' normal, gap and R* kept for pass 3.
-  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
+/// The law's constants in locals (stores through the arrays could otherwise alias them).
+/// Without adhesion the pull-off is 0 (adds +0, as the scalar kernel's untouched zero); without
+/// the tension cut-off the cap is +∞; not periodic, a huge period leaves dy exactly as it is
+/// (dy − L·nearbyint(dy/L) = dy − 0).
+struct Locals {
+  double four_pi_gamma, a6, g0, range, damping, reg_factor, f_n_max, k_n, k_t, k_r, mu_t, mu_r,
+      inv_k_t, inv_k_r, ly, inv_ly, dt;
+};
+[[gnu::always_inline]] inline Locals locals(const LawConstants& lc, double period_y, double dt) {
+  const double ly = period_y > 0 ? period_y : 1e290;
+  return {lc.adhesion ? lc.four_pi_gamma : 0.0,
+          lc.hamaker_over_6,
+          lc.g0,
+          lc.range,
+          lc.damping_per_sqrt_m,
+          lc.damping_reg_factor,
+          lc.tension_cutoff ? 0.0 : std::numeric_limits<double>::infinity(),
+          lc.k_n,
+          lc.k_t,
+          lc.k_r,
+          lc.mu_t,
+          lc.mu_r,
+          lc.inv_k_t,
+          lc.inv_k_r,
+          ly,
+          1.0 / ly,
+          dt};
+}
+
+/// Simulation::separation, the distance, the gap and the attraction across a gap, on one lane.
+template <bool Shifted>
+[[gnu::always_inline]] inline void geometry(const Locals& L, double xi, double yi, double zi,
+                                            double ri, double xj, double yj, double zj, double rj,
+                                            double r_eff, double& nx, double& ny, double& nz,
+                                            double& gap, double& dist, double& f_att) {
+  const double dx = xj - xi, dz = zj - zi;
+  const double dy0 = yj - yi;
+  const double dy = dy0 - L.ly * std::nearbyint(dy0 * L.inv_ly);
+  dist = std::sqrt(dx * dx + dy * dy + dz * dz);
+  gap = dist - ri - rj;
+  const double inv_dist = 1.0 / dist;
+  nx = dx * inv_dist, ny = dy * inv_dist, nz = dz * inv_dist;
+  // Across a gap: the shifted curve A R*/(6 (g + g0)²), or unshifted the plateau F_po up to g0
+  // and A R*/(6 g²) beyond.
+  if constexpr (Shifted) {
+    f_att = L.a6 * r_eff / ((gap + L.g0) * (gap + L.g0));
+  } else {
+    f_att = gap >= L.g0 ? L.a6 * r_eff / (gap * gap) : L.four_pi_gamma * r_eff;
+  }
+}
+
+/// kernel::contact in contact (gap < 0), on one lane: force on i, torques on i and j, the
+/// histories updated in place.
+template <bool Tangential, bool Rolling, bool Regularised>
+[[gnu::always_inline]] inline void contact_law(
+    const Locals& L, double nx, double ny, double nz, double gap, double r_eff, double ri,
+    double rj, double sqrt_m, double vix, double viy, double viz, double wix, double wiy,
+    double wiz, double vjx, double vjy, double vjz, double wjx, double wjy, double wjz, double& tsx,
+    double& tsy, double& tsz, double& tst, double& rsx, double& rsy, double& rsz, double& rst,
+    double& fx, double& fy, double& fz, double& tix, double& tiy, double& tiz, double& tjx,
+    double& tjy, double& tjz) {
+  // The pull-off force 4πγR*, then the springs.
+  const double f_ad = L.four_pi_gamma * r_eff;
+  fx = 0.0 + nx * f_ad, fy = 0.0 + ny * f_ad, fz = 0.0 + nz * f_ad;
+  // Lever arms and relative velocity at the contact point.
+  const double a = ri + 0.5 * gap, bj = -(rj + 0.5 * gap);
+  const double rcix = nx * a, rciy = ny * a, rciz = nz * a;
+  const double rcjx = nx * bj, rcjy = ny * bj, rcjz = nz * bj;
+  const double vrx = (vix + (wiy * rciz - wiz * rciy)) - (vjx + (wjy * rcjz - wjz * rcjy));
+  const double vry = (viy + (wiz * rcix - wix * rciz)) - (vjy + (wjz * rcjx - wjx * rcjz));
+  const double vrz = (viz + (wix * rciy - wiy * rcix)) - (vjz + (wjx * rcjy - wjy * rcjx));
+  const double v_n = vrx * nx + vry * ny + vrz * nz;
+  const double vtx = vrx - nx * v_n, vty = vry - ny * v_n, vtz = vrz - nz * v_n;
+  // Normal spring and damping.
+  const double d_n = L.damping * sqrt_m;
+  double f_n;
+  if constexpr (Regularised) {
+    const double lim = L.reg_factor * (rj < ri ? rj : ri);
+    const double s_reg = -gap < lim ? -gap / lim : 1.0;
+    f_n = L.k_n * gap - d_n * v_n * s_reg;
+  } else {
+    f_n = L.k_n * gap - d_n * v_n;  // s_reg = 1 exactly: the same bits without the division
+  }
+  f_n = L.f_n_max < f_n ? L.f_n_max : f_n;  // std::min(f_n, 0.0) with the cut-off
+  fx = fx + nx * f_n, fy = fy + ny * f_n, fz = fz + nz * f_n;
+  const double limit_n = std::abs(f_n);
+  tix = 0.0, tiy = 0.0, tiz = 0.0, tjx = 0.0, tjy = 0.0, tjz = 0.0;
+  // Tangential spring–dashpot with Coulomb cap (history kept when the slot is off).
+  if constexpr (Tangential) {
+    double ftx, fty, ftz;
+    capped_spring(tsx, tsy, tsz, tst, nx, ny, nz, vtx, vty, vtz, L.k_t, L.inv_k_t, d_n,
+                  L.mu_t * limit_n, L.dt, ftx, fty, ftz);
+    fx = fx + ftx, fy = fy + fty, fz = fz + ftz;
+    tix = tix + (rciy * ftz - rciz * fty);
+    tiy = tiy + (rciz * ftx - rcix * ftz);
+    tiz = tiz + (rcix * fty - rciy * ftx);
+    tjx = tjx + (fty * rcjz - ftz * rcjy);
+    tjy = tjy + (ftz * rcjx - ftx * rcjz);
+    tjz = tjz + (ftx * rcjy - fty * rcjx);
+  }
+  // Rolling resistance, Coulomb type.
+  if constexpr (Rolling) {
+    const double r_r = (ri + 0.5 * gap) * (rj + 0.5 * gap) / (ri + rj + gap);
+    const double ux = wjx - wix, uy = wjy - wiy, uz = wjz - wiz;
+    const double vx = (uy * nz - uz * ny) * r_r, vy = (uz * nx - ux * nz) * r_r,
+                 vz = (ux * ny - uy * nx) * r_r;
+    double frx, fry, frz;
+    capped_spring(rsx, rsy, rsz, rst, nx, ny, nz, vx, vy, vz, L.k_r, L.inv_k_r, d_n,
+                  L.mu_r * limit_n, L.dt, frx, fry, frz);
+    const double mx = (fry * nz - frz * ny) * r_r, my = (frz * nx - frx * nz) * r_r,
+                 mz = (frx * ny - fry * nx) * r_r;
+    tix = tix + mx, tiy = tiy + my, tiz = tiz + mz;
+    tjx = tjx - mx, tjy = tjy - my, tjz = tjz - mz;
+  }
+}
+
+/// The block's arrays as restrict-qualified locals (stores through them could otherwise alias
+/// the structs holding them); pair arrays from k0 on, indexed by lane.
+#define LS_POSITIONS                                                               \
+  const double* __restrict px = p.x, * __restrict py = p.y, * __restrict pz = p.z; \
+  const double* __restrict pr_ = p.r
+#define LS_MOTION                                                                        \
+  const double* __restrict pvx = p.vx, * __restrict pvy = p.vy, * __restrict pvz = p.vz; \
+  const double* __restrict pwx = p.wx, * __restrict pwy = p.wy, * __restrict pwz = p.wz; \
+  const double* __restrict pr_ = p.r
+#define LS_PAIRS                                                               \
+  const std::uint32_t* __restrict pi = pr.i + k0, * __restrict pj = pr.j + k0; \
+  double* __restrict htsx = pr.tsx + k0, * __restrict htsy = pr.tsy + k0;      \
+  double* __restrict htsz = pr.tsz + k0, * __restrict hrsx = pr.rsx + k0;      \
+  double* __restrict hrsy = pr.rsy + k0, * __restrict hrsz = pr.rsz + k0;      \
+  double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0
+
+/// The first pass of lanes over every pair: geometry, kind, the attraction across a gap
+/// (results of the pairs not in contact), fresh histories for them; the normals and R* kept.
+template <bool Shifted>
+[[gnu::always_inline]] inline void first_pass(const Locals& L, const PairArrays& pr,
+                                              std::uint32_t k0, int n, const ParticleArrays& p,
+                                              BlockOut& o, double* __restrict snx,
+                                              double* __restrict sny, double* __restrict snz,
+                                              double* __restrict sreff) {
+  LS_POSITIONS;
+  LS_PAIRS;
+  const double* __restrict pre = pr.r_eff + k0;
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    // Simulation::separation and the gap.
-    const double dx = px[j] - px[i], dz = pz[j] - pz[i];
-    const double dy0 = py[j] - py[i];
-    const double dy = dy0 - ly * std::nearbyint(dy0 * inv_ly);
-    const double dist = std::sqrt(dx * dx + dy * dy + dz * dz);
-    const double ri = pr_[i], rj = pr_[j];
-    const double gap = dist - ri - rj;
-    const bool far = gap >= range || !(dist > 0);
-    const bool touch = !far && gap < 0.0;
-    const double inv_dist = 1.0 / dist;
-    const double nx = dx * inv_dist, ny = dy * inv_dist, nz = dz * inv_dist;
     const double r_eff = pre[b];
-    // Across a gap: the shifted curve A R*/(6 (g + g0)²), or unshifted the plateau F_po up to g0
-    // and A R*/(6 g²) beyond.
-    double f_att;
-    if constexpr (Shifted) {
-      f_att = a6 * r_eff / ((gap + g0) * (gap + g0));
-    } else {
-      f_att = gap >= g0 ? a6 * r_eff / (gap * gap) : four_pi_gamma * r_eff;
-    }
+    double nx, ny, nz, gap, dist, f_att;
+    geometry<Shifted>(L, px[i], py[i], pz[i], pr_[i], px[j], py[j], pz[j], pr_[j], r_eff, nx, ny,
+                      nz, gap, dist, f_att);
+    const bool far = gap >= L.range || !(dist > 0);
+    const bool touch = !far && gap < 0.0;
     snx[b] = nx, sny[b] = ny, snz[b] = nz, sreff[b] = r_eff;
     htsx[b] = touch ? htsx[b] : 0.0, htsy[b] = touch ? htsy[b] : 0.0;
     htsz[b] = touch ? htsz[b] : 0.0, htst[b] = touch ? htst[b] : 1.0;
@@ -117,6 +215,22 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
     o.tix[b] = 0.0, o.tiy[b] = 0.0, o.tiz[b] = 0.0;
     o.tjx[b] = 0.0, o.tjy[b] = 0.0, o.tjz[b] = 0.0;
   }
+}
+
+/// Sparse form, for pairs mostly not in contact: a first pass of lanes over every pair
+/// (geometry, attraction, fresh histories for the pairs not in contact), the contacts packed,
+/// the law in lanes of contacts only, the results put back at their pairs.
+template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
+[[gnu::always_inline]] inline void lanes(const PairArrays& pr, std::uint32_t k0, int n, double dt,
+                                         const ParticleArrays& p, const LawConstants& lc,
+                                         BlockOut& o) {
+  const Locals L = locals(lc, p.period_y, dt);
+  LS_MOTION;
+  LS_PAIRS;
+  const double* __restrict psm = pr.sqrt_m_eff + k0;
+  // Pass 1, every pair; the contacts' normal and R* kept for pass 3.
+  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
+  first_pass<Shifted>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
   // Pass 2: the contacts, packed into lanes (branch-free: in contact or not is a coin toss for
   // the branch predictor). The count is padded to a multiple of 8 lanes with copies of the last
   // contact, so no contact runs in a scalar remainder loop; the copies' results are not used.
@@ -129,7 +243,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   const int n_lanes = nc == 0 ? 0 : (nc + 7) & ~7;
   for (int c = nc; c < n_lanes; ++c)
     cl[c] = cl[nc - 1];
-  // Pass 3, the contacts: the law (kernel::contact in contact), results by lane.
+  // Pass 3, the contacts: the law, results by lane.
   alignas(64) double ctsx[kBlock], ctsy[kBlock], ctsz[kBlock], ctst[kBlock];
   alignas(64) double crsx[kBlock], crsy[kBlock], crsz[kBlock], crst[kBlock];
   // (Through pointers: gathers from the arrays themselves are not recognised.)
@@ -140,65 +254,13 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   for (int c = 0; c < n_lanes; ++c) {
     const std::int32_t b = lanes_b[c];
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    const double nx = gnx[b], ny = gny[b], nz = gnz[b], gap = ggap[b], r_eff = greff[b];
-    const double ri = pr_[i], rj = pr_[j];
-    // The pull-off force 4πγR*, then the springs.
-    const double f_ad = four_pi_gamma * r_eff;
-    double fx = 0.0 + nx * f_ad, fy = 0.0 + ny * f_ad, fz = 0.0 + nz * f_ad;
-    // Lever arms and relative velocity at the contact point.
-    const double a = ri + 0.5 * gap, bj = -(rj + 0.5 * gap);
-    const double rcix = nx * a, rciy = ny * a, rciz = nz * a;
-    const double rcjx = nx * bj, rcjy = ny * bj, rcjz = nz * bj;
-    const double wix = pwx[i], wiy = pwy[i], wiz = pwz[i];
-    const double wjx = pwx[j], wjy = pwy[j], wjz = pwz[j];
-    const double vrx = (pvx[i] + (wiy * rciz - wiz * rciy)) - (pvx[j] + (wjy * rcjz - wjz * rcjy));
-    const double vry = (pvy[i] + (wiz * rcix - wix * rciz)) - (pvy[j] + (wjz * rcjx - wjx * rcjz));
-    const double vrz = (pvz[i] + (wix * rciy - wiy * rcix)) - (pvz[j] + (wjx * rcjy - wjy * rcjx));
-    const double v_n = vrx * nx + vry * ny + vrz * nz;
-    const double vtx = vrx - nx * v_n, vty = vry - ny * v_n, vtz = vrz - nz * v_n;
-    // Normal spring and damping.
-    const double d_n = damping * psm[b];
-    double f_n;
-    if constexpr (Regularised) {
-      const double lim = reg_factor * (rj < ri ? rj : ri);
-      const double s_reg = -gap < lim ? -gap / lim : 1.0;
-      f_n = k_n * gap - d_n * v_n * s_reg;
-    } else {
-      f_n = k_n * gap - d_n * v_n;  // s_reg = 1 exactly: the same bits without the division
-    }
-    f_n = f_n_max < f_n ? f_n_max : f_n;  // std::min(f_n, 0.0) with the cut-off
-    fx = fx + nx * f_n, fy = fy + ny * f_n, fz = fz + nz * f_n;
-    const double limit_n = std::abs(f_n);
-    double tix = 0.0, tiy = 0.0, tiz = 0.0, tjx = 0.0, tjy = 0.0, tjz = 0.0;
-    // Tangential spring–dashpot with Coulomb cap (history kept when the slot is off).
     double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
-    if constexpr (Tangential) {
-      double ftx, fty, ftz;
-      capped_spring(tsx, tsy, tsz, tst, nx, ny, nz, vtx, vty, vtz, k_t, inv_k_t, d_n,
-                    mu_t * limit_n, dt, ftx, fty, ftz);
-      fx = fx + ftx, fy = fy + fty, fz = fz + ftz;
-      tix = tix + (rciy * ftz - rciz * fty);
-      tiy = tiy + (rciz * ftx - rcix * ftz);
-      tiz = tiz + (rcix * fty - rciy * ftx);
-      tjx = tjx + (fty * rcjz - ftz * rcjy);
-      tjy = tjy + (ftz * rcjx - ftx * rcjz);
-      tjz = tjz + (ftx * rcjy - fty * rcjx);
-    }
-    // Rolling resistance, Coulomb type.
     double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
-    if constexpr (Rolling) {
-      const double r_r = (ri + 0.5 * gap) * (rj + 0.5 * gap) / (ri + rj + gap);
-      const double ux = wjx - wix, uy = wjy - wiy, uz = wjz - wiz;
-      const double vx = (uy * nz - uz * ny) * r_r, vy = (uz * nx - ux * nz) * r_r,
-                   vz = (ux * ny - uy * nx) * r_r;
-      double frx, fry, frz;
-      capped_spring(rsx, rsy, rsz, rst, nx, ny, nz, vx, vy, vz, k_r, inv_k_r, d_n, mu_r * limit_n,
-                    dt, frx, fry, frz);
-      const double mx = (fry * nz - frz * ny) * r_r, my = (frz * nx - frx * nz) * r_r,
-                   mz = (frx * ny - fry * nx) * r_r;
-      tix = tix + mx, tiy = tiy + my, tiz = tiz + mz;
-      tjx = tjx - mx, tjy = tjy - my, tjz = tjz - mz;
-    }
+    double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+    contact_law<Tangential, Rolling, Regularised>(
+        L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], pr_[i], pr_[j], psm[b], pvx[i], pvy[i],
+        pvz[i], pwx[i], pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy,
+        tsz, tst, rsx, rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
     ctsx[c] = tsx, ctsy[c] = tsy, ctsz[c] = tsz, ctst[c] = tst;
     crsx[c] = rsx, crsy[c] = rsy, crsz[c] = rsz, crst[c] = rst;
     o.cfx[c] = fx, o.cfy[c] = fy, o.cfz[c] = fz;
@@ -217,6 +279,57 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   }
 }
 
+/// Dense form, for pairs mostly in contact (those in contact at the last neighbour build): the
+/// geometry in a first pass of lanes, then the whole law on every lane, keeping per lane the
+/// contact's results or the attraction's (no packing; the pair's own data read contiguously).
+template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
+[[gnu::always_inline]] inline void dense(const PairArrays& pr, std::uint32_t k0, int n, double dt,
+                                         const ParticleArrays& p, const LawConstants& lc,
+                                         BlockOut& o) {
+  const Locals L = locals(lc, p.period_y, dt);
+  LS_MOTION;
+  LS_PAIRS;
+  const double* __restrict psm = pr.sqrt_m_eff + k0;
+  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
+  first_pass<Shifted>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
+  const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
+  const double* __restrict gkind = o.kind, * __restrict ggap = o.gap;
+#pragma omp simd
+  for (int b = 0; b < n; ++b) {
+    const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
+    const double nx = gnx[b], ny = gny[b], nz = gnz[b], kind = gkind[b];
+    const bool touch = kind == 2.0;
+    double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
+    double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
+    double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+    contact_law<Tangential, Rolling, Regularised>(
+        L, nx, ny, nz, ggap[b], sreff[b], pr_[i], pr_[j], psm[b], pvx[i], pvy[i], pvz[i], pwx[i],
+        pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy, tsz, tst, rsx,
+        rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
+    // The first pass left the other lanes' results and fresh histories.
+    htsx[b] = touch ? tsx : htsx[b], htsy[b] = touch ? tsy : htsy[b];
+    htsz[b] = touch ? tsz : htsz[b], htst[b] = touch ? tst : htst[b];
+    hrsx[b] = touch ? rsx : hrsx[b], hrsy[b] = touch ? rsy : hrsy[b];
+    hrsz[b] = touch ? rsz : hrsz[b], hrst[b] = touch ? rst : hrst[b];
+    o.fx[b] = touch ? fx : o.fx[b], o.fy[b] = touch ? fy : o.fy[b], o.fz[b] = touch ? fz : o.fz[b];
+    o.tix[b] = touch ? tix : o.tix[b], o.tiy[b] = touch ? tiy : o.tiy[b];
+    o.tiz[b] = touch ? tiz : o.tiz[b], o.tjx[b] = touch ? tjx : o.tjx[b];
+    o.tjy[b] = touch ? tjy : o.tjy[b], o.tjz[b] = touch ? tjz : o.tjz[b];
+  }
+}
+
+template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regularised>
+[[gnu::always_inline]] inline void form(const PairArrays& pr, std::uint32_t k0, int n, double dt,
+                                        const ParticleArrays& p, const LawConstants& lc,
+                                        BlockOut& o) {
+  if constexpr (Dense) {
+    dense<Tangential, Rolling, Shifted, Regularised>(pr, k0, n, dt, p, lc, o);
+  } else {
+    lanes<Tangential, Rolling, Shifted, Regularised>(pr, k0, n, dt, p, lc, o);
+  }
+}
+
+template <bool Dense>
 [[gnu::always_inline]] inline void pairs_impl(const PairArrays& pr, std::uint32_t k0, int n,
                                               double dt, const ParticleArrays& p,
                                               const LawConstants& lc, BlockOut& o) {
@@ -224,19 +337,19 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   // Without damping regularisation (the default) the full law skips a division; the other
   // combinations keep the general form (fewer instantiations).
   if (t && r && sh && lc.damping_reg_factor == 0.0) {
-    lanes<true, true, true, false>(pr, k0, n, dt, p, lc, o);
+    form<Dense, true, true, true, false>(pr, k0, n, dt, p, lc, o);
   } else if (t && r) {
-    sh ? lanes<true, true, true, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<true, true, false, true>(pr, k0, n, dt, p, lc, o);
+    sh ? form<Dense, true, true, true, true>(pr, k0, n, dt, p, lc, o)
+       : form<Dense, true, true, false, true>(pr, k0, n, dt, p, lc, o);
   } else if (t) {
-    sh ? lanes<true, false, true, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<true, false, false, true>(pr, k0, n, dt, p, lc, o);
+    sh ? form<Dense, true, false, true, true>(pr, k0, n, dt, p, lc, o)
+       : form<Dense, true, false, false, true>(pr, k0, n, dt, p, lc, o);
   } else if (r) {
-    sh ? lanes<false, true, true, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<false, true, false, true>(pr, k0, n, dt, p, lc, o);
+    sh ? form<Dense, false, true, true, true>(pr, k0, n, dt, p, lc, o)
+       : form<Dense, false, true, false, true>(pr, k0, n, dt, p, lc, o);
   } else {
-    sh ? lanes<false, false, true, true>(pr, k0, n, dt, p, lc, o)
-       : lanes<false, false, false, true>(pr, k0, n, dt, p, lc, o);
+    sh ? form<Dense, false, false, true, true>(pr, k0, n, dt, p, lc, o)
+       : form<Dense, false, false, false, true>(pr, k0, n, dt, p, lc, o);
   }
 }
 
@@ -260,19 +373,20 @@ bool supports(const LawConstants& lc) {
 // that set's vectors), and a dispatch on what the processor has.
 __attribute__((target("arch=x86-64-v4"))) static void pairs_avx512(
     const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
-    const LawConstants& lc, BlockOut& o) {
-  pairs_impl(pr, k0, n, dt, p, lc, o);
+    const LawConstants& lc, BlockOut& o, bool dense) {
+  dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
 }
 __attribute__((target("arch=x86-64-v3"))) static void pairs_avx2(const PairArrays& pr,
                                                                  std::uint32_t k0, int n, double dt,
                                                                  const ParticleArrays& p,
                                                                  const LawConstants& lc,
-                                                                 BlockOut& o) {
-  pairs_impl(pr, k0, n, dt, p, lc, o);
+                                                                 BlockOut& o, bool dense) {
+  dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
 }
 static void pairs_baseline(const PairArrays& pr, std::uint32_t k0, int n, double dt,
-                           const ParticleArrays& p, const LawConstants& lc, BlockOut& o) {
-  pairs_impl(pr, k0, n, dt, p, lc, o);
+                           const ParticleArrays& p, const LawConstants& lc, BlockOut& o,
+                           bool dense) {
+  dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
 }
 
 Isa best_isa() {
@@ -302,16 +416,16 @@ const char* name(Isa isa) {
 }
 
 void pairs(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
-           const LawConstants& lc, BlockOut& out, Isa isa) {
+           const LawConstants& lc, BlockOut& out, Isa isa, bool dense) {
   switch (isa) {
     case Isa::avx512:
-      return pairs_avx512(pr, k0, n, dt, p, lc, out);
+      return pairs_avx512(pr, k0, n, dt, p, lc, out, dense);
     case Isa::avx2:
-      return pairs_avx2(pr, k0, n, dt, p, lc, out);
+      return pairs_avx2(pr, k0, n, dt, p, lc, out, dense);
     case Isa::baseline:
       break;
   }
-  pairs_baseline(pr, k0, n, dt, p, lc, out);
+  pairs_baseline(pr, k0, n, dt, p, lc, out, dense);
 }
 
 }  // namespace layerscope::dem::batch

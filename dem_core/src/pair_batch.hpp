@@ -61,8 +61,10 @@ Isa best_isa();  ///< the best this processor runs
 bool available(Isa isa);
 const char* name(Isa isa);
 
-/// Evaluates pairs [k0, k0 + n) (n ≤ kBlock) with time step dt into `out[0, n)`.
+/// Evaluates pairs [k0, k0 + n) (n ≤ kBlock) with time step dt into `out[0, n)`. `dense`: the
+/// form for pairs mostly in contact (the whole law on every lane, no packing); the results are
+/// the same either way.
 void pairs(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
-           const LawConstants& lc, BlockOut& out, Isa isa = best_isa());
+           const LawConstants& lc, BlockOut& out, Isa isa = best_isa(), bool dense = false);
 
 }  // namespace layerscope::dem::batch

@@ -99,9 +99,10 @@ std::vector<std::vector<double>*> PairHistories::arrays() {
 }
 
 std::vector<PairContact> Simulation::pairs() const {
+  const auto ord = key_order();
   std::vector<PairContact> out(pi_.size());
   for (std::size_t k = 0; k < pi_.size(); ++k)
-    out[k] = {pi_[k], pj_[k], ph_.get(k)};
+    out[k] = {pi_[ord[k]], pj_[ord[k]], ph_.get(ord[k])};
   return out;
 }
 
@@ -257,6 +258,7 @@ void Simulation::resort_by_cell(double reach) {
   permute(pi_, ord), permute(pj_, ord);
   for (auto* v : ph_.arrays())
     permute(*v, ord);
+  split_ = false;
 }
 
 void Simulation::build_neighbours() {
@@ -392,6 +394,8 @@ void Simulation::build_neighbours() {
     return (static_cast<std::uint64_t>(i) << 32) | j;
   };
   const std::size_t nold = pi_.size();
+  const auto old_ord = key_order();  // the old list read in (i, j) order
+  const auto old_key = [&](std::size_t q) { return key(pi_[old_ord[q]], pj_[old_ord[q]]); };
 #pragma omp parallel num_threads(nthreads)
   {
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
@@ -402,7 +406,7 @@ void Simulation::build_neighbours() {
       const std::uint64_t first = key(ni[lo], nj[lo]);
       while (q < top) {
         const std::size_t mid = (q + top) / 2;
-        if (key(pi_[mid], pj_[mid]) < first) {
+        if (old_key(mid) < first) {
           q = mid + 1;
         } else {
           top = mid;
@@ -410,10 +414,10 @@ void Simulation::build_neighbours() {
       }
       for (std::size_t k = lo; k < hi; ++k) {
         const std::uint64_t kk = key(ni[k], nj[k]);
-        while (q < nold && key(pi_[q], pj_[q]) < kk)
+        while (q < nold && old_key(q) < kk)
           ++q;
-        if (q < nold && key(pi_[q], pj_[q]) == kk) {
-          nh.copy(k, ph_, q);
+        if (q < nold && old_key(q) == kk) {
+          nh.copy(k, ph_, old_ord[q]);
         } else {
           nh.set_fresh(k);
         }
@@ -422,13 +426,16 @@ void Simulation::build_neighbours() {
   }
   std::swap(pi_, ni), std::swap(pj_, nj);
   std::swap(ph_, ph_spare_);
+  split_ = false;  // the new list is in (i, j) order; build_force_plan splits it
+  x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
   build_force_plan();
   r_min_ = *std::min_element(p_.radius.begin(), p_.radius.end());
-  x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
   ++builds_;
 }
 
 void Simulation::build_force_plan() {
+  // The list is in (i, j) order and is split here, or already split (split_, from a
+  // checkpoint) at the given points.
   const std::size_t n = p_.size(), np = pi_.size();
   // Automatic: about 24 chunks (a dozen per thread on two cores, balanced however the pairs
   // fall), of 256 to 4096 particles. The size depends on the particle count only.
@@ -443,6 +450,46 @@ void Simulation::build_force_plan() {
       ++k;
     chunk_pair_[c] = static_cast<std::uint32_t>(c == nchunks ? np : k);
   }
+  // Split each chunk's pairs (in (i, j) order here): those whose history is in use (in contact
+  // at the last force evaluation: a fresh history means not in contact) first, then the rest,
+  // each part keeping its order. A function of the list alone, so a resumed run splits alike.
+  if (split_ && chunk_split_.size() != nchunks) {
+    throw AnalysisError(fmt::format("pair list: {} split points for {} force chunks",
+                                    chunk_split_.size(), nchunks));
+  }
+  if (!split_) chunk_split_.assign(chunk_pair_.begin(), chunk_pair_.end() - 1);
+  if (!split_ && np > 0) {
+    std::vector<std::uint32_t> ord(np);
+    const auto snc = static_cast<std::ptrdiff_t>(nchunks);
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
+      const auto c = static_cast<std::size_t>(cc);
+      const std::uint32_t lo = chunk_pair_[c], hi = chunk_pair_[c + 1];
+      const auto used = [&](std::uint32_t q) {
+        return ph_.tstick[q] == 0.0 || ph_.rstick[q] == 0.0 || ph_.tsx[q] != 0.0 ||
+               ph_.tsy[q] != 0.0 || ph_.tsz[q] != 0.0 || ph_.rsx[q] != 0.0 || ph_.rsy[q] != 0.0 ||
+               ph_.rsz[q] != 0.0;
+      };
+      std::uint32_t w = lo;
+      for (std::uint32_t q = lo; q < hi; ++q)
+        if (used(q)) ord[w++] = q;
+      chunk_split_[c] = w;
+      for (std::uint32_t q = lo; q < hi; ++q)
+        if (!used(q)) ord[w++] = q;
+    }
+    // Into the spare buffers (their capacity kept between builds), then swapped in.
+    const auto into = [&](auto& v, auto& spare) {
+      spare.resize(np);
+      for (std::size_t q = 0; q < np; ++q)
+        spare[q] = v[ord[q]];
+      v.swap(spare);
+    };
+    into(pi_, build_scratch_.ni), into(pj_, build_scratch_.nj);
+    const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
+    for (std::size_t a = 0; a < hist.size(); ++a)
+      into(*hist[a], *spare[a]);
+  }
+  split_ = true;
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
   // when j is at or beyond the chunk's end (no division).
@@ -474,6 +521,43 @@ void Simulation::build_force_plan() {
   }
 }
 
+std::vector<std::uint32_t> Simulation::key_order() const {
+  const std::size_t np = pi_.size();
+  std::vector<std::uint32_t> ord(np);
+  if (!split_) {  // the list is in (i, j) order
+    for (std::size_t k = 0; k < np; ++k)
+      ord[k] = static_cast<std::uint32_t>(k);
+    return ord;
+  }
+  const auto key = [this](std::uint32_t q) {
+    return (static_cast<std::uint64_t>(pi_[q]) << 32) | pj_[q];
+  };
+  const auto snc = static_cast<std::ptrdiff_t>(chunk_pair_.size()) - 1;
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
+    const auto c = static_cast<std::size_t>(cc);
+    // Merge of the chunk's two parts, each in (i, j) order.
+    std::uint32_t a = chunk_pair_[c], b = chunk_split_[c], w = chunk_pair_[c];
+    const std::uint32_t a_end = chunk_split_[c], b_end = chunk_pair_[c + 1];
+    while (a < a_end && b < b_end)
+      ord[w++] = key(a) < key(b) ? a++ : b++;
+    while (a < a_end)
+      ord[w++] = a++;
+    while (b < b_end)
+      ord[w++] = b++;
+  }
+  return ord;
+}
+
+void Simulation::restore_key_order() {
+  if (!split_) return;
+  const auto ord = key_order();
+  permute(pi_, ord), permute(pj_, ord);
+  for (auto* v : ph_.arrays())
+    permute(*v, ord);
+  split_ = false;
+}
+
 bool Simulation::remove_wall(const std::string& name) {
   for (std::size_t w = 0; w < walls_.size(); ++w) {
     if (walls_[w].name == name) {
@@ -496,6 +580,7 @@ std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) 
     if (keep[i]) new_index[i] = static_cast<std::uint32_t>(m++);
   if (m == n) return 0;
   if (m == 0) throw AnalysisError("every particle has left the domain");
+  restore_key_order();
   auto squeeze = [&](auto& v) {
     if (v.size() != n) return;
     std::size_t k = 0;
@@ -599,6 +684,7 @@ void Simulation::compute_forces() {
     }
     // Blocks of pairs evaluated in SIMD lanes (or by the scalar kernel for a law the lanes
     // lack), then added in pair order.
+    const std::uint32_t ksplit = chunk_split_[static_cast<std::size_t>(c)];
     const std::uint32_t kend = chunk_pair_[static_cast<std::size_t>(c) + 1];
     // The running sum of the current first partner (no pair of its run writes its arrays, as
     // j > i, so the order of the additions is that of the pair list).
@@ -608,12 +694,15 @@ void Simulation::compute_forces() {
       if (run_i == SIZE_MAX) return;
       acc[run_i] = {ai.x, ai.y, ai.z, bi.x, bi.y, bi.z};
     };
-    for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;
-         k0 += batch::kBlock) {
-      const int nb = static_cast<int>(std::min<std::uint32_t>(batch::kBlock, kend - k0));
+    // The chunk's pairs in contact at the last build (dense lanes), then the rest; blocks do not
+    // straddle the two parts.
+    for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;) {
+      const bool dense = k0 < ksplit;
+      const int nb =
+          static_cast<int>(std::min<std::uint32_t>(batch::kBlock, (dense ? ksplit : kend) - k0));
       static thread_local batch::BlockOut o;  // one block's results per thread (L1-sized)
       if (use_batch) {
-        batch::pairs(pr, k0, nb, dt_, pa, lc_, o);
+        batch::pairs(pr, k0, nb, dt_, pa, lc_, o, batch::best_isa(), dense);
       } else {
         scalar_pairs(k0, nb, o);
       }
@@ -644,6 +733,7 @@ void Simulation::compute_forces() {
           cross_f_[slot] = f, cross_t_[slot] = {to_j[0], to_j[1], to_j[2]};
         }
       }
+      k0 += static_cast<std::uint32_t>(nb);
     }
     flush();
   }

@@ -463,6 +463,52 @@ TEST(Checkpoint, ResumedRunIsBitIdenticalToTheUninterruptedRun) {
   std::filesystem::remove(file);
 }
 
+TEST(Checkpoint, ResumeIsBitIdenticalWhileContactsChange) {
+  // Cohesive spheres on a tight lattice with random velocities, chunks of 16: contacts form and
+  // break between the last neighbour build and the checkpoint, so the saved pair order (each
+  // chunk's pairs in contact at the build first) differs from what the checkpoint's histories
+  // alone would give; the resumed run must still sum in the same order.
+  ContactLaw law = seed_law();
+  law.adhesion = AdhesionVdWDMT{};
+  Particles p;
+  const auto r = LogNormalRadius{}.sample(200, 5);
+  const double a = 2.05 * *std::max_element(r.begin(), r.end());
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  for (int i = 0; i < 200; ++i) {
+    p.add({(i % 10) * a, ((i / 10) % 5 + 0.5) * a, (i / 50 + 0.5) * a},
+          r[static_cast<std::size_t>(i)], kRho, {u(rng), u(rng), u(rng)});
+  }
+  Domain dom;
+  dom.period_y_m = 5 * a;
+  SimulationSettings set;
+  set.force_chunk_particles = 16;
+  set.skin_m = 15e-6;  // few builds: many contacts change between a build and the checkpoint
+  const std::vector<PlaneWall> walls = {{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}};
+  Simulation sim(p, law, dom, set);
+  sim.add_wall(walls[0]);
+  const auto file =
+      (std::filesystem::temp_directory_path() / "layerscope-dem-ckpt-contacts.h5").string();
+  std::filesystem::remove(file);
+  // The checkpoint 25 steps after a build (after the first 200 steps).
+  std::size_t since = 0, builds = sim.neighbour_builds();
+  bool saved = false;
+  for (int s = 0; s < 3000 && !saved; ++s) {
+    sim.run(1);
+    since = sim.neighbour_builds() != builds ? 0 : since + 1;
+    builds = sim.neighbour_builds();
+    if (s > 200 && since == 25) sim.save_checkpoint(file, "# test config", false), saved = true;
+  }
+  ASSERT_TRUE(saved);
+  sim.run(500);
+  Simulation b = Simulation::load_checkpoint(file, law, dom, set, walls, std::nullopt);
+  b.run(500);
+  EXPECT_EQ(sim.particles().x, b.particles().x);
+  EXPECT_EQ(sim.particles().z, b.particles().z);
+  EXPECT_EQ(sim.particles().wy, b.particles().wy);
+  std::filesystem::remove(file);
+}
+
 TEST(Vtk, SnapshotIsWellFormedAndDecodes) {
   Particles p;
   p.add({1e-3, 2e-3, 3e-3}, 10e-6, kRho, {0.1, 0, 0});

@@ -2,7 +2,8 @@
 // ContactLaw::compute): every instruction set this processor runs must give bit-identical
 // kinds, gaps, forces, torques and histories for random pairs (in contact with sticking and
 // slipping springs and fresh or rotated histories, attracting across a gap, far; images across
-// the periodic boundary) under several laws.
+// the periodic boundary) under several laws, in the sparse form (contacts packed) and the dense
+// form (the whole law on every lane).
 #include <gtest/gtest.h>
 
 #include <array>
@@ -95,12 +96,15 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
   dom.period_y_m = kLy;
   const Simulation sim(c.p, law, dom);
   std::array<int, 4> count{};
-  for (auto isa : kIsas) {
+  for (int form = 0; form < 2 * 3; ++form) {  // each instruction set, sparse and dense
+    const auto isa = kIsas[form / 2];
+    const bool dense = form % 2 == 1;
     if (!batch::available(isa)) continue;
     SCOPED_TRACE(batch::name(isa));
+    SCOPED_TRACE(dense ? "dense" : "sparse");
     PairHistories hh = c.h;
     batch::BlockOut o{};
-    batch::pairs(c.pairs(hh), 0, batch::kBlock, dt, c.arrays(), lc, o, isa);
+    batch::pairs(c.pairs(hh), 0, batch::kBlock, dt, c.arrays(), lc, o, isa, dense);
     count = {};
     for (int b = 0; b < batch::kBlock; ++b) {
       SCOPED_TRACE(b);

@@ -149,6 +149,8 @@ class Simulation {
  private:
   void build_neighbours();
   void build_force_plan();
+  std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
+  void restore_key_order();
   void resort_by_cell(double reach);
   bool skin_exceeded() const;
   void refresh_touch();
@@ -172,7 +174,7 @@ class Simulation {
   std::vector<std::uint32_t> touch_;
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
-  std::vector<std::uint32_t> pi_, pj_;  // the pair list, sorted by (i, j)
+  std::vector<std::uint32_t> pi_, pj_;  // the pair list (order: chunk_split_)
   PairHistories ph_, ph_spare_;         // the spare receives the next build's histories
   std::vector<double> pair_r_eff_, pair_sqrt_m_eff_;  // per pair: R*, sqrt(m*) (the lanes')
   struct BuildScratch {  // build_neighbours' buffers, kept between builds
@@ -189,7 +191,11 @@ class Simulation {
   // particle p adds the slots [cross_start_[p], cross_start_[p + 1]) in order.
   static constexpr std::uint32_t kNoSlot = UINT32_MAX;
   std::size_t chunk_ = 1;  // particles per chunk (build_force_plan)
-  std::vector<std::uint32_t> chunk_pair_, pair_slot_, cross_start_;
+  // Within chunk c, the pairs in contact at the last build (reference positions) come first,
+  // [chunk_pair_[c], chunk_split_[c]), then the others, each part in (i, j) order: the lanes
+  // take the first part in their dense form and the rest in their sparse form.
+  std::vector<std::uint32_t> chunk_pair_, chunk_split_, pair_slot_, cross_start_;
+  bool split_ = false;  // the list is in the split order of chunk_split_ (else in (i, j) order)
   std::vector<Vec3> cross_f_, cross_t_;
   struct Acc {
     double fx, fy, fz, tx, ty, tz;
