@@ -109,6 +109,7 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     put_d(g.id, "x_ref", x0_);
     put_d(g.id, "y_ref", y0_);
     put_d(g.id, "z_ref", z0_);
+    if (half_skin_.size() == p_.size()) put_d(g.id, "half_skin", half_skin_);
     Id pg{H5Gcreate2(f.id, "pairs", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     std::vector<std::uint32_t> ij;
     std::vector<ContactHistory> hist;
@@ -173,6 +174,11 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   get(g.id, "x_ref", H5T_NATIVE_DOUBLE, sim.x0_, n, 1, path);
   get(g.id, "y_ref", H5T_NATIVE_DOUBLE, sim.y0_, n, 1, path);
   get(g.id, "z_ref", H5T_NATIVE_DOUBLE, sim.z0_, n, 1, path);
+  if (H5Lexists(g.id, "half_skin", H5P_DEFAULT) > 0) {
+    get(g.id, "half_skin", H5T_NATIVE_DOUBLE, sim.half_skin_, n, 1, path);
+  } else if (sim.x0_.size() == n) {  // written before adaptive skins: a uniform skin
+    sim.half_skin_.assign(n, 0.5 * settings.skin_m);
+  }
   Id pg{H5Gopen2(f.id, "pairs", H5P_DEFAULT), H5Gclose};
   const std::size_t np = length(pg.id, "ij");
   std::vector<std::uint32_t> ij;

@@ -136,35 +136,37 @@ Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
 }
 
 bool Simulation::skin_exceeded() const {
-  // A pair missing from the list had d ≥ R_i + R_j + range + skin at the build; it can interact
-  // only after the two partners' displacements sum to more than the skin, so the list stays valid
-  // while the two largest displacements do (at least one particle has moved > skin/2 by then).
-  if (x0_.size() != p_.size()) return true;
+  // A pair missing from the list had d ≥ R_i + R_j + range + s_i + s_j at the build; it can
+  // interact only after the partners' displacements δ_i + δ_j exceed s_i + s_j, so the list stays
+  // valid while the two largest excesses δ − s sum to at most zero (some particle has moved more
+  // than its s ≥ skin/2 by then).
+  if (x0_.size() != p_.size() || half_skin_.size() != p_.size()) return true;
   const auto n = static_cast<std::ptrdiff_t>(p_.size());
   const double ly = dom_.period_y_m;
   const int nt = omp_get_max_threads();
-  std::vector<double> top(2 * static_cast<std::size_t>(nt), 0.0);  // two largest d² per thread
+  // Two largest excesses per thread.
+  std::vector<double> top(2 * static_cast<std::size_t>(nt), -1e300);
 #pragma omp parallel num_threads(nt)
   {
-    double m1 = 0, m2 = 0;
+    double m1 = -1e300, m2 = -1e300;
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t k = 0; k < n; ++k) {
       const auto i = static_cast<std::size_t>(k);
       double dy = p_.y[i] - y0_[i];
       if (ly > 0 && std::abs(dy) > 0.5 * ly) dy -= ly * std::nearbyint(dy / ly);
       const double dx = p_.x[i] - x0_[i], dz = p_.z[i] - z0_[i];
-      const double d2 = dx * dx + dy * dy + dz * dz;
-      if (d2 > m1) {
-        m2 = m1, m1 = d2;
-      } else if (d2 > m2) {
-        m2 = d2;
+      const double e = std::sqrt(dx * dx + dy * dy + dz * dz) - half_skin_[i];
+      if (e > m1) {
+        m2 = m1, m1 = e;
+      } else if (e > m2) {
+        m2 = e;
       }
     }
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
     top[2 * t] = m1, top[2 * t + 1] = m2;
   }
   std::partial_sort(top.begin(), top.begin() + 2, top.end(), std::greater<>());
-  return std::sqrt(top[0]) + std::sqrt(top[1]) > set_.skin_m;
+  return top[0] + top[1] > 0.0;
 }
 
 namespace {
@@ -237,6 +239,7 @@ void Simulation::resort_by_cell(double reach) {
   permute(roller_history_, perm), permute(roller_f_, perm), permute(roller_t_, perm);
   permute(blade_history_, perm);
   permute(touch_, perm);
+  permute(half_skin_, perm);
   // Pairs keep their histories under the new indices (i < j; a swapped pair's tangential spring
   // changes sign with the relative velocity, the rolling spring does not).
   const std::size_t np = pi_.size();
@@ -268,7 +271,22 @@ void Simulation::build_neighbours() {
     resort_by_cell(reach);
   }
   const std::size_t n = p_.size();
-  const CellGrid grid = make_grid(p_, reach, dom_.period_y_m);
+  // Each particle's half-skin from its speed (SimulationSettings::skin_lookahead_steps); the
+  // cells cover the largest pair cut-off.
+  const double h0 = 0.5 * set_.skin_m, h_max = h0 * std::max(1.0, set_.skin_max_factor);
+  const double ahead = 1.5 * set_.skin_lookahead_steps * dt_;
+  half_skin_.resize(n);
+  double s_max = h0;
+  const auto sn = static_cast<std::ptrdiff_t>(n);
+#pragma omp parallel for schedule(static) reduction(max : s_max)
+  for (std::ptrdiff_t ii = 0; ii < sn; ++ii) {
+    const auto i = static_cast<std::size_t>(ii);
+    const double v =
+        std::sqrt(p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i] + p_.vz[i] * p_.vz[i]) * ahead;
+    half_skin_[i] = std::clamp(v, h0, h_max);
+    s_max = std::max(s_max, half_skin_[i]);
+  }
+  const CellGrid grid = make_grid(p_, 2.0 * r_max_ + lc_.range + 2.0 * s_max, dom_.period_y_m);
   const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
   const double ly = dom_.period_y_m;
   // Counting sort of the particles into cells, and a packed copy (x, y wrapped into the period
@@ -300,7 +318,7 @@ void Simulation::build_neighbours() {
   for (std::size_t k = 0; k < n; ++k) {
     const std::uint32_t i = order[k];
     const double y = wrap_cells ? p_.y[i] - ly * std::floor(p_.y[i] / ly) : p_.y[i];
-    pk[k] = {p_.x[i], y, p_.z[i], p_.radius[i]};
+    pk[k] = {p_.x[i], y, p_.z[i], p_.radius[i] + half_skin_[i]};  // r + s: the pair's cut-off
   }
   // Half stencil: each cell against itself (b after a) and the 13 neighbour cells whose offset
   // (dx, dz, dy) is lexicographically positive; with ny ≥ 3 the ±1 neighbours in y are distinct
@@ -313,7 +331,7 @@ void Simulation::build_neighbours() {
     for (long dz = -1; dz <= 1; ++dz)
       for (long dy = (wrap_cells ? -1 : 0); dy <= (wrap_cells ? 1 : 0); ++dy)
         if (dx > 0 || dz > 0 || (dz == 0 && dy > 0)) fwd.push_back({dx, dz, dy});
-  const double range = lc_.range + set_.skin_m;
+  const double range = lc_.range;                // the skins are in the packed radii
   const bool min_image = ly > 0 && !wrap_cells;  // one cell across the period
   const int nthreads = omp_get_max_threads();
   auto& found = sc.found;
@@ -593,7 +611,7 @@ std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) 
     squeeze(h);
   squeeze(roller_history_), squeeze(roller_f_), squeeze(roller_t_), squeeze(blade_history_);
   squeeze(touch_);
-  squeeze(x0_), squeeze(y0_), squeeze(z0_);
+  squeeze(x0_), squeeze(y0_), squeeze(z0_), squeeze(half_skin_);
   // The index map is monotonic, so the (i, j) order of the pair list is preserved.
   std::size_t k = 0;
   const auto arrays = ph_.arrays();

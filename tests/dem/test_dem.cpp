@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <set>
 
 #include "layerscope/dem/contact/law.hpp"
 #include "layerscope/dem/simulation.hpp"
@@ -696,6 +697,60 @@ namespace {
 // summation order cannot change) the trajectories by id must not change at all. A pair whose
 // index order flips keeps its tangential spring with the sign of the new relative velocity: a
 // sign error would show as a different trajectory.
+TEST(Neighbours, AdaptiveSkinsKeepEveryInteractingPairListed) {
+  // A granular gas in a box (no gravity, e = 0.9, cohesive range 2.5 µm): 300 spheres at
+  // 0.15 m/s and ten at 0.4 m/s, so pairs keep arriving from beyond their skins. Adaptive skins
+  // give the fast ones wide skins and the rest narrow ones. After every step each pair within
+  // the interaction range (brute force over all pairs) must be in the list; the list must be
+  // rebuilt less often than with a uniform skin.
+  auto run = [](double max_factor, bool check) {
+    ContactLaw law = seed_law();
+    law.normal.restitution = 0.9;
+    law.adhesion = AdhesionVdWDMT{};
+    Particles p;
+    std::mt19937 rng(23);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    const double a = 4.0 * kR, box = 10 * a;
+    for (int i = 0; i < 300; ++i) {
+      const double v = i % 30 == 7 ? 0.4 : 0.15;
+      p.add({(i % 10 + 0.5) * a, ((i / 10) % 3 + 0.5) * a, (i / 30 + 0.5) * a}, kR, kRho,
+            {v * u(rng), v * u(rng), v * u(rng)});
+    }
+    Domain dom{3 * a, {0, 0, 0}};
+    SimulationSettings set;
+    set.skin_max_factor = max_factor;
+    Simulation sim(p, law, dom, set);
+    sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "floor"});
+    sim.add_wall({{0, 0, box}, {0, 0, -1}, {}, "lid"});
+    sim.add_wall({{0, 0, 0}, {1, 0, 0}, {}, "x_lo"});
+    sim.add_wall({{box, 0, 0}, {-1, 0, 0}, {}, "x_hi"});
+    std::size_t missing = 0, interacting = 0;
+    for (int s = 0; s < 1500; ++s) {
+      sim.run(1);
+      if (!check) continue;
+      std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
+      for (const auto& pc : sim.pairs())
+        listed.insert({pc.i, pc.j});
+      const auto& q = sim.particles();
+      for (std::uint32_t i = 0; i < q.size(); ++i) {
+        for (std::uint32_t j = i + 1; j < q.size(); ++j) {
+          if (norm(sim.separation(i, j)) - q.radius[i] - q.radius[j] >= law.interaction_range_m())
+            continue;
+          ++interacting;
+          missing += !listed.count({i, j});
+        }
+      }
+    }
+    if (check) {
+      EXPECT_EQ(missing, 0u);
+      EXPECT_GT(interacting, 10000u);  // about 55 000 pair-steps
+    }
+    return sim.neighbour_builds();
+  };
+  const std::size_t adaptive = run(4, true), uniform = run(1, false);
+  EXPECT_LT(2 * adaptive, uniform);  // about 166 against 539: the fast spheres set it no more
+}
+
 TEST(Resort, RenumberingKeepsTrajectoriesAndSprings) {
   auto run = [](int resort_every) {
     Particles p;
@@ -708,7 +763,8 @@ TEST(Resort, RenumberingKeepsTrajectoriesAndSprings) {
     p.add({0.0, 0.5e-3, kR}, kR, kRho);
     Domain dom;
     SimulationSettings set;
-    set.skin_m = 2e-8;  // rebuild (and re-sort) often
+    set.skin_m = 2e-8;        // rebuild (and re-sort) often
+    set.skin_max_factor = 1;  // a uniform skin
     set.resort_every_builds = resort_every;
     set.resort_min_particles = 1;
     ContactLaw law = seed_law();

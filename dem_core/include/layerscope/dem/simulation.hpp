@@ -38,6 +38,14 @@ struct Domain {
 struct SimulationSettings {
   double dt_s = 0;       ///< 0: the critical time step of the law (A.10)
   double skin_m = 2e-6;  ///< Verlet skin; rebuild when a particle moved > skin/2
+  /// Adaptive skin: at each neighbour build particle i gets its own half-skin
+  /// s_i = clamp(1.5 |v_i| · skin_lookahead_steps · dt, skin/2, skin_max_factor · skin/2) and
+  /// pairs are listed within R_i + R_j + range + s_i + s_j; the list is rebuilt when two
+  /// particles' displacements beyond their own s_i sum to more than zero (still exact). A few
+  /// flung particles then no longer set the rebuild rate of the whole bed. skin_max_factor = 1:
+  /// a uniform skin.
+  double skin_lookahead_steps = 40;
+  double skin_max_factor = 4;
   /// Re-sort the particles by cell every this many neighbour builds (memory locality); 0: never.
   /// Only for at least `resort_min_particles` particles (indices change when sorting).
   int resort_every_builds = 25;
@@ -202,6 +210,7 @@ class Simulation {
   };
   std::vector<Acc> acc_;              // per particle: pair sums (compute_forces)
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
+  std::vector<double> half_skin_;     // per particle: its half-skin s_i at the last build
   double dt_ = 0, time_ = 0, r_max_ = 0;
   double r_min_ = 0;         ///< smallest radius at the last neighbour build (guard pre-test)
   double inv_period_y_ = 0;  ///< 1 / domain period in y (0: not periodic)
