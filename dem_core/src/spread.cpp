@@ -257,6 +257,8 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   SimulationSettings set;
   set.dt_s = c.time_step_s();
   set.skin_m = c.skin_m;
+  set.skin_max_factor = c.skin_max_factor;
+  set.skin_lookahead_steps = c.skin_lookahead_steps;
   set.overlap_limit_fraction = c.overlap_limit_fraction;
 
   SpreadResult res;

@@ -104,6 +104,8 @@ void SpreadConfig::resolve() {
   need(dt_s >= 0, "run.dt_us", dt_s / kUm, "≥ 0 (0: from the critical step)");
   need(dt_fraction > 0 && dt_fraction <= 1, "run.dt_fraction", dt_fraction, "in (0, 1]");
   need(skin_m > 0, "run.skin_um", skin_m / kUm, "> 0");
+  need(skin_max_factor >= 1, "run.skin_max_factor", skin_max_factor, "≥ 1 (1: a uniform skin)");
+  need(skin_lookahead_steps >= 0, "run.skin_lookahead_steps", skin_lookahead_steps, "≥ 0");
   need(overlap_limit_fraction > 0 && overlap_limit_fraction <= 2, "run.overlap_limit_fraction",
        overlap_limit_fraction, "in (0, 2]");
   need(rest_rms_speed_m_s > 0, "run.rest_rms_speed_mm_s", rest_rms_speed_m_s * 1e3, "> 0");
@@ -230,6 +232,8 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
   c.dt_s = r.get_or("run.dt_us", c.dt_s / kUm) * kUm;
   c.dt_fraction = r.get_or("run.dt_fraction", c.dt_fraction);
   c.skin_m = r.get_or("run.skin_um", c.skin_m / kUm) * kUm;
+  c.skin_max_factor = r.get_or("run.skin_max_factor", c.skin_max_factor);
+  c.skin_lookahead_steps = r.get_or("run.skin_lookahead_steps", c.skin_lookahead_steps);
   c.overlap_limit_fraction = r.get_or("run.overlap_limit_fraction", c.overlap_limit_fraction);
   c.rest_rms_speed_m_s = r.get_or("run.rest_rms_speed_mm_s", c.rest_rms_speed_m_s * 1e3) * 1e-3;
   c.rest_max_time_s = r.get_or("run.rest_max_time_ms", c.rest_max_time_s * 1e3) * 1e-3;
@@ -305,8 +309,11 @@ std::string heap_part(const SpreadConfig& c) {
 }  // namespace
 
 std::string SpreadConfig::heap_toml() const {
-  return tidy_numbers(heap_part(*this) + fmt::format("\n[run]\ndt_us = {}\nskin_um = {}\n",
-                                                     time_step_s() / kUm, skin_m / kUm));
+  return tidy_numbers(heap_part(*this) +
+                      fmt::format("\n[run]\ndt_us = {}\nskin_um = {}\nskin_max_factor = {}\n"
+                                  "skin_lookahead_steps = {}\n",
+                                  time_step_s() / kUm, skin_m / kUm, skin_max_factor,
+                                  skin_lookahead_steps));
 }
 
 std::string SpreadConfig::to_toml() const {
@@ -322,16 +329,18 @@ std::string SpreadConfig::to_toml() const {
       "\n[spreader]\nkind = \"{}\"\ntraverse_mm_s = {}\ndiameter_mm = {}\nfacets = {}\nrpm = {}\n"
       "rotation = \"{}\"\nblade_thickness_um = {}\nblade_edge_radius_um = {}\n"
       "blade_height_mm = {}\n\n"
-      "[run]\ndt_us = {}\ndt_fraction = {}\nskin_um = {}\noverlap_limit_fraction = {}\n"
+      "[run]\ndt_us = {}\ndt_fraction = {}\nskin_um = {}\nskin_max_factor = {}\n"
+      "skin_lookahead_steps = {}\noverlap_limit_fraction = {}\n"
       "rest_rms_speed_mm_s = {}\n"
       "rest_max_time_ms = {}\n\n"
       "[output]\npixel_um = {}\nsubsample = {}\nwindow_mm = {}\nforce_sample_us = {}\n"
       "snapshot_interval_ms = {}\ncheckpoint_minutes = {}\nlayer_name = \"{}\"\n",
       spreader, traverse_m_s * 1e3, roller_diameter_m / kMm, facets, rpm,
       counter_rotation ? "counter" : "forward", blade_thickness_m / kUm, blade_edge_radius_m / kUm,
-      blade_height_m / kMm, time_step_s() / kUm, dt_fraction, skin_m / kUm, overlap_limit_fraction,
-      rest_rms_speed_m_s * 1e3, rest_max_time_s * 1e3, pixel_m / kUm, subsample, window_m / kMm,
-      force_sample_s / kUm, snapshot_interval_s * 1e3, checkpoint_minutes, layer_name);
+      blade_height_m / kMm, time_step_s() / kUm, dt_fraction, skin_m / kUm, skin_max_factor,
+      skin_lookahead_steps, overlap_limit_fraction, rest_rms_speed_m_s * 1e3, rest_max_time_s * 1e3,
+      pixel_m / kUm, subsample, window_m / kMm, force_sample_s / kUm, snapshot_interval_s * 1e3,
+      checkpoint_minutes, layer_name);
   return tidy_numbers(s);
 }
 
