@@ -156,11 +156,7 @@ bool Simulation::skin_exceeded() const {
       if (ly > 0 && std::abs(dy) > 0.5 * ly) dy -= ly * std::nearbyint(dy / ly);
       const double dx = p_.x[i] - x0_[i], dz = p_.z[i] - z0_[i];
       const double e = std::sqrt(dx * dx + dy * dy + dz * dz) - half_skin_[i];
-      if (e > m1) {
-        m2 = m1, m1 = e;
-      } else if (e > m2) {
-        m2 = e;
-      }
+      m2 = std::max(m2, std::min(m1, e)), m1 = std::max(m1, e);  // branch-free top two
     }
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
     top[2 * t] = m1, top[2 * t + 1] = m2;
@@ -339,22 +335,28 @@ void Simulation::build_neighbours() {
 #pragma omp parallel num_threads(nthreads)
   {
     auto& out = found[static_cast<std::size_t>(omp_get_thread_num())];
-    out.clear();
+    // Candidates appended without a branch (in range or not is a coin toss for the predictor):
+    // every candidate is written at the end and the count advances only for a hit, so the
+    // buffer is grown ahead of each cell pair.
+    std::size_t cnt = 0;
+    const auto reserve = [&](std::size_t more) {
+      if (cnt + more > out.size()) out.resize(std::max(cnt + more, 2 * out.size()));
+    };
     const auto test = [&](std::uint32_t a, std::uint32_t b, double shift) {
       const BuildScratch::Packed& A = pk[a];
       const BuildScratch::Packed& B = pk[b];
       double dy = B.y + shift - A.y;
       if (min_image) dy -= ly * std::nearbyint(dy / ly);
       const double dx = B.x - A.x, dz = B.z - A.z, cut = A.r + B.r + range;
-      if (dx * dx + dy * dy + dz * dz < cut * cut) {
-        const std::uint32_t i = order[a], j = order[b];
-        out.emplace_back(std::min(i, j), std::max(i, j));
-      }
+      const std::uint32_t i = order[a], j = order[b];
+      out[cnt] = {std::min(i, j), std::max(i, j)};
+      cnt += dx * dx + dy * dy + dz * dz < cut * cut;
     };
 #pragma omp for schedule(dynamic, 64)
     for (std::size_t c = 0; c < ncell; ++c) {
       const std::uint32_t a0 = head[c], a1 = head[c + 1];
       if (a0 == a1) continue;
+      reserve(std::size_t{a1 - a0} * (a1 - a0));
       for (std::uint32_t a = a0; a < a1; ++a)
         for (std::uint32_t b = a + 1; b < a1; ++b)
           test(a, b, 0.0);
@@ -368,11 +370,13 @@ void Simulation::build_neighbours() {
         if (jy < 0) jy += ny, shift = -ly;
         if (jy >= ny) jy -= ny, shift = ly;
         const auto cc = static_cast<std::size_t>((jx * nz + jz) * ny + jy);
+        reserve(std::size_t{a1 - a0} * (head[cc + 1] - head[cc]));
         for (std::uint32_t a = a0; a < a1; ++a)
           for (std::uint32_t b = head[cc]; b < head[cc + 1]; ++b)
             test(a, b, shift);
       }
     }
+    out.resize(cnt);
   }
   // The pair list sorted by (i, j): counted per i, scattered, each i's partners sorted. The set
   // of pairs does not depend on the threads, so neither does the list.
