@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <functional>
@@ -769,27 +770,45 @@ void Simulation::compute_forces() {
   const double roller_reach = roller_ ? roller_->radius_m + r_max_ + lc_.range : 0.0;
   const double roller_reach2 = roller_reach * roller_reach;
   std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position or force
+  // The walls' planes and the arrays in locals: the force stores could otherwise alias them, and
+  // every wall test would reload them.
+  const std::size_t nw = walls_.size();
+  std::array<double, 6 * kMaxWalls> plane{};  // point, normal per wall
+  for (std::size_t w = 0; w < nw; ++w) {
+    const auto& wl = walls_[w];
+    plane[6 * w] = wl.point.x, plane[6 * w + 1] = wl.point.y, plane[6 * w + 2] = wl.point.z;
+    plane[6 * w + 3] = wl.normal.x, plane[6 * w + 4] = wl.normal.y;
+    plane[6 * w + 5] = wl.normal.z;
+  }
+  const double range = lc_.range;
+  const double* __restrict px = p_.x.data(), * __restrict py = p_.y.data();
+  const double* __restrict pz = p_.z.data(), * __restrict prad = p_.radius.data();
+  double* __restrict pfx = p_.fx.data(), * __restrict pfy = p_.fy.data();
+  double* __restrict pfz = p_.fz.data(), * __restrict ptx = p_.tx.data();
+  double* __restrict pty = p_.ty.data(), * __restrict ptz = p_.tz.data();
+  std::uint32_t* __restrict touches = touch_.data();
 #pragma omp parallel for schedule(static) reduction(min : nonfinite)
   for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
     const auto i = static_cast<std::size_t>(ii);
     Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
+    const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
     for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
       f -= cross_f_[e];
       t += cross_t_[e];
     }
     // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. A history
     // (and the roller's share) is reset only when its touch bit says it may be in use.
-    std::uint32_t touch = touch_[i];
-    for (std::size_t w = 0; w < walls_.size(); ++w) {
-      const auto& wall = walls_[w];
-      const double dist = dot(p_.position(i) - wall.point, wall.normal);
-      const double gap = dist - p_.radius[i];
+    std::uint32_t touch = touches[i];
+    for (std::size_t w = 0; w < nw; ++w) {
+      const double* pl = &plane[6 * w];  // dot(x − point, normal) − R, as the kernel's geometry
+      const double gap = ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri;
       const std::uint32_t bit = 1u << w;
-      auto& h = wall_history_[w][i];
-      if (gap >= lc_.range) {
-        if (touch & bit) h = {}, touch &= ~bit;
+      if (gap >= range) {
+        if (touch & bit) wall_history_[w][i] = {}, touch &= ~bit;
         continue;
       }
+      const auto& wall = walls_[w];
+      auto& h = wall_history_[w][i];
       touch |= bit;
       ContactGeometry g{-wall.normal, gap, p_.radius[i], 0.0, p_.mass[i], true};
       ContactKinematics kin{p_.velocity(i), p_.omega(i), wall.velocity, {}};
@@ -799,7 +818,7 @@ void Simulation::compute_forces() {
     if (roller_) {
       Vec3 fr, tr;
       // Most particles are far from the roller: one distance test before the facet search.
-      const double rdx = p_.x[i] - roller_c.x, rdz = p_.z[i] - roller_c.z;
+      const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
       const auto contacts =
           rdx * rdx + rdz * rdz > roller_reach2
               ? std::vector<RollerContact>{}
@@ -837,11 +856,10 @@ void Simulation::compute_forces() {
         f += c.force_i, t += c.torque_i;
       }
     }
-    touch_[i] = touch;
-    p_.fx[i] = f.x, p_.fy[i] = f.y, p_.fz[i] = f.z;
-    p_.tx[i] = t.x, p_.ty[i] = t.y, p_.tz[i] = t.z;
-    if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i] + f.x + f.y + f.z))
-      nonfinite = std::min(nonfinite, ii);
+    touches[i] = touch;
+    pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
+    ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
+    if (!std::isfinite(xi + yi + zi + f.x + f.y + f.z)) nonfinite = std::min(nonfinite, ii);
   }
   first_nonfinite_ = static_cast<std::size_t>(nonfinite);
   if (roller_) {
