@@ -5,6 +5,9 @@
 // changes (short, so A/B runs can alternate quickly).
 //
 //   build/bench/bench_pair_kernel [repetitions=40]   (BENCH_DIR as for bench_dem_seed)
+//   DENSE=1: every pair in the dense form; SPLIT=1: the pairs in contact in the dense form, the
+//   rest in the sparse form (as the engine); default: every pair in the sparse form.
+//   COLD=1: a simulation step between passes (caches as a step leaves them).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -80,17 +83,17 @@ int main(int argc, char** argv) {
     if (cold) sim.run(1);  // caches as a step leaves them (the list's data is not updated)
     const auto t0 = std::chrono::steady_clock::now();
     std::size_t nc = 0;
-    for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
-      const int n = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
+    // Blocks of kBlock pairs; with SPLIT no block straddles the two parts.
+    for (std::size_t k0 = 0; k0 < list.size();) {
       const bool d = split ? k0 < n_dense : dense;
-      const int nb =
-          split && k0 < n_dense ? static_cast<int>(std::min<std::size_t>(n, n_dense - k0)) : n;
+      const std::size_t end = split && k0 < n_dense ? n_dense : list.size();
+      const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, end - k0));
       batch::pairs(pr, static_cast<std::uint32_t>(k0), nb, set.dt_s, pa, lc, o, batch::best_isa(),
                    d);
-      if (nb < n) k0 -= static_cast<std::size_t>(n - nb);
-      for (int b = 0; b < n; ++b)
+      for (int b = 0; b < nb; ++b)
         nc += o.kind[b] == 2.0;
       sink += o.fx[0];
+      k0 += static_cast<std::size_t>(nb);
     }
     best = std::min(best,
                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
