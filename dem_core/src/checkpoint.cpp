@@ -120,6 +120,7 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     if (split_) {
       put(pg.id, "chunk_split", H5T_NATIVE_UINT32, H5T_STD_U32LE, chunk_split_.data(),
           chunk_split_.size());
+      attr_d(pg.id, "chunk_particles", static_cast<double>(split_chunk_));
     }
     put(pg.id, "ij", H5T_NATIVE_UINT32, H5T_STD_U32LE, ij.data(), pi_.size(), 2);
     put_d(pg.id, "history", pack(hist), 8);
@@ -194,6 +195,8 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     const std::size_t nc = length(pg.id, "chunk_split");
     get(pg.id, "chunk_split", H5T_NATIVE_UINT32, sim.chunk_split_, nc, 1, path);
     sim.split_ = true;
+    sim.split_chunk_ =
+        static_cast<std::size_t>(h5::read_double_attr(pg.id, "chunk_particles").value_or(0));
   }
   sim.build_force_plan();
   Id wg{H5Gopen2(f.id, "walls", H5P_DEFAULT), H5Gclose};

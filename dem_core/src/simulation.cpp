@@ -466,6 +466,19 @@ void Simulation::build_force_plan() {
                                           : std::clamp<std::size_t>((n + 23) / 24, 256, 4096);
   const std::size_t chunk = chunk_;
   const std::size_t nchunks = (n + chunk - 1) / chunk;
+  // A checkpoint's split saved with another chunk size: the list back in (i, j) order first.
+  if (split_ && (split_chunk_ != chunk || chunk_split_.size() != nchunks)) {
+    std::vector<std::uint32_t> ord(np);
+    for (std::size_t q = 0; q < np; ++q)
+      ord[q] = static_cast<std::uint32_t>(q);
+    std::sort(ord.begin(), ord.end(), [this](std::uint32_t a, std::uint32_t b) {
+      return pi_[a] != pi_[b] ? pi_[a] < pi_[b] : pj_[a] < pj_[b];
+    });
+    permute(pi_, ord), permute(pj_, ord);
+    for (auto* v : ph_.arrays())
+      permute(*v, ord);
+    split_ = false;
+  }
   chunk_pair_.assign(nchunks + 1, 0);
   std::size_t k = 0;
   for (std::size_t c = 0; c <= nchunks; ++c) {
@@ -475,11 +488,8 @@ void Simulation::build_force_plan() {
   }
   // Split each chunk's pairs (in (i, j) order here): those whose history is in use (in contact
   // at the last force evaluation: a fresh history means not in contact) first, then the rest,
-  // each part keeping its order. A function of the list alone, so a resumed run splits alike.
-  if (split_ && chunk_split_.size() != nchunks) {
-    throw AnalysisError(fmt::format("pair list: {} split points for {} force chunks",
-                                    chunk_split_.size(), nchunks));
-  }
+  // each part keeping its order. The histories change between builds, so checkpoints keep the
+  // split (split_ on load).
   if (!split_) chunk_split_.assign(chunk_pair_.begin(), chunk_pair_.end() - 1);
   if (!split_ && np > 0) {
     std::vector<std::uint32_t> ord(np);
@@ -512,7 +522,7 @@ void Simulation::build_force_plan() {
     for (std::size_t a = 0; a < hist.size(); ++a)
       into(*hist[a], *spare[a]);
   }
-  split_ = true;
+  split_ = true, split_chunk_ = chunk;
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
   // when j is at or beyond the chunk's end (no division).

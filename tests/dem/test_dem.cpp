@@ -501,12 +501,27 @@ TEST(Checkpoint, ResumeIsBitIdenticalWhileContactsChange) {
     if (s > 200 && since == 25) sim.save_checkpoint(file, "# test config", false), saved = true;
   }
   ASSERT_TRUE(saved);
+  const auto saved_pairs = sim.pairs();
   sim.run(500);
   Simulation b = Simulation::load_checkpoint(file, law, dom, set, walls, std::nullopt);
   b.run(500);
   EXPECT_EQ(sim.particles().x, b.particles().x);
   EXPECT_EQ(sim.particles().z, b.particles().z);
   EXPECT_EQ(sim.particles().wy, b.particles().wy);
+  // Loaded with another chunk size, the saved split does not apply: the same pairs and
+  // histories, split anew.
+  SimulationSettings other = set;
+  other.force_chunk_particles = 24;
+  Simulation c = Simulation::load_checkpoint(file, law, dom, other, walls, std::nullopt);
+  const auto loaded = c.pairs();
+  ASSERT_EQ(loaded.size(), saved_pairs.size());
+  for (std::size_t k = 0; k < loaded.size(); ++k) {
+    ASSERT_EQ(loaded[k].i, saved_pairs[k].i);
+    ASSERT_EQ(loaded[k].j, saved_pairs[k].j);
+    ASSERT_EQ(loaded[k].history.tangential_spring.x, saved_pairs[k].history.tangential_spring.x);
+    ASSERT_EQ(loaded[k].history.rolling_stick, saved_pairs[k].history.rolling_stick);
+  }
+  c.run(100);
   std::filesystem::remove(file);
 }
 

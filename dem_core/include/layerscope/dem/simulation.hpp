@@ -204,6 +204,7 @@ class Simulation {
   // take the first part in their dense form and the rest in their sparse form.
   std::vector<std::uint32_t> chunk_pair_, chunk_split_, pair_slot_, cross_start_;
   bool split_ = false;  // the list is in the split order of chunk_split_ (else in (i, j) order)
+  std::size_t split_chunk_ = 0;  // the chunk size the split refers to
   std::vector<Vec3> cross_f_, cross_t_;
   struct Acc {
     double fx, fy, fz, tx, ty, tz;
