@@ -3,8 +3,10 @@
 /// pass of SIMD lanes takes every pair: it reads the partners' data (structure of arrays), finds
 /// the minimum-image separation and the gap, sorts the pair into far, attracting across a gap
 /// (0 ≤ gap < range: adhesion only) or in contact (gap < 0), evaluates the attraction and resets
-/// the history of every pair not in contact. The contacts are then packed into lanes of their
-/// own, which evaluate the whole contact law with the pair histories. The simulation adds the
+/// the history of every pair not in contact. In the sparse form the contacts are then packed
+/// into lanes of their own, which evaluate the whole contact law with the pair histories; in the
+/// dense form (for blocks of pairs that were in contact at the last neighbour build) every lane
+/// evaluates the law and keeps the contact's or the attraction's results. The simulation adds the
 /// outputs in pair order.
 ///
 /// Every lane performs exactly the operations of Simulation::separation, n = d·(1/|d|) and
