@@ -116,7 +116,6 @@ bool is_fresh(const ContactHistory& h) {
 
 void Simulation::refresh_touch() {
   touch_.assign(p_.size(), 0);
-  inv_period_y_ = dom_.period_y_m > 0 ? 1.0 / dom_.period_y_m : 0.0;
   for (std::size_t i = 0; i < p_.size(); ++i) {
     std::uint32_t t = 0;
     for (std::size_t w = 0; w < walls_.size(); ++w)
@@ -249,6 +248,11 @@ void Simulation::resort_by_cell(double reach) {
     }
     pi_[k] = i, pj_[k] = j;
   }
+  sort_pairs_by_key();
+}
+
+void Simulation::sort_pairs_by_key() {
+  const std::size_t np = pi_.size();
   std::vector<std::uint32_t> ord(np);  // the pairs in (i, j) order
   for (std::size_t k = 0; k < np; ++k)
     ord[k] = static_cast<std::uint32_t>(k);
@@ -467,18 +471,7 @@ void Simulation::build_force_plan() {
   const std::size_t chunk = chunk_;
   const std::size_t nchunks = (n + chunk - 1) / chunk;
   // A checkpoint's split saved with another chunk size: the list back in (i, j) order first.
-  if (split_ && (split_chunk_ != chunk || chunk_split_.size() != nchunks)) {
-    std::vector<std::uint32_t> ord(np);
-    for (std::size_t q = 0; q < np; ++q)
-      ord[q] = static_cast<std::uint32_t>(q);
-    std::sort(ord.begin(), ord.end(), [this](std::uint32_t a, std::uint32_t b) {
-      return pi_[a] != pi_[b] ? pi_[a] < pi_[b] : pj_[a] < pj_[b];
-    });
-    permute(pi_, ord), permute(pj_, ord);
-    for (auto* v : ph_.arrays())
-      permute(*v, ord);
-    split_ = false;
-  }
+  if (split_ && (split_chunk_ != chunk || chunk_split_.size() != nchunks)) sort_pairs_by_key();
   chunk_pair_.assign(nchunks + 1, 0);
   std::size_t k = 0;
   for (std::size_t c = 0; c <= nchunks; ++c) {

@@ -159,6 +159,7 @@ class Simulation {
   void build_force_plan();
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
   void restore_key_order();
+  void sort_pairs_by_key();  // the pair list sorted by (i, j) whatever its order (not split)
   void resort_by_cell(double reach);
   bool skin_exceeded() const;
   void refresh_touch();
