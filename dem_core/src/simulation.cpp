@@ -519,7 +519,7 @@ void Simulation::build_force_plan() {
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
   // when j is at or beyond the chunk's end (no division).
-  pair_slot_.assign(np, kNoSlot);
+  pair_target_.assign(pj_.begin(), pj_.end());
   cross_start_.assign(n + 1, 0);
   const auto crossing = [&](auto&& f) {
     for (std::size_t c = 0; c < nchunks; ++c) {
@@ -533,9 +533,9 @@ void Simulation::build_force_plan() {
     cross_start_[i + 1] += cross_start_[i];
   const std::uint32_t slots = cross_start_[n];
   std::vector<std::uint32_t> fill(cross_start_.begin(), cross_start_.end() - 1);
-  crossing([&](std::size_t q) { pair_slot_[q] = fill[pj_[q]]++; });
-  cross_f_.assign(slots, {});
-  cross_t_.assign(slots, {});
+  crossing(
+      [&](std::size_t q) { pair_target_[q] = static_cast<std::uint32_t>(n) + fill[pj_[q]]++; });
+  acc_.assign(n + slots, {});
   // The pairs' constants for the lanes (the scalar kernel computes the same from the arrays).
   pair_r_eff_.resize(np), pair_sqrt_m_eff_.resize(np);
   const auto snp = static_cast<std::ptrdiff_t>(np);
@@ -655,9 +655,11 @@ void Simulation::compute_forces() {
   const std::size_t chunk = chunk_;
   const double lim = set_.overlap_limit_fraction, lim_min = lim * r_min_;
   std::ptrdiff_t bad = np;  // guard: first pair overlapping beyond the limit, for any thread count
-  // Pair sums go to one record per particle (force and torque in one cache line: a partner's
-  // update touches one line, not six); the particle loop below moves them into the arrays.
-  acc_.resize(n);
+  // Pair sums go to one record per particle (force and torque together: a partner's update
+  // touches one or two lines, not six) or per slot; the particle loop below moves them into the
+  // arrays.
+  const std::size_t slots = cross_start_.empty() ? 0 : cross_start_.back();
+  if (acc_.size() != n + slots) acc_.assign(n + slots, {});
   Acc* acc = acc_.data();
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
   const batch::PairArrays pr{pi_.data(),        pj_.data(),         ph_.tsx.data(),
@@ -700,7 +702,7 @@ void Simulation::compute_forces() {
                                  p_.vy.data(), p_.vz.data(),     p_.wx.data(),   p_.wy.data(),
                                  p_.wz.data(), p_.radius.data(), p_.mass.data(), dom_.period_y_m};
   // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
-  // chunk adds to both partners, one crossing chunks leaves partner j's share in its slot.
+  // chunk adds to both partners, one crossing chunks adds partner j's share to its slot.
 #pragma omp parallel for schedule(static) reduction(min : bad)
   for (std::ptrdiff_t c = 0; c < nchunks; ++c) {
     const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
@@ -712,14 +714,6 @@ void Simulation::compute_forces() {
     // lack), then added in pair order.
     const std::uint32_t ksplit = chunk_split_[static_cast<std::size_t>(c)];
     const std::uint32_t kend = chunk_pair_[static_cast<std::size_t>(c) + 1];
-    // The running sum of the current first partner (no pair of its run writes its arrays, as
-    // j > i, so the order of the additions is that of the pair list).
-    std::size_t run_i = SIZE_MAX;
-    Vec3 ai, bi;
-    const auto flush = [&] {
-      if (run_i == SIZE_MAX) return;
-      acc[run_i] = {ai.x, ai.y, ai.z, bi.x, bi.y, bi.z};
-    };
     // The chunk's pairs in contact at the last build (dense lanes), then the rest; blocks do not
     // straddle the two parts.
     for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;) {
@@ -732,36 +726,28 @@ void Simulation::compute_forces() {
       } else {
         scalar_pairs(k0, nb, o);
       }
+      // In pair order, without a branch: partner i's record (no pair of its run writes it as
+      // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
+      const std::uint32_t* __restrict pik = pi_.data() + k0;
+      const std::uint32_t* __restrict ptk = pair_target_.data() + k0;
       for (int q = 0; q < nb; ++q) {
-        const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
-        const std::uint32_t slot = pair_slot_[k];
-        // A far pair's results are zeros: added without a branch on its kind.
-        const std::size_t i = pi_[k], j = pj_[k];
         // Guard: the smallest radius first (overlaps are tiny; the radii are read only when
         // this conservative test fails).
-        if (-o.gap[q] > lim_min && -o.gap[q] > lim * std::min(p_.radius[i], p_.radius[j]))
-          bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
-        const Vec3 f{o.fx[q], o.fy[q], o.fz[q]};
-        const double to_i[3] = {o.tix[q], o.tiy[q], o.tiz[q]};
-        const double to_j[3] = {o.tjx[q], o.tjy[q], o.tjz[q]};
-        if (i != run_i) {  // pairs are sorted by i: particle i's sum stays in registers
-          flush();
-          run_i = i;
-          ai = {acc[i].fx, acc[i].fy, acc[i].fz}, bi = {acc[i].tx, acc[i].ty, acc[i].tz};
+        if (-o.gap[q] > lim_min) {
+          const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
+          if (-o.gap[q] > lim * std::min(p_.radius[pi_[k]], p_.radius[pj_[k]]))
+            bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
         }
-        ai.x += f.x, ai.y += f.y, ai.z += f.z;
-        bi.x += to_i[0], bi.y += to_i[1], bi.z += to_i[2];
-        if (slot == kNoSlot) {
-          Acc& aj = acc[j];
-          aj.fx -= f.x, aj.fy -= f.y, aj.fz -= f.z;
-          aj.tx += to_j[0], aj.ty += to_j[1], aj.tz += to_j[2];
-        } else {
-          cross_f_[slot] = f, cross_t_[slot] = {to_j[0], to_j[1], to_j[2]};
-        }
+        const double fx = o.fx[q], fy = o.fy[q], fz = o.fz[q];
+        Acc& ai = acc[pik[q]];
+        ai.fx += fx, ai.fy += fy, ai.fz += fz;
+        ai.tx += o.tix[q], ai.ty += o.tiy[q], ai.tz += o.tiz[q];
+        Acc& aj = acc[ptk[q]];
+        aj.fx -= fx, aj.fy -= fy, aj.fz -= fz;
+        aj.tx += o.tjx[q], aj.ty += o.tjy[q], aj.tz += o.tjz[q];
       }
       k0 += static_cast<std::uint32_t>(nb);
     }
-    flush();
   }
   first_bad_pair_ = static_cast<std::size_t>(bad);
   times_.pairs += since(t0);
@@ -796,8 +782,9 @@ void Simulation::compute_forces() {
     Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
     const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
     for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
-      f -= cross_f_[e];
-      t += cross_t_[e];
+      Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks, zeroed for the next step
+      f.x += s.fx, f.y += s.fy, f.z += s.fz, t.x += s.tx, t.y += s.ty, t.z += s.tz;
+      s = {};
     }
     // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. A history
     // (and the roller's share) is reset only when its touch bit says it may be in use.
