@@ -182,8 +182,9 @@ template <bool Tangential, bool Rolling, bool Regularised>
   double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0
 
 /// The first pass of lanes over every pair: geometry, kind, the attraction across a gap
-/// (results of the pairs not in contact), fresh histories for them; the normals and R* kept.
-template <bool Shifted>
+/// (results of the pairs not in contact), fresh histories for them (Fresh; the dense form writes
+/// them itself); the normals and R* kept.
+template <bool Shifted, bool Fresh>
 [[gnu::always_inline]] inline void first_pass(const Locals& L, const PairArrays& pr,
                                               std::uint32_t k0, int n, const ParticleArrays& p,
                                               BlockOut& o, double* __restrict snx,
@@ -203,10 +204,12 @@ template <bool Shifted>
     const bool far = gap >= L.range || !(dist > 0);
     const bool touch = !far && gap < 0.0;
     snx[b] = nx, sny[b] = ny, snz[b] = nz, sreff[b] = r_eff;
-    htsx[b] = touch ? htsx[b] : 0.0, htsy[b] = touch ? htsy[b] : 0.0;
-    htsz[b] = touch ? htsz[b] : 0.0, htst[b] = touch ? htst[b] : 1.0;
-    hrsx[b] = touch ? hrsx[b] : 0.0, hrsy[b] = touch ? hrsy[b] : 0.0;
-    hrsz[b] = touch ? hrsz[b] : 0.0, hrst[b] = touch ? hrst[b] : 1.0;
+    if constexpr (Fresh) {
+      htsx[b] = touch ? htsx[b] : 0.0, htsy[b] = touch ? htsy[b] : 0.0;
+      htsz[b] = touch ? htsz[b] : 0.0, htst[b] = touch ? htst[b] : 1.0;
+      hrsx[b] = touch ? hrsx[b] : 0.0, hrsy[b] = touch ? hrsy[b] : 0.0;
+      hrsz[b] = touch ? hrsz[b] : 0.0, hrst[b] = touch ? hrst[b] : 1.0;
+    }
     o.kind[b] = far ? 0.0 : touch ? 2.0 : 1.0;
     o.gap[b] = gap;
     o.fx[b] = far ? 0.0 : 0.0 + nx * f_att;
@@ -230,7 +233,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   const double* __restrict psm = pr.sqrt_m_eff + k0;
   // Pass 1, every pair; the contacts' normal and R* kept for pass 3.
   alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
-  first_pass<Shifted>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
+  first_pass<Shifted, true>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
   // Pass 2: the contacts, packed into lanes (branch-free: in contact or not is a coin toss for
   // the branch predictor). The count is padded to a multiple of 8 lanes with copies of the last
   // contact, so no contact runs in a scalar remainder loop; the copies' results are not used.
@@ -291,7 +294,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   LS_PAIRS;
   const double* __restrict psm = pr.sqrt_m_eff + k0;
   alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
-  first_pass<Shifted>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
+  first_pass<Shifted, false>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
   const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
   const double* __restrict gkind = o.kind, * __restrict ggap = o.gap;
 #pragma omp simd
@@ -306,11 +309,11 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
         L, nx, ny, nz, ggap[b], sreff[b], pr_[i], pr_[j], psm[b], pvx[i], pvy[i], pvz[i], pwx[i],
         pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy, tsz, tst, rsx,
         rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
-    // The first pass left the other lanes' results and fresh histories.
-    htsx[b] = touch ? tsx : htsx[b], htsy[b] = touch ? tsy : htsy[b];
-    htsz[b] = touch ? tsz : htsz[b], htst[b] = touch ? tst : htst[b];
-    hrsx[b] = touch ? rsx : hrsx[b], hrsy[b] = touch ? rsy : hrsy[b];
-    hrsz[b] = touch ? rsz : hrsz[b], hrst[b] = touch ? rst : hrst[b];
+    // Fresh histories for the other lanes; the first pass left their results.
+    htsx[b] = touch ? tsx : 0.0, htsy[b] = touch ? tsy : 0.0;
+    htsz[b] = touch ? tsz : 0.0, htst[b] = touch ? tst : 1.0;
+    hrsx[b] = touch ? rsx : 0.0, hrsy[b] = touch ? rsy : 0.0;
+    hrsz[b] = touch ? rsz : 0.0, hrst[b] = touch ? rst : 1.0;
     o.fx[b] = touch ? fx : o.fx[b], o.fy[b] = touch ? fy : o.fy[b], o.fz[b] = touch ? fz : o.fz[b];
     o.tix[b] = touch ? tix : o.tix[b], o.tiy[b] = touch ? tiy : o.tiy[b];
     o.tiz[b] = touch ? tiz : o.tiz[b], o.tjx[b] = touch ? tjx : o.tjx[b];

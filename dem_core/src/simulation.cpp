@@ -411,17 +411,17 @@ void Simulation::build_neighbours() {
     for (std::uint32_t k = start[i]; k < start[i + 1]; ++k)
       ni[k] = static_cast<std::uint32_t>(i), nj[k] = js[k];
   }
-  // Histories carried over by a merge with the old sorted list (indices are stable between
-  // builds; removals and re-sorting remap the old list first), in parallel over blocks of pairs.
-  // Into the spare buffer (its capacity kept between builds); every entry is written below.
-  PairHistories& nh = ph_spare_;
-  for (auto* v : nh.arrays())
-    v->resize(total);
+  // Each new pair's history source: the same pair in the old list (indices are stable between
+  // builds; removals and re-sorting remap the old list first), found by a merge with the old
+  // list read in (i, j) order, in parallel over blocks of pairs; kFresh if it is new. The
+  // histories themselves are gathered once, into the split order (build_force_plan).
+  auto& src = sc.src;
+  src.resize(total);
   const auto key = [](std::uint32_t i, std::uint32_t j) {
     return (static_cast<std::uint64_t>(i) << 32) | j;
   };
   const std::size_t nold = pi_.size();
-  const auto old_ord = key_order();  // the old list read in (i, j) order
+  const auto old_ord = key_order();
   const auto old_key = [&](std::size_t q) { return key(pi_[old_ord[q]], pj_[old_ord[q]]); };
 #pragma omp parallel num_threads(nthreads)
   {
@@ -443,26 +443,22 @@ void Simulation::build_neighbours() {
         const std::uint64_t kk = key(ni[k], nj[k]);
         while (q < nold && old_key(q) < kk)
           ++q;
-        if (q < nold && old_key(q) == kk) {
-          nh.copy(k, ph_, old_ord[q]);
-        } else {
-          nh.set_fresh(k);
-        }
+        src[k] = q < nold && old_key(q) == kk ? old_ord[q] : kFresh;
       }
     }
   }
   std::swap(pi_, ni), std::swap(pj_, nj);
-  std::swap(ph_, ph_spare_);
   split_ = false;  // the new list is in (i, j) order; build_force_plan splits it
   x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
-  build_force_plan();
+  build_force_plan(&src);
   r_min_ = *std::min_element(p_.radius.begin(), p_.radius.end());
   ++builds_;
 }
 
-void Simulation::build_force_plan() {
+void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   // The list is in (i, j) order and is split here, or already split (split_, from a
-  // checkpoint) at the given points.
+  // checkpoint) at the given points. With src (a build), pair k's history is the current
+  // history src[k] (kFresh: a fresh one), gathered here straight into the split order.
   const std::size_t n = p_.size(), np = pi_.size();
   // Automatic: about 24 chunks (a dozen per thread on two cores, balanced however the pairs
   // fall), of 256 to 4096 particles. The size depends on the particle count only.
@@ -484,6 +480,7 @@ void Simulation::build_force_plan() {
   // each part keeping its order. The histories change between builds, so checkpoints keep the
   // split (split_ on load).
   if (!split_) chunk_split_.assign(chunk_pair_.begin(), chunk_pair_.end() - 1);
+  const auto snp = static_cast<std::ptrdiff_t>(np);
   if (!split_ && np > 0) {
     std::vector<std::uint32_t> ord(np);
     const auto snc = static_cast<std::ptrdiff_t>(nchunks);
@@ -492,6 +489,10 @@ void Simulation::build_force_plan() {
       const auto c = static_cast<std::size_t>(cc);
       const std::uint32_t lo = chunk_pair_[c], hi = chunk_pair_[c + 1];
       const auto used = [&](std::uint32_t q) {
+        if (src) {
+          q = (*src)[q];
+          if (q == kFresh) return false;
+        }
         return ph_.tstick[q] == 0.0 || ph_.rstick[q] == 0.0 || ph_.tsx[q] != 0.0 ||
                ph_.tsy[q] != 0.0 || ph_.tsz[q] != 0.0 || ph_.rsx[q] != 0.0 || ph_.rsy[q] != 0.0 ||
                ph_.rsz[q] != 0.0;
@@ -506,14 +507,37 @@ void Simulation::build_force_plan() {
     // Into the spare buffers (their capacity kept between builds), then swapped in.
     const auto into = [&](auto& v, auto& spare) {
       spare.resize(np);
-      for (std::size_t q = 0; q < np; ++q)
-        spare[q] = v[ord[q]];
+#pragma omp parallel for schedule(static)
+      for (std::ptrdiff_t q = 0; q < snp; ++q)
+        spare[static_cast<std::size_t>(q)] = v[ord[static_cast<std::size_t>(q)]];
       v.swap(spare);
     };
     into(pi_, build_scratch_.ni), into(pj_, build_scratch_.nj);
     const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
-    for (std::size_t a = 0; a < hist.size(); ++a)
-      into(*hist[a], *spare[a]);
+    if (src) {
+      // Gathered from the current histories, fresh where there is none.
+      PairHistories fresh_one;
+      fresh_one.assign_fresh(1);
+      const auto fresh_arrays = fresh_one.arrays();
+      for (std::size_t a = 0; a < hist.size(); ++a) {
+        const double fresh = (*fresh_arrays[a])[0];
+        const double* from = hist[a]->data();
+        std::vector<double>& to = *spare[a];
+        to.resize(np);
+#pragma omp parallel for schedule(static)
+        for (std::ptrdiff_t q = 0; q < snp; ++q) {
+          const std::uint32_t o = (*src)[ord[static_cast<std::size_t>(q)]];
+          to[static_cast<std::size_t>(q)] = o == kFresh ? fresh : from[o];
+        }
+      }
+      std::swap(ph_, ph_spare_);
+    } else {
+      for (std::size_t a = 0; a < hist.size(); ++a)
+        into(*hist[a], *spare[a]);
+    }
+  } else if (src) {  // no pairs
+    for (auto* v : ph_.arrays())
+      v->clear();
   }
   split_ = true, split_chunk_ = chunk;
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
@@ -538,7 +562,6 @@ void Simulation::build_force_plan() {
   acc_.assign(n + slots, {});
   // The pairs' constants for the lanes (the scalar kernel computes the same from the arrays).
   pair_r_eff_.resize(np), pair_sqrt_m_eff_.resize(np);
-  const auto snp = static_cast<std::ptrdiff_t>(np);
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t b = 0; b < snp; b += 4096) {
     const auto lo = static_cast<std::size_t>(b);

@@ -156,7 +156,7 @@ class Simulation {
 
  private:
   void build_neighbours();
-  void build_force_plan();
+  void build_force_plan(const std::vector<std::uint32_t>* src = nullptr);
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
   void restore_key_order();
   void sort_pairs_by_key();  // the pair list sorted by (i, j) whatever its order (not split)
@@ -185,12 +185,13 @@ class Simulation {
   double force_time_ = 0;
   std::vector<std::uint32_t> pi_, pj_;  // the pair list (order: chunk_split_)
   PairHistories ph_, ph_spare_;         // the spare receives the next build's histories
-  std::vector<double> pair_r_eff_, pair_sqrt_m_eff_;  // per pair: R*, sqrt(m*) (the lanes')
+  static constexpr std::uint32_t kFresh = UINT32_MAX;  // a new pair's history source (none)
+  std::vector<double> pair_r_eff_, pair_sqrt_m_eff_;   // per pair: R*, sqrt(m*) (the lanes')
   struct BuildScratch {  // build_neighbours' buffers, kept between builds
     struct Packed {
       double x, y, z, r;
     };
-    std::vector<std::uint32_t> head, order, cid, start, js, ni, nj;
+    std::vector<std::uint32_t> head, order, cid, start, js, ni, nj, src;
     std::vector<Packed> packed;
     std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> found;
   };
