@@ -9,6 +9,7 @@ add_library(layerscope_dem
   src/walls.cpp
   src/simulation.cpp
   src/pair_batch.cpp
+  src/cell_pairs.cpp
   src/checkpoint.cpp
   src/vtk.cpp
   src/depth.cpp
@@ -25,3 +26,5 @@ target_link_libraries(layerscope_dem
 # multiply–add contraction, so every instruction-set clone rounds exactly as the scalar kernel.
 set_source_files_properties(src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS
   "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd;-mtune-ctrl=use_gather")
+# The neighbour build's candidate test: its AVX-512 form rounds as the scalar one.
+set_source_files_properties(src/cell_pairs.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")

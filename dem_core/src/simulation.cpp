@@ -10,6 +10,7 @@
 #include <functional>
 #include <limits>
 
+#include "cell_pairs.hpp"
 #include "layerscope/dem/contact/kernel.hpp"
 #include "layerscope/error.hpp"
 #include "pair_batch.hpp"
@@ -313,14 +314,19 @@ void Simulation::build_neighbours() {
     for (std::size_t i = 0; i < n; ++i)
       order[fill[cid[i]]++] = static_cast<std::uint32_t>(i);
   }
-  auto& pk = sc.packed;
-  pk.resize(n);
+  sc.px.resize(n), sc.py.resize(n), sc.pz.resize(n), sc.pr.resize(n);
   const bool wrap_cells = ny > 1;
   for (std::size_t k = 0; k < n; ++k) {
     const std::uint32_t i = order[k];
-    const double y = wrap_cells ? p_.y[i] - ly * std::floor(p_.y[i] / ly) : p_.y[i];
-    pk[k] = {p_.x[i], y, p_.z[i], p_.radius[i] + half_skin_[i]};  // r + s: the pair's cut-off
+    sc.px[k] = p_.x[i], sc.pz[k] = p_.z[i];
+    sc.py[k] = wrap_cells ? p_.y[i] - ly * std::floor(p_.y[i] / ly) : p_.y[i];
+    sc.pr[k] = p_.radius[i] + half_skin_[i];  // r + s: the pair's cut-off
   }
+  const batch::PackedCells pk{sc.px.data(), sc.py.data(), sc.pz.data(), sc.pr.data(), order.data()};
+  // The candidate test in AVX-512 lanes where the processor has them (the same pairs).
+  const batch::Isa isa = set_.vectorised_pairs && batch::best_isa() == batch::Isa::avx512
+                             ? batch::Isa::avx512
+                             : batch::Isa::baseline;
   // Half stencil: each cell against itself (b after a) and the 13 neighbour cells whose offset
   // (dx, dz, dy) is lexicographically positive; with ny ≥ 3 the ±1 neighbours in y are distinct
   // cells, so every pair of neighbouring cells is visited once.
@@ -340,31 +346,21 @@ void Simulation::build_neighbours() {
 #pragma omp parallel num_threads(nthreads)
   {
     auto& out = found[static_cast<std::size_t>(omp_get_thread_num())];
-    // Candidates appended without a branch (in range or not is a coin toss for the predictor):
-    // every candidate is written at the end and the count advances only for a hit, so the
-    // buffer is grown ahead of each cell pair.
+    // Each cell pair's hits appended at the end; the buffer is grown ahead of each cell pair
+    // (with the slack of a whole vector).
     std::size_t cnt = 0;
-    const auto reserve = [&](std::size_t more) {
+    const auto scan = [&](std::uint32_t a0, std::uint32_t a1, std::uint32_t b0, std::uint32_t b1,
+                          bool self, double shift) {
+      const std::size_t more = std::size_t{a1 - a0} * (b1 - b0) + 8;
       if (cnt + more > out.size()) out.resize(std::max(cnt + more, 2 * out.size()));
-    };
-    const auto test = [&](std::uint32_t a, std::uint32_t b, double shift) {
-      const BuildScratch::Packed& A = pk[a];
-      const BuildScratch::Packed& B = pk[b];
-      double dy = B.y + shift - A.y;
-      if (min_image) dy -= ly * std::nearbyint(dy / ly);
-      const double dx = B.x - A.x, dz = B.z - A.z, cut = A.r + B.r + range;
-      const std::uint32_t i = order[a], j = order[b];
-      out[cnt] = {std::min(i, j), std::max(i, j)};
-      cnt += dx * dx + dy * dy + dz * dz < cut * cut;
+      cnt += batch::cell_pairs(pk, a0, a1, b0, b1, self, shift, range, min_image, ly,
+                               out.data() + cnt, isa);
     };
 #pragma omp for schedule(dynamic, 64)
     for (std::size_t c = 0; c < ncell; ++c) {
       const std::uint32_t a0 = head[c], a1 = head[c + 1];
       if (a0 == a1) continue;
-      reserve(std::size_t{a1 - a0} * (a1 - a0));
-      for (std::uint32_t a = a0; a < a1; ++a)
-        for (std::uint32_t b = a + 1; b < a1; ++b)
-          test(a, b, 0.0);
+      scan(a0, a1, a0, a1, true, 0.0);
       const long iy = static_cast<long>(c) % ny, iz = static_cast<long>(c) / ny % nz,
                  ix = static_cast<long>(c) / (ny * nz);
       for (const auto& o : fwd) {
@@ -375,10 +371,7 @@ void Simulation::build_neighbours() {
         if (jy < 0) jy += ny, shift = -ly;
         if (jy >= ny) jy -= ny, shift = ly;
         const auto cc = static_cast<std::size_t>((jx * nz + jz) * ny + jy);
-        reserve(std::size_t{a1 - a0} * (head[cc + 1] - head[cc]));
-        for (std::uint32_t a = a0; a < a1; ++a)
-          for (std::uint32_t b = head[cc]; b < head[cc + 1]; ++b)
-            test(a, b, shift);
+        if (head[cc] < head[cc + 1]) scan(a0, a1, head[cc], head[cc + 1], false, shift);
       }
     }
     out.resize(cnt);
@@ -388,8 +381,8 @@ void Simulation::build_neighbours() {
   auto& start = sc.start;
   start.assign(n + 1, 0);
   for (const auto& part : found)
-    for (const auto& ij : part)
-      ++start[ij.first + 1];
+    for (const std::uint64_t ij : part)
+      ++start[(ij >> 32) + 1];
   for (std::size_t i = 0; i < n; ++i)
     start[i + 1] += start[i];
   auto& js = sc.js;
@@ -397,8 +390,8 @@ void Simulation::build_neighbours() {
   {
     std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
     for (const auto& part : found)
-      for (const auto& ij : part)
-        js[fill[ij.first]++] = ij.second;
+      for (const std::uint64_t ij : part)
+        js[fill[ij >> 32]++] = static_cast<std::uint32_t>(ij);
   }
   const std::size_t total = start[n];
   auto &ni = sc.ni, &nj = sc.nj;  // swapped with the pair list below

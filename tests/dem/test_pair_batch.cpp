@@ -213,11 +213,20 @@ TEST(PairBatch, ScalarAndVectorisedSimulationsAreBitIdentical) {
     Simulation sim(p, law, dom, set);
     sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
     sim.run(3000);
-    return sim.particles();
+    return std::make_pair(sim.particles(), sim.pairs());
   };
-  const auto a = run(true), b = run(false);
+  // Vectorised: the lanes, and the neighbour build's candidate test in AVX-512 lanes where the
+  // processor has them; scalar: both scalar.
+  const auto [a, la] = run(true);
+  const auto [b, lb] = run(false);
   EXPECT_EQ(a.x, b.x);
   EXPECT_EQ(a.z, b.z);
   EXPECT_EQ(a.wy, b.wy);
   EXPECT_EQ(a.fz, b.fz);
+  ASSERT_EQ(la.size(), lb.size());
+  ASSERT_GT(la.size(), 300U);
+  for (std::size_t k = 0; k < la.size(); ++k) {
+    ASSERT_EQ(la[k].i, lb[k].i) << k;
+    ASSERT_EQ(la[k].j, lb[k].j) << k;
+  }
 }

@@ -188,12 +188,9 @@ class Simulation {
   static constexpr std::uint32_t kFresh = UINT32_MAX;  // a new pair's history source (none)
   std::vector<double> pair_r_eff_, pair_sqrt_m_eff_;   // per pair: R*, sqrt(m*) (the lanes')
   struct BuildScratch {  // build_neighbours' buffers, kept between builds
-    struct Packed {
-      double x, y, z, r;
-    };
     std::vector<std::uint32_t> head, order, cid, start, js, ni, nj, src;
-    std::vector<Packed> packed;
-    std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> found;
+    std::vector<double> px, py, pz, pr;             // packed copy, in cell order
+    std::vector<std::vector<std::uint64_t>> found;  // per thread: (i << 32) | j
   };
   BuildScratch build_scratch_;
   // Force plan (build_force_plan): pairs of chunk c are [chunk_pair_[c], chunk_pair_[c + 1]);
