@@ -774,6 +774,9 @@ void Simulation::compute_forces() {
   const Vec3 roller_c = roller_ ? roller_->centre(force_time_) : Vec3{};
   const double roller_reach = roller_ ? roller_->radius_m + r_max_ + lc_.range : 0.0;
   const double roller_reach2 = roller_reach * roller_reach;
+  // The roller's facet nodes once for the step (not per particle).
+  const std::optional<RollerPose> roller_pose =
+      roller_ ? std::optional<RollerPose>(std::in_place, *roller_, force_time_) : std::nullopt;
   std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position or force
   // The walls' planes and the arrays in locals: the force stores could otherwise alias them, and
   // every wall test would reload them.
@@ -825,18 +828,17 @@ void Simulation::compute_forces() {
       Vec3 fr, tr;
       // Most particles are far from the roller: one distance test before the facet search.
       const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
-      const auto contacts =
-          rdx * rdx + rdz * rdz > roller_reach2
-              ? std::vector<RollerContact>{}
-              : roller_contacts(*roller_, p_.position(i), p_.radius[i], lc_.range, force_time_);
-      if (contacts.empty() && (touch & kRollerBit)) {
+      RollerContactSet contacts;
+      if (rdx * rdx + rdz * rdz <= roller_reach2)
+        roller_contacts(*roller_pose, p_.position(i), p_.radius[i], lc_.range, contacts);
+      if (contacts.n == 0 && (touch & kRollerBit)) {
         roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
         touch &= ~kRollerBit;
       }
-      if (!contacts.empty()) touch |= kRollerBit;
-      const Vec3 c0 = roller_->centre(force_time_);
-      for (std::size_t k = 0; k < contacts.size(); ++k) {
-        const auto& rc = contacts[k];
+      if (contacts.n > 0) touch |= kRollerBit;
+      const Vec3 c0 = roller_c;
+      for (int k = 0; k < contacts.n; ++k) {
+        const auto& rc = contacts.c[static_cast<std::size_t>(k)];
         ContactHistory scratch;
         ContactHistory& h = k == 0 ? roller_history_[i] : scratch;
         ContactGeometry g{rc.n, rc.gap, p_.radius[i], 0.0, p_.mass[i], true};
@@ -847,7 +849,7 @@ void Simulation::compute_forces() {
         fr -= c.force_i;
         tr += cross(Vec3{rc.point.x - c0.x, 0.0, rc.point.z - c0.z}, -c.force_i);
       }
-      if (!contacts.empty()) roller_f_[i] = fr, roller_t_[i] = tr;
+      if (contacts.n > 0) roller_f_[i] = fr, roller_t_[i] = tr;
     }
     if (blade_) {
       const auto bc = blade_->contact(p_.position(i), p_.radius[i], force_time_);

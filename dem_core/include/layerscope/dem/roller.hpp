@@ -6,6 +6,7 @@
 /// rigid-body v_T e_x + Ω × (p − c) (equal to 4C's interpolation of nodal velocities, since the
 /// rigid field is linear on each facet).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -51,10 +52,29 @@ struct RollerContact {
   bool on_edge = false;  ///< closest point is a facet edge (a line along y)
 };
 
+/// The roller's pose at one time: centre, angle and the facet nodes on the circle (node k at
+/// angle a0 + k·2π/N, k = 0 … N), computed once for the contact searches of a whole step.
+struct RollerPose {
+  RollerPose(const Roller& roller, double t);
+  Vec3 c;
+  double a0 = 0, step = 0, radius = 0, sag = 0;
+  int facets = 0;
+  std::vector<double> node_x, node_z;
+};
+
+/// At most one contact per facet searched (five), deepest first.
+struct RollerContactSet {
+  std::array<RollerContact, 5> c;
+  int n = 0;
+};
+
 /// Contacts of a sphere (centre x, radius r) with the tessellated roller at time t, gap < range,
 /// de-duplicated as in 4C (A.7): a shared edge seen from two facets is one contact, and an edge
 /// point inside the penetration circle of a face contact is dropped. Sorted deepest first.
 std::vector<RollerContact> roller_contacts(const Roller& roller, const Vec3& x, double r,
                                            double range, double t);
+/// The same at a precomputed pose, without allocating (the simulation's per-particle search).
+void roller_contacts(const RollerPose& pose, const Vec3& x, double r, double range,
+                     RollerContactSet& out);
 
 }  // namespace layerscope::dem
