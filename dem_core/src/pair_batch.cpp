@@ -172,8 +172,7 @@ template <bool Tangential, bool Rolling, bool Regularised>
   const double* __restrict pr_ = p.r
 #define LS_MOTION                                                                        \
   const double* __restrict pvx = p.vx, * __restrict pvy = p.vy, * __restrict pvz = p.vz; \
-  const double* __restrict pwx = p.wx, * __restrict pwy = p.wy, * __restrict pwz = p.wz; \
-  const double* __restrict pr_ = p.r
+  const double* __restrict pwx = p.wx, * __restrict pwy = p.wy, * __restrict pwz = p.wz
 #define LS_PAIRS                                                               \
   const std::uint32_t* __restrict pi = pr.i + k0, * __restrict pj = pr.j + k0; \
   double* __restrict htsx = pr.tsx + k0, * __restrict htsy = pr.tsy + k0;      \
@@ -189,7 +188,8 @@ template <bool Shifted, bool Fresh>
                                               std::uint32_t k0, int n, const ParticleArrays& p,
                                               BlockOut& o, double* __restrict snx,
                                               double* __restrict sny, double* __restrict snz,
-                                              double* __restrict sreff) {
+                                              double* __restrict sreff, double* __restrict sri,
+                                              double* __restrict srj) {
   LS_POSITIONS;
   LS_PAIRS;
   const double* __restrict pre = pr.r_eff + k0;
@@ -197,10 +197,11 @@ template <bool Shifted, bool Fresh>
   for (int b = 0; b < n; ++b) {
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    const double r_eff = pre[b];
+    const double r_eff = pre[b], ri = pr_[i], rj = pr_[j];
     double nx, ny, nz, gap, dist, f_att;
-    geometry<Shifted>(L, px[i], py[i], pz[i], pr_[i], px[j], py[j], pz[j], pr_[j], r_eff, nx, ny,
-                      nz, gap, dist, f_att);
+    geometry<Shifted>(L, px[i], py[i], pz[i], ri, px[j], py[j], pz[j], rj, r_eff, nx, ny, nz, gap,
+                      dist, f_att);
+    sri[b] = ri, srj[b] = rj;
     const bool far = gap >= L.range || !(dist > 0);
     const bool touch = !far && gap < 0.0;
     snx[b] = nx, sny[b] = ny, snz[b] = nz, sreff[b] = r_eff;
@@ -232,8 +233,8 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   LS_PAIRS;
   const double* __restrict psm = pr.sqrt_m_eff + k0;
   // Pass 1, every pair; the contacts' normal and R* kept for pass 3.
-  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
-  first_pass<Shifted, true>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
+  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
+  first_pass<Shifted, true>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
   // Pass 2: the contacts, packed into lanes (branch-free: in contact or not is a coin toss for
   // the branch predictor). The count is padded to a multiple of 8 lanes with copies of the last
   // contact, so no contact runs in a scalar remainder loop; the copies' results are not used.
@@ -252,6 +253,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   // (Through pointers: gathers from the arrays themselves are not recognised.)
   const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
   const double* __restrict ggap = o.gap, * __restrict greff = sreff;
+  const double* __restrict gri = sri, * __restrict grj = srj;
   const std::int32_t* __restrict lanes_b = cl;
 #pragma omp simd
   for (int c = 0; c < n_lanes; ++c) {
@@ -261,7 +263,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
     double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
     double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
     contact_law<Tangential, Rolling, Regularised>(
-        L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], pr_[i], pr_[j], psm[b], pvx[i], pvy[i],
+        L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i],
         pvz[i], pwx[i], pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy,
         tsz, tst, rsx, rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
     ctsx[c] = tsx, ctsy[c] = tsy, ctsz[c] = tsz, ctst[c] = tst;
@@ -293,9 +295,10 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
   LS_MOTION;
   LS_PAIRS;
   const double* __restrict psm = pr.sqrt_m_eff + k0;
-  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock];
-  first_pass<Shifted, false>(L, pr, k0, n, p, o, snx, sny, snz, sreff);
+  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
+  first_pass<Shifted, false>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
   const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
+  const double* __restrict gri = sri, * __restrict grj = srj;
   const double* __restrict gkind = o.kind, * __restrict ggap = o.gap;
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
@@ -306,7 +309,7 @@ template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
     double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
     double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
     contact_law<Tangential, Rolling, Regularised>(
-        L, nx, ny, nz, ggap[b], sreff[b], pr_[i], pr_[j], psm[b], pvx[i], pvy[i], pvz[i], pwx[i],
+        L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i], pvz[i], pwx[i],
         pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy, tsz, tst, rsx,
         rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
     // Fresh histories for the other lanes; the first pass left their results.
