@@ -828,7 +828,8 @@ void Simulation::compute_forces() {
       Vec3 fr, tr;
       // Most particles are far from the roller: one distance test before the facet search.
       const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
-      RollerContactSet contacts;
+      static thread_local RollerContactSet contacts;  // (not zeroed for every particle)
+      contacts.n = 0;
       if (rdx * rdx + rdz * rdz <= roller_reach2)
         roller_contacts(*roller_pose, p_.position(i), p_.radius[i], lc_.range, contacts);
       if (contacts.n == 0 && (touch & kRollerBit)) {
