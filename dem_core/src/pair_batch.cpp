@@ -102,7 +102,7 @@ template <bool Shifted>
 
 /// kernel::contact in contact (gap < 0), on one lane: force on i, torques on i and j, the
 /// histories updated in place.
-template <bool Tangential, bool Rolling, bool Regularised>
+template <bool Tangential, bool Rolling, bool Regularised, bool Wall = false>
 [[gnu::always_inline]] inline void contact_law(
     const Locals& L, double nx, double ny, double nz, double gap, double r_eff, double ri,
     double rj, double sqrt_m, double vix, double viy, double viz, double wix, double wiy,
@@ -151,10 +151,18 @@ template <bool Tangential, bool Rolling, bool Regularised>
   }
   // Rolling resistance, Coulomb type.
   if constexpr (Rolling) {
-    const double r_r = (ri + 0.5 * gap) * (rj + 0.5 * gap) / (ri + rj + gap);
-    const double ux = wjx - wix, uy = wjy - wiy, uz = wjz - wiz;
-    const double vx = (uy * nz - uz * ny) * r_r, vy = (uz * nx - ux * nz) * r_r,
-                 vz = (ux * ny - uy * nx) * r_r;
+    double r_r, vx, vy, vz;
+    if constexpr (Wall) {  // r_r = R_i + g, v_r = −r_r (ω_i × n)
+      r_r = ri + gap;
+      const double m = -r_r;
+      vx = m * (wiy * nz - wiz * ny), vy = m * (wiz * nx - wix * nz),
+      vz = m * (wix * ny - wiy * nx);
+    } else {
+      r_r = (ri + 0.5 * gap) * (rj + 0.5 * gap) / (ri + rj + gap);
+      const double ux = wjx - wix, uy = wjy - wiy, uz = wjz - wiz;
+      vx = (uy * nz - uz * ny) * r_r, vy = (uz * nx - ux * nz) * r_r,
+      vz = (ux * ny - uy * nx) * r_r;
+    }
     double frx, fry, frz;
     capped_spring(rsx, rsy, rsz, rst, nx, ny, nz, vx, vy, vz, L.k_r, L.inv_k_r, d_n,
                   L.mu_r * limit_n, L.dt, frx, fry, frz);
@@ -335,6 +343,71 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   }
 }
 
+/// Wall contacts, every lane through the whole law (most entries are in contact), keeping the
+/// contact's results or, across a gap, the attraction's and a fresh history.
+template <bool Tangential, bool Rolling, bool Shifted>
+[[gnu::always_inline]] inline void wall_lanes(WallBlock& w, int n, double dt,
+                                              const ParticleArrays& p, const LawConstants& lc) {
+  const Locals L = locals(lc, p.period_y, dt);
+  LS_MOTION;
+  const double* __restrict pr_ = p.r, * __restrict pm = p.m;
+  const std::int32_t* __restrict wi = w.i;
+  const double* __restrict wnx = w.nx, * __restrict wny = w.ny, * __restrict wnz = w.nz;
+  const double* __restrict wgap = w.gap, * __restrict wvx = w.vx, * __restrict wvy = w.vy;
+  const double* __restrict wvz = w.vz;
+  double* __restrict htsx = w.tsx, * __restrict htsy = w.tsy, * __restrict htsz = w.tsz;
+  double* __restrict htst = w.tst, * __restrict hrsx = w.rsx, * __restrict hrsy = w.rsy;
+  double* __restrict hrsz = w.rsz, * __restrict hrst = w.rst;
+  double* __restrict ofx = w.fx, * __restrict ofy = w.fy, * __restrict ofz = w.fz;
+  double* __restrict otx = w.tx, * __restrict oty = w.ty, * __restrict otz = w.tz;
+#pragma omp simd
+  for (int b = 0; b < n; ++b) {
+    const std::int32_t i = wi[b];
+    const double ri = pr_[i], gap = wgap[b], nx = wnx[b], ny = wny[b], nz = wnz[b];
+    const double sqrt_m = std::sqrt(pm[i]);
+    const bool touch = gap < 0.0;
+    // Across a gap (0 ≤ g < range): the attraction with R* = R_i, as geometry().
+    double f_att;
+    if constexpr (Shifted) {
+      f_att = L.a6 * ri / ((gap + L.g0) * (gap + L.g0));
+    } else {
+      f_att = gap >= L.g0 ? L.a6 * ri / (gap * gap) : L.four_pi_gamma * ri;
+    }
+    double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
+    double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
+    double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+    contact_law<Tangential, Rolling, false, true>(
+        L, nx, ny, nz, gap, ri, ri, 0.0, sqrt_m, pvx[i], pvy[i], pvz[i], pwx[i], pwy[i], pwz[i],
+        wvx[b], wvy[b], wvz[b], 0.0, 0.0, 0.0, tsx, tsy, tsz, tst, rsx, rsy, rsz, rst, fx, fy, fz,
+        tix, tiy, tiz, tjx, tjy, tjz);
+    htsx[b] = touch ? tsx : 0.0, htsy[b] = touch ? tsy : 0.0;
+    htsz[b] = touch ? tsz : 0.0, htst[b] = touch ? tst : 1.0;
+    hrsx[b] = touch ? rsx : 0.0, hrsy[b] = touch ? rsy : 0.0;
+    hrsz[b] = touch ? rsz : 0.0, hrst[b] = touch ? rst : 1.0;
+    ofx[b] = touch ? fx : 0.0 + nx * f_att, ofy[b] = touch ? fy : 0.0 + ny * f_att;
+    ofz[b] = touch ? fz : 0.0 + nz * f_att;
+    otx[b] = touch ? tix : 0.0, oty[b] = touch ? tiy : 0.0, otz[b] = touch ? tiz : 0.0;
+  }
+}
+
+[[gnu::always_inline]] inline void walls_impl(WallBlock& w, int n, double dt,
+                                              const ParticleArrays& p, const LawConstants& lc) {
+  const bool t = lc.mu_t > 0.0, r = lc.rolling == 1, sh = lc.shifted;
+  if (t && r) {
+    sh ? wall_lanes<true, true, true>(w, n, dt, p, lc)
+       : wall_lanes<true, true, false>(w, n, dt, p, lc);
+  } else if (t) {
+    sh ? wall_lanes<true, false, true>(w, n, dt, p, lc)
+       : wall_lanes<true, false, false>(w, n, dt, p, lc);
+  } else if (r) {
+    sh ? wall_lanes<false, true, true>(w, n, dt, p, lc)
+       : wall_lanes<false, true, false>(w, n, dt, p, lc);
+  } else {
+    sh ? wall_lanes<false, false, true>(w, n, dt, p, lc)
+       : wall_lanes<false, false, false>(w, n, dt, p, lc);
+  }
+}
+
 template <bool Dense>
 [[gnu::always_inline]] inline void pairs_impl(const PairArrays& pr, std::uint32_t k0, int n,
                                               double dt, const ParticleArrays& p,
@@ -393,6 +466,34 @@ static void pairs_baseline(const PairArrays& pr, std::uint32_t k0, int n, double
                            const ParticleArrays& p, const LawConstants& lc, BlockOut& o,
                            bool dense) {
   dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
+}
+
+__attribute__((target("arch=x86-64-v4"))) static void walls_avx512(WallBlock& w, int n, double dt,
+                                                                   const ParticleArrays& p,
+                                                                   const LawConstants& lc) {
+  walls_impl(w, n, dt, p, lc);
+}
+__attribute__((target("arch=x86-64-v3"))) static void walls_avx2(WallBlock& w, int n, double dt,
+                                                                 const ParticleArrays& p,
+                                                                 const LawConstants& lc) {
+  walls_impl(w, n, dt, p, lc);
+}
+static void walls_baseline(WallBlock& w, int n, double dt, const ParticleArrays& p,
+                           const LawConstants& lc) {
+  walls_impl(w, n, dt, p, lc);
+}
+
+void walls(WallBlock& w, int n, double dt, const ParticleArrays& p, const LawConstants& lc,
+           Isa isa) {
+  switch (isa) {
+    case Isa::avx512:
+      return walls_avx512(w, n, dt, p, lc);
+    case Isa::avx2:
+      return walls_avx2(w, n, dt, p, lc);
+    case Isa::baseline:
+      break;
+  }
+  walls_baseline(w, n, dt, p, lc);
 }
 
 Isa best_isa() {

@@ -69,4 +69,23 @@ const char* name(Isa isa);
 void pairs(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
            const LawConstants& lc, BlockOut& out, Isa isa = best_isa(), bool dense = false);
 
+/// A block of wall contacts (planes, roller facets, blade), in lanes: the particle is partner i,
+/// the wall partner j with R_j = 0 and m* = m_i, as kernel::contact with ContactGeometry::wall.
+/// Per entry: the particle, the unit normal from its centre towards the wall, the gap (below the
+/// interaction range), the wall's velocity at the contact and the history (stick flags as 1.0 /
+/// 0.0, updated in place); out: the force and torque on the particle. Bit-identical to the
+/// scalar kernel, as the pair lanes.
+struct WallBlock {
+  alignas(64) std::int32_t i[kBlock];
+  alignas(64) double nx[kBlock], ny[kBlock], nz[kBlock], gap[kBlock];
+  alignas(64) double vx[kBlock], vy[kBlock], vz[kBlock];
+  alignas(64) double tsx[kBlock], tsy[kBlock], tsz[kBlock], tst[kBlock];
+  alignas(64) double rsx[kBlock], rsy[kBlock], rsz[kBlock], rst[kBlock];
+  alignas(64) double fx[kBlock], fy[kBlock], fz[kBlock], tx[kBlock], ty[kBlock], tz[kBlock];
+};
+
+/// Evaluates entries [0, n) (n ≤ kBlock) of `w` with time step dt.
+void walls(WallBlock& w, int n, double dt, const ParticleArrays& p, const LawConstants& lc,
+           Isa isa = best_isa());
+
 }  // namespace layerscope::dem::batch

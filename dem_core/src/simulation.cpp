@@ -795,80 +795,140 @@ void Simulation::compute_forces() {
   double* __restrict pfz = p_.fz.data(), * __restrict ptx = p_.tx.data();
   double* __restrict pty = p_.ty.data(), * __restrict ptz = p_.tz.data();
   std::uint32_t* __restrict touches = touch_.data();
-#pragma omp parallel for schedule(static) reduction(min : nonfinite)
-  for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
-    const auto i = static_cast<std::size_t>(ii);
-    Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
-    const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
-    for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
-      Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks, zeroed for the next step
-      f.x += s.fx, f.y += s.fy, f.z += s.fz, t.x += s.tx, t.y += s.ty, t.z += s.tz;
-      s = {};
-    }
-    // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. A history
-    // (and the roller's share) is reset only when its touch bit says it may be in use.
-    std::uint32_t touch = touches[i];
-    for (std::size_t w = 0; w < nw; ++w) {
-      const double* pl = &plane[6 * w];  // dot(x − point, normal) − R, as the kernel's geometry
-      const double gap = ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri;
-      const std::uint32_t bit = 1u << w;
-      if (gap >= range) {
-        if (touch & bit) wall_history_[w][i] = {}, touch &= ~bit;
-        continue;
+  // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. Each thread
+  // takes its particles in order: their pair sums into the force arrays and their wall contacts
+  // into a list (planes in order, then the roller's, then the blade's), then the list in blocks
+  // of lanes (or the scalar kernel), each contact added to its particle in list order: the
+  // additions of the per-particle sum, whatever the thread count.
+  const bool wall_lanes = set_.vectorised_pairs && batch::supports(lc_);
+  const Vec3 c0 = roller_c;
+  wall_entries_.resize(static_cast<std::size_t>(omp_get_max_threads()));
+#pragma omp parallel reduction(min : nonfinite)
+  {
+    auto& list = wall_entries_[static_cast<std::size_t>(omp_get_thread_num())];
+    list.clear();
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
+      const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
+      for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
+        Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks, zeroed for the next step
+        f.x += s.fx, f.y += s.fy, f.z += s.fz, t.x += s.tx, t.y += s.ty, t.z += s.tz;
+        s = {};
       }
-      const auto& wall = walls_[w];
-      auto& h = wall_history_[w][i];
-      touch |= bit;
-      ContactGeometry g{-wall.normal, gap, p_.radius[i], 0.0, p_.mass[i], true};
-      ContactKinematics kin{p_.velocity(i), p_.omega(i), wall.velocity, {}};
-      const auto c = kernel::contact(g, kin, h, dt_, lc_);
-      f += c.force_i, t += c.torque_i;
-    }
-    if (roller_) {
-      Vec3 fr, tr;
-      // Most particles are far from the roller: one distance test before the facet search.
-      const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
-      static thread_local RollerContactSet contacts;  // (not zeroed for every particle)
-      contacts.n = 0;
-      if (rdx * rdx + rdz * rdz <= roller_reach2)
-        roller_contacts(*roller_pose, p_.position(i), p_.radius[i], lc_.range, contacts);
-      if (contacts.n == 0 && (touch & kRollerBit)) {
-        roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
-        touch &= ~kRollerBit;
+      const std::size_t first = list.size();
+      const auto p32 = static_cast<std::int32_t>(i);
+      // A history (and the roller's share) is reset only when its touch bit says it may be in
+      // use.
+      std::uint32_t touch = touches[i];
+      for (std::size_t w = 0; w < nw; ++w) {
+        const double* pl = &plane[6 * w];  // dot(x − point, normal) − R, as the kernel's geometry
+        const double gap =
+            ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri;
+        const std::uint32_t bit = 1u << w;
+        if (gap >= range) {
+          if (touch & bit) wall_history_[w][i] = {}, touch &= ~bit;
+          continue;
+        }
+        touch |= bit;
+        const auto& wall = walls_[w];
+        list.push_back(
+            {p32, WallEntry::plane, &wall_history_[w][i], -wall.normal, gap, wall.velocity, {}});
       }
-      if (contacts.n > 0) touch |= kRollerBit;
-      const Vec3 c0 = roller_c;
-      for (int k = 0; k < contacts.n; ++k) {
-        const auto& rc = contacts.c[static_cast<std::size_t>(k)];
-        ContactHistory scratch;
-        ContactHistory& h = k == 0 ? roller_history_[i] : scratch;
-        ContactGeometry g{rc.n, rc.gap, p_.radius[i], 0.0, p_.mass[i], true};
-        ContactKinematics kin{
-            p_.velocity(i), p_.omega(i), roller_->velocity_at(rc.point, force_time_), {}};
-        const auto c = kernel::contact(g, kin, h, dt_, lc_);
-        f += c.force_i, t += c.torque_i;
-        fr -= c.force_i;
-        tr += cross(Vec3{rc.point.x - c0.x, 0.0, rc.point.z - c0.z}, -c.force_i);
+      if (roller_) {
+        // Most particles are far from the roller: one distance test before the facet search.
+        const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
+        static thread_local RollerContactSet contacts;  // (not zeroed for every particle)
+        contacts.n = 0;
+        if (rdx * rdx + rdz * rdz <= roller_reach2)
+          roller_contacts(*roller_pose, p_.position(i), ri, range, contacts);
+        if (contacts.n == 0 && (touch & kRollerBit)) {
+          roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
+          touch &= ~kRollerBit;
+        }
+        if (contacts.n > 0) touch |= kRollerBit;
+        // The deepest contact keeps the history; the others start fresh every step.
+        for (int k = 0; k < contacts.n; ++k) {
+          const auto& rc = contacts.c[static_cast<std::size_t>(k)];
+          list.push_back({p32, k == 0 ? WallEntry::roller_first : WallEntry::roller,
+                          k == 0 ? &roller_history_[i] : nullptr, rc.n, rc.gap,
+                          roller_->velocity_at(rc.point, force_time_), rc.point});
+        }
       }
-      if (contacts.n > 0) roller_f_[i] = fr, roller_t_[i] = tr;
+      if (blade_) {
+        const auto bc = blade_->contact(p_.position(i), ri, force_time_);
+        if (!bc || bc->gap >= range) {
+          if (touch & kBladeBit) blade_history_[i] = {}, touch &= ~kBladeBit;
+        } else {
+          touch |= kBladeBit;
+          list.push_back({p32,
+                          WallEntry::blade,
+                          &blade_history_[i],
+                          bc->n,
+                          bc->gap,
+                          blade_->velocity(force_time_),
+                          {}});
+        }
+      }
+      touches[i] = touch;
+      pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
+      ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
+      if (list.size() == first && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
+        nonfinite = std::min(nonfinite, ii);
     }
-    if (blade_) {
-      const auto bc = blade_->contact(p_.position(i), p_.radius[i], force_time_);
-      auto& h = blade_history_[i];
-      if (!bc || bc->gap >= lc_.range) {
-        if (touch & kBladeBit) h = {}, touch &= ~kBladeBit;
-      } else {
-        touch |= kBladeBit;
-        ContactGeometry g{bc->n, bc->gap, p_.radius[i], 0.0, p_.mass[i], true};
-        ContactKinematics kin{p_.velocity(i), p_.omega(i), blade_->velocity(force_time_), {}};
-        const auto c = kernel::contact(g, kin, h, dt_, lc_);
-        f += c.force_i, t += c.torque_i;
+    // The thread's wall contacts, block by block.
+    static thread_local batch::WallBlock wb;
+    Vec3 fr, tr;  // the current particle's roller share
+    for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
+      const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
+      for (int q = 0; q < nb; ++q) {
+        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
+        const ContactHistory h = e.history ? *e.history : ContactHistory{};
+        if (wall_lanes) {
+          wb.i[q] = e.i;
+          wb.nx[q] = e.n.x, wb.ny[q] = e.n.y, wb.nz[q] = e.n.z, wb.gap[q] = e.gap;
+          wb.vx[q] = e.v.x, wb.vy[q] = e.v.y, wb.vz[q] = e.v.z;
+          wb.tsx[q] = h.tangential_spring.x, wb.tsy[q] = h.tangential_spring.y;
+          wb.tsz[q] = h.tangential_spring.z, wb.tst[q] = h.tangential_stick ? 1.0 : 0.0;
+          wb.rsx[q] = h.rolling_spring.x, wb.rsy[q] = h.rolling_spring.y;
+          wb.rsz[q] = h.rolling_spring.z, wb.rst[q] = h.rolling_stick ? 1.0 : 0.0;
+        } else {
+          const auto i = static_cast<std::size_t>(e.i);
+          ContactHistory hh = h;
+          const ContactGeometry g{e.n, e.gap, p_.radius[i], 0.0, p_.mass[i], true};
+          const ContactKinematics kin{p_.velocity(i), p_.omega(i), e.v, {}};
+          const auto c = kernel::contact(g, kin, hh, dt_, lc_);
+          if (e.history) *e.history = hh;
+          wb.fx[q] = c.force_i.x, wb.fy[q] = c.force_i.y, wb.fz[q] = c.force_i.z;
+          wb.tx[q] = c.torque_i.x, wb.ty[q] = c.torque_i.y, wb.tz[q] = c.torque_i.z;
+        }
+      }
+      if (wall_lanes) batch::walls(wb, nb, dt_, pa, lc_, batch::best_isa());
+      for (int q = 0; q < nb; ++q) {
+        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
+        const auto i = static_cast<std::size_t>(e.i);
+        if (wall_lanes && e.history) {
+          ContactHistory& h = *e.history;
+          h.tangential_spring = {wb.tsx[q], wb.tsy[q], wb.tsz[q]};
+          h.rolling_spring = {wb.rsx[q], wb.rsy[q], wb.rsz[q]};
+          h.tangential_stick = wb.tst[q] != 0.0, h.rolling_stick = wb.rst[q] != 0.0;
+        }
+        const Vec3 fc{wb.fx[q], wb.fy[q], wb.fz[q]};
+        pfx[i] += fc.x, pfy[i] += fc.y, pfz[i] += fc.z;
+        ptx[i] += wb.tx[q], pty[i] += wb.ty[q], ptz[i] += wb.tz[q];
+        if (e.kind == WallEntry::roller_first) fr = {}, tr = {};
+        if (e.kind == WallEntry::roller_first || e.kind == WallEntry::roller) {
+          fr -= fc;
+          tr += cross(Vec3{e.point.x - c0.x, 0.0, e.point.z - c0.z}, -fc);
+          roller_f_[i] = fr, roller_t_[i] = tr;
+        }
+        // (Non-finite is absorbing under addition: testing after each contact is testing the
+        // sum.)
+        if (!std::isfinite(px[i] + py[i] + pz[i] + pfx[i] + pfy[i] + pfz[i]))
+          nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
       }
     }
-    touches[i] = touch;
-    pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
-    ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
-    if (!std::isfinite(xi + yi + zi + f.x + f.y + f.z)) nonfinite = std::min(nonfinite, ii);
   }
   first_nonfinite_ = static_cast<std::size_t>(nonfinite);
   if (roller_) {

@@ -207,6 +207,19 @@ class Simulation {
   struct Acc {
     double fx, fy, fz, tx, ty, tz;
   };
+  /// A wall contact found in the walls phase, evaluated in a block of lanes after its thread's
+  /// particles: partner, kind, history (none: a roller contact after the deepest, fresh every
+  /// step), normal, gap, the wall's velocity at the contact and (roller) the contact point.
+  struct WallEntry {
+    enum Kind : std::uint8_t { plane, roller_first, roller, blade };
+    std::int32_t i;
+    Kind kind;
+    ContactHistory* history;
+    Vec3 n;
+    double gap;
+    Vec3 v, point;
+  };
+  std::vector<std::vector<WallEntry>> wall_entries_;  // per thread, kept between steps
   std::vector<Acc> acc_;              // per particle, then per slot: pair sums (compute_forces)
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
   std::vector<double> half_skin_;     // per particle: its half-skin s_i at the last build
