@@ -718,51 +718,76 @@ void Simulation::compute_forces() {
                                  p_.vy.data(), p_.vz.data(),     p_.wx.data(),   p_.wy.data(),
                                  p_.wz.data(), p_.radius.data(), p_.mass.data(), dom_.period_y_m};
   // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
-  // chunk adds to both partners, one crossing chunks adds partner j's share to its slot.
-#pragma omp parallel for schedule(static) reduction(min : bad)
-  for (std::ptrdiff_t c = 0; c < nchunks; ++c) {
-    const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
-    for (std::size_t i = lo; i < hi; ++i) {
-      const double m = p_.mass[i];
-      acc[i] = {m * dom_.gravity.x, m * dom_.gravity.y, m * dom_.gravity.z, 0.0, 0.0, 0.0};
+  // chunk adds to both partners, one crossing chunks adds partner j's share to its slot. Each
+  // thread takes a run of consecutive chunks of about equal cost (a pair in the dense part
+  // costs about 1.7 sparse ones; measured with bench_pair_kernel): spreading runs crowd the
+  // contacts into part of the bed. Which thread runs a chunk does not change the results.
+#pragma omp parallel reduction(min : bad)
+  {
+    const int nt = omp_get_num_threads(), t = omp_get_thread_num();
+    const auto cost = [&](std::ptrdiff_t c) {
+      const auto uc = static_cast<std::size_t>(c);
+      return 1.7 * (chunk_split_[uc] - chunk_pair_[uc]) + (chunk_pair_[uc + 1] - chunk_split_[uc]) +
+             0.2 * static_cast<double>(chunk);
+    };
+    double total = 0.0;
+    for (std::ptrdiff_t c = 0; c < nchunks; ++c)
+      total += cost(c);
+    // Thread t: the chunks whose cost midpoint falls in [t, t + 1)·total/nt.
+    std::ptrdiff_t c_lo = nchunks, c_hi = nchunks;
+    double before = 0.0;
+    for (std::ptrdiff_t c = 0; c < nchunks; ++c) {
+      const double mid = (before + 0.5 * cost(c)) * nt;
+      before += cost(c);
+      const int owner = std::min(nt - 1, static_cast<int>(mid / total));
+      if (owner == t && c_lo == nchunks) c_lo = c;
+      if (owner > t && c_hi == nchunks) c_hi = c;
     }
-    // Blocks of pairs evaluated in SIMD lanes (or by the scalar kernel for a law the lanes
-    // lack), then added in pair order.
-    const std::uint32_t ksplit = chunk_split_[static_cast<std::size_t>(c)];
-    const std::uint32_t kend = chunk_pair_[static_cast<std::size_t>(c) + 1];
-    // The chunk's pairs in contact at the last build (dense lanes), then the rest; blocks do not
-    // straddle the two parts.
-    for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;) {
-      const bool dense = k0 < ksplit;
-      const int nb =
-          static_cast<int>(std::min<std::uint32_t>(batch::kBlock, (dense ? ksplit : kend) - k0));
-      static thread_local batch::BlockOut o;  // one block's results per thread (L1-sized)
-      if (use_batch) {
-        batch::pairs(pr, k0, nb, dt_, pa, lc_, o, batch::best_isa(), dense);
-      } else {
-        scalar_pairs(k0, nb, o);
+    if (c_lo == nchunks) c_hi = nchunks;
+    for (std::ptrdiff_t c = c_lo; c < c_hi; ++c) {
+      const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
+      for (std::size_t i = lo; i < hi; ++i) {
+        const double m = p_.mass[i];
+        acc[i] = {m * dom_.gravity.x, m * dom_.gravity.y, m * dom_.gravity.z, 0.0, 0.0, 0.0};
       }
-      // In pair order, without a branch: partner i's record (no pair of its run writes it as
-      // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
-      const std::uint32_t* __restrict pik = pi_.data() + k0;
-      const std::uint32_t* __restrict ptk = pair_target_.data() + k0;
-      for (int q = 0; q < nb; ++q) {
-        // Guard: the smallest radius first (overlaps are tiny; the radii are read only when
-        // this conservative test fails).
-        if (-o.gap[q] > lim_min) {
-          const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
-          if (-o.gap[q] > lim * std::min(p_.radius[pi_[k]], p_.radius[pj_[k]]))
-            bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
+      // Blocks of pairs evaluated in SIMD lanes (or by the scalar kernel for a law the lanes
+      // lack), then added in pair order.
+      const std::uint32_t ksplit = chunk_split_[static_cast<std::size_t>(c)];
+      const std::uint32_t kend = chunk_pair_[static_cast<std::size_t>(c) + 1];
+      // The chunk's pairs in contact at the last build (dense lanes), then the rest; blocks do not
+      // straddle the two parts.
+      for (std::uint32_t k0 = chunk_pair_[static_cast<std::size_t>(c)]; k0 < kend;) {
+        const bool dense = k0 < ksplit;
+        const int nb =
+            static_cast<int>(std::min<std::uint32_t>(batch::kBlock, (dense ? ksplit : kend) - k0));
+        static thread_local batch::BlockOut o;  // one block's results per thread (L1-sized)
+        if (use_batch) {
+          batch::pairs(pr, k0, nb, dt_, pa, lc_, o, batch::best_isa(), dense);
+        } else {
+          scalar_pairs(k0, nb, o);
         }
-        const double fx = o.fx[q], fy = o.fy[q], fz = o.fz[q];
-        Acc& ai = acc[pik[q]];
-        ai.fx += fx, ai.fy += fy, ai.fz += fz;
-        ai.tx += o.tix[q], ai.ty += o.tiy[q], ai.tz += o.tiz[q];
-        Acc& aj = acc[ptk[q]];
-        aj.fx -= fx, aj.fy -= fy, aj.fz -= fz;
-        aj.tx += o.tjx[q], aj.ty += o.tjy[q], aj.tz += o.tjz[q];
+        // In pair order, without a branch: partner i's record (no pair of its run writes it as
+        // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
+        const std::uint32_t* __restrict pik = pi_.data() + k0;
+        const std::uint32_t* __restrict ptk = pair_target_.data() + k0;
+        for (int q = 0; q < nb; ++q) {
+          // Guard: the smallest radius first (overlaps are tiny; the radii are read only when
+          // this conservative test fails).
+          if (-o.gap[q] > lim_min) {
+            const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
+            if (-o.gap[q] > lim * std::min(p_.radius[pi_[k]], p_.radius[pj_[k]]))
+              bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
+          }
+          const double fx = o.fx[q], fy = o.fy[q], fz = o.fz[q];
+          Acc& ai = acc[pik[q]];
+          ai.fx += fx, ai.fy += fy, ai.fz += fz;
+          ai.tx += o.tix[q], ai.ty += o.tiy[q], ai.tz += o.tiz[q];
+          Acc& aj = acc[ptk[q]];
+          aj.fx -= fx, aj.fy -= fy, aj.fz -= fz;
+          aj.tx += o.tjx[q], aj.ty += o.tjy[q], aj.tz += o.tjz[q];
+        }
+        k0 += static_cast<std::uint32_t>(nb);
       }
-      k0 += static_cast<std::uint32_t>(nb);
     }
   }
   first_bad_pair_ = static_cast<std::size_t>(bad);
@@ -877,13 +902,35 @@ void Simulation::compute_forces() {
       if (list.size() == first && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
         nonfinite = std::min(nonfinite, ii);
     }
-    // The thread's wall contacts, block by block.
+    // The wall contacts of all threads (in particle order), split evenly between the threads at
+    // particle boundaries (the roller's contacts crowd into a few chunks), block by block.
+#pragma omp barrier
+    const int nt = omp_get_num_threads(), t = omp_get_thread_num();
+    std::size_t all = 0;
+    for (int u = 0; u < nt; ++u)
+      all += wall_entries_[static_cast<std::size_t>(u)].size();
+    const auto entry = [&](std::size_t k) -> const WallEntry& {
+      for (int u = 0;; ++u) {
+        const auto& l = wall_entries_[static_cast<std::size_t>(u)];
+        if (k < l.size()) return l[k];
+        k -= l.size();
+      }
+    };
+    const auto boundary = [&](std::size_t k) {  // the first entry of a particle at or after k
+      while (k > 0 && k < all && entry(k).i == entry(k - 1).i)
+        ++k;
+      return k;
+    };
+    const std::size_t e_lo =
+        boundary(all * static_cast<std::size_t>(t) / static_cast<std::size_t>(nt));
+    const std::size_t e_hi =
+        boundary(all * static_cast<std::size_t>(t + 1) / static_cast<std::size_t>(nt));
     static thread_local batch::WallBlock wb;
     Vec3 fr, tr;  // the current particle's roller share
-    for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
-      const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
+    for (std::size_t k0 = e_lo; k0 < e_hi; k0 += batch::kBlock) {
+      const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, e_hi - k0));
       for (int q = 0; q < nb; ++q) {
-        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
+        const WallEntry& e = entry(k0 + static_cast<std::size_t>(q));
         const ContactHistory h = e.history ? *e.history : ContactHistory{};
         if (wall_lanes) {
           wb.i[q] = e.i;
@@ -906,7 +953,7 @@ void Simulation::compute_forces() {
       }
       if (wall_lanes) batch::walls(wb, nb, dt_, pa, lc_, batch::best_isa());
       for (int q = 0; q < nb; ++q) {
-        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
+        const WallEntry& e = entry(k0 + static_cast<std::size_t>(q));
         const auto i = static_cast<std::size_t>(e.i);
         if (wall_lanes && e.history) {
           ContactHistory& h = *e.history;
