@@ -6,6 +6,7 @@
 // form (the whole law on every lane).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cstdint>
@@ -228,5 +229,59 @@ TEST(PairBatch, ScalarAndVectorisedSimulationsAreBitIdentical) {
   for (std::size_t k = 0; k < la.size(); ++k) {
     ASSERT_EQ(la[k].i, lb[k].i) << k;
     ASSERT_EQ(la[k].j, lb[k].j) << k;
+  }
+}
+
+TEST(PairBatch, WallLanesMatchTheScalarKernelWithRollerAndBlade) {
+  // A cohesive bed of 300 spheres on the substrate, swept by a counter-rotating 125-facet roller
+  // (its facet edges and several contacts per sphere included) or by a rounded blade: the wall
+  // contacts in lanes and by the scalar kernel give the same trajectories and spreader forces.
+  for (const bool blade : {false, true}) {
+    auto run = [blade](bool vectorised) {
+      ContactLaw law = seed_law();
+      Particles p;
+      std::mt19937 rng(29);
+      std::uniform_real_distribution<double> u(-0.02, 0.02);
+      const double a = 2.1 * kR;
+      for (int i = 0; i < 300; ++i)
+        p.add({(i % 15) * a, ((i / 15) % 4 + 0.5) * a, (i / 60 + 0.5) * a}, kR * (0.8 + 0.001 * i),
+              kRho, {u(rng), u(rng), u(rng)});
+      Domain dom;
+      dom.period_y_m = 4 * a;
+      SimulationSettings set;
+      set.vectorised_pairs = vectorised;
+      Simulation sim(p, law, dom, set);
+      sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+      if (blade) {
+        Blade b;
+        b.x_min_m = -0.25e-3, b.x_max_m = -0.05e-3, b.z_min_m = 1.5 * kR, b.edge_radius_m = 20e-6;
+        b.traverse_m_s = 0.3;
+        sim.set_blade(b);
+      } else {
+        Roller ro;
+        ro.radius_m = 1e-3;
+        ro.centre_z_m = 1e-3 + 1.5 * kR;
+        ro.centre_x0_m = -1.05e-3;
+        ro.traverse_m_s = 0.3;
+        ro.omega_rad_s = -300.0;
+        sim.set_roller(ro);
+      }
+      sim.run(2500);
+      return std::make_pair(sim.particles(), blade ? Vec3{} : sim.roller_force());
+    };
+    const auto [pa, fa] = run(true);
+    const auto [pb, fb] = run(false);
+    EXPECT_EQ(pa.x, pb.x) << (blade ? "blade" : "roller");
+    EXPECT_EQ(pa.z, pb.z);
+    EXPECT_EQ(pa.wy, pb.wy);
+    EXPECT_EQ(pa.fx, pb.fx);
+    EXPECT_EQ(fa.x, fb.x);
+    EXPECT_EQ(fa.z, fb.z);
+    // The spreader met the bed.
+    const auto moved = std::count_if(pa.vx.begin(), pa.vx.end(), [](double v) { return v > 1e-3; });
+    EXPECT_GT(moved, 10) << (blade ? "blade" : "roller");
+    if (!blade) {
+      EXPECT_NE(fa.x, 0.0);
+    }
   }
 }
