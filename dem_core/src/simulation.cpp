@@ -830,7 +830,7 @@ void Simulation::compute_forces() {
   wall_entries_.resize(static_cast<std::size_t>(omp_get_max_threads()));
 #pragma omp parallel reduction(min : nonfinite)
   {
-    auto& list = wall_entries_[static_cast<std::size_t>(omp_get_thread_num())];
+    auto& list = wall_entries_[static_cast<std::size_t>(omp_get_thread_num())].v;
     list.clear();
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
@@ -902,35 +902,14 @@ void Simulation::compute_forces() {
       if (list.size() == first && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
         nonfinite = std::min(nonfinite, ii);
     }
-    // The wall contacts of all threads (in particle order), split evenly between the threads at
-    // particle boundaries (the roller's contacts crowd into a few chunks), block by block.
-#pragma omp barrier
-    const int nt = omp_get_num_threads(), t = omp_get_thread_num();
-    std::size_t all = 0;
-    for (int u = 0; u < nt; ++u)
-      all += wall_entries_[static_cast<std::size_t>(u)].size();
-    const auto entry = [&](std::size_t k) -> const WallEntry& {
-      for (int u = 0;; ++u) {
-        const auto& l = wall_entries_[static_cast<std::size_t>(u)];
-        if (k < l.size()) return l[k];
-        k -= l.size();
-      }
-    };
-    const auto boundary = [&](std::size_t k) {  // the first entry of a particle at or after k
-      while (k > 0 && k < all && entry(k).i == entry(k - 1).i)
-        ++k;
-      return k;
-    };
-    const std::size_t e_lo =
-        boundary(all * static_cast<std::size_t>(t) / static_cast<std::size_t>(nt));
-    const std::size_t e_hi =
-        boundary(all * static_cast<std::size_t>(t + 1) / static_cast<std::size_t>(nt));
+    // The thread's wall contacts, block by block (its own particles': the roller's crowd into
+    // a few chunks, but an even split would need a barrier, which costs more here).
     static thread_local batch::WallBlock wb;
     Vec3 fr, tr;  // the current particle's roller share
-    for (std::size_t k0 = e_lo; k0 < e_hi; k0 += batch::kBlock) {
-      const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, e_hi - k0));
+    for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
+      const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
       for (int q = 0; q < nb; ++q) {
-        const WallEntry& e = entry(k0 + static_cast<std::size_t>(q));
+        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
         const ContactHistory h = e.history ? *e.history : ContactHistory{};
         if (wall_lanes) {
           wb.i[q] = e.i;
@@ -953,7 +932,7 @@ void Simulation::compute_forces() {
       }
       if (wall_lanes) batch::walls(wb, nb, dt_, pa, lc_, batch::best_isa());
       for (int q = 0; q < nb; ++q) {
-        const WallEntry& e = entry(k0 + static_cast<std::size_t>(q));
+        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
         const auto i = static_cast<std::size_t>(e.i);
         if (wall_lanes && e.history) {
           ContactHistory& h = *e.history;
