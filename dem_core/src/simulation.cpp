@@ -975,14 +975,27 @@ void Simulation::step() {
   const std::size_t n = p_.size();
   const double h = 0.5 * dt_;
   auto t0 = Clock::now();
-  // First half kick and drift.
-#pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < n; ++i) {
-    const double im = 1.0 / p_.mass[i], iI = 1.0 / p_.inertia[i];
-    p_.vx[i] += h * p_.fx[i] * im, p_.vy[i] += h * p_.fy[i] * im, p_.vz[i] += h * p_.fz[i] * im;
-    p_.wx[i] += h * p_.tx[i] * iI, p_.wy[i] += h * p_.ty[i] * iI, p_.wz[i] += h * p_.tz[i] * iI;
-    p_.x[i] += dt_ * p_.vx[i], p_.y[i] += dt_ * p_.vy[i], p_.z[i] += dt_ * p_.vz[i];
-  }
+  // Half kick (and drift): restrict-qualified arrays, so the loop runs in SIMD lanes.
+  const auto kick = [this, n, h](bool drift) {
+    double* __restrict vx = p_.vx.data(), * __restrict vy = p_.vy.data();
+    double* __restrict vz = p_.vz.data(), * __restrict wx = p_.wx.data();
+    double* __restrict wy = p_.wy.data(), * __restrict wz = p_.wz.data();
+    double* __restrict x = p_.x.data(), * __restrict y = p_.y.data(), * __restrict z = p_.z.data();
+    const double* __restrict fx = p_.fx.data(), * __restrict fy = p_.fy.data();
+    const double* __restrict fz = p_.fz.data(), * __restrict tx = p_.tx.data();
+    const double* __restrict ty = p_.ty.data(), * __restrict tz = p_.tz.data();
+    const double* __restrict m = p_.mass.data(), * __restrict in = p_.inertia.data();
+    const double dt = dt_;
+    const auto sn = static_cast<std::ptrdiff_t>(n);
+#pragma omp parallel for simd schedule(static)
+    for (std::ptrdiff_t i = 0; i < sn; ++i) {
+      const double im = 1.0 / m[i], iI = 1.0 / in[i];
+      vx[i] += h * fx[i] * im, vy[i] += h * fy[i] * im, vz[i] += h * fz[i] * im;
+      wx[i] += h * tx[i] * iI, wy[i] += h * ty[i] * iI, wz[i] += h * tz[i] * iI;
+      if (drift) x[i] += dt * vx[i], y[i] += dt * vy[i], z[i] += dt * vz[i];
+    }
+  };
+  kick(true);
   // Move prescribed walls (the roller's pose is a function of the time of the forces).
   for (auto& w : walls_)
     w.point += dt_ * w.velocity;
@@ -1008,12 +1021,7 @@ void Simulation::step() {
                     step_ + 1, time_ + dt_, p_.id[first_nonfinite_]));
   }
   // Second half kick.
-#pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < n; ++i) {
-    const double im = 1.0 / p_.mass[i], iI = 1.0 / p_.inertia[i];
-    p_.vx[i] += h * p_.fx[i] * im, p_.vy[i] += h * p_.fy[i] * im, p_.vz[i] += h * p_.fz[i] * im;
-    p_.wx[i] += h * p_.tx[i] * iI, p_.wy[i] += h * p_.ty[i] * iI, p_.wz[i] += h * p_.tz[i] * iI;
-  }
+  kick(false);
   time_ += dt_;
   ++step_;
   times_.integration += since(t0);
