@@ -195,23 +195,32 @@ TEST(PairBatch, LawsWithoutCutoffWithRegularisedDampingUnshiftedAndSlotsOff) {
   EXPECT_GT(n[1], 5);
 }
 
+namespace {
+
+/// 300 spheres on a lattice of spacing a, nx along x and ny across the period per layer, radii
+/// 0.8–1.1 R, random velocities up to ±speed per component (seeded).
+Particles lattice(int nx, int ny, double a, unsigned seed, double speed) {
+  Particles p;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-speed, speed);
+  for (int i = 0; i < 300; ++i)
+    p.add({(i % nx) * a, ((i / nx) % ny + 0.5) * a, (i / (nx * ny) + 0.5) * a},
+          kR * (0.8 + 0.001 * i), kRho, {u(rng), u(rng), u(rng)});
+  return p;
+}
+
+}  // namespace
+
 TEST(PairBatch, ScalarAndVectorisedSimulationsAreBitIdentical) {
   // A cohesive pour of 300 spheres, its pairs in SIMD lanes or by the scalar kernel.
   auto run = [](bool vectorised) {
-    ContactLaw law = seed_law();
-    Particles p;
-    std::mt19937 rng(13);
-    std::uniform_real_distribution<double> u(-0.05, 0.05);
     const double a = 2.4 * kR;
-    for (int i = 0; i < 300; ++i)
-      p.add({(i % 10) * a, ((i / 10) % 6 + 0.5) * a, (i / 60 + 0.5) * a}, kR * (0.8 + 0.001 * i),
-            kRho, {u(rng), u(rng), u(rng)});
     Domain dom;
     dom.period_y_m = 6 * a;
     SimulationSettings set;
     set.vectorised_pairs = vectorised;
     set.force_chunk_particles = 64;
-    Simulation sim(p, law, dom, set);
+    Simulation sim(lattice(10, 6, a, 13, 0.05), seed_law(), dom, set);
     sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
     sim.run(3000);
     return std::make_pair(sim.particles(), sim.pairs());
@@ -238,19 +247,12 @@ TEST(PairBatch, WallLanesMatchTheScalarKernelWithRollerAndBlade) {
   // contacts in lanes and by the scalar kernel give the same trajectories and spreader forces.
   for (const bool blade : {false, true}) {
     auto run = [blade](bool vectorised) {
-      ContactLaw law = seed_law();
-      Particles p;
-      std::mt19937 rng(29);
-      std::uniform_real_distribution<double> u(-0.02, 0.02);
       const double a = 2.1 * kR;
-      for (int i = 0; i < 300; ++i)
-        p.add({(i % 15) * a, ((i / 15) % 4 + 0.5) * a, (i / 60 + 0.5) * a}, kR * (0.8 + 0.001 * i),
-              kRho, {u(rng), u(rng), u(rng)});
       Domain dom;
       dom.period_y_m = 4 * a;
       SimulationSettings set;
       set.vectorised_pairs = vectorised;
-      Simulation sim(p, law, dom, set);
+      Simulation sim(lattice(15, 4, a, 29, 0.02), seed_law(), dom, set);
       sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
       if (blade) {
         Blade b;
