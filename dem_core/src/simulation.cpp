@@ -343,6 +343,8 @@ void Simulation::build_neighbours() {
   const int nthreads = omp_get_max_threads();
   auto& found = sc.found;
   found.resize(static_cast<std::size_t>(nthreads));
+  for (auto& part : found)  // (a smaller team would leave old pairs in the others)
+    part.clear();
 #pragma omp parallel num_threads(nthreads)
   {
     auto& out = found[static_cast<std::size_t>(omp_get_thread_num())];
