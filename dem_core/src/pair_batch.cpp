@@ -229,117 +229,98 @@ template <bool Shifted, bool Fresh>
   }
 }
 
-/// Sparse form, for pairs mostly not in contact: a first pass of lanes over every pair
-/// (geometry, attraction, fresh histories for the pairs not in contact), the contacts packed,
-/// the law in lanes of contacts only, the results put back at their pairs.
-template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
-[[gnu::always_inline]] inline void lanes(const PairArrays& pr, std::uint32_t k0, int n, double dt,
-                                         const ParticleArrays& p, const LawConstants& lc,
-                                         BlockOut& o) {
-  const Locals L = locals(lc, p.period_y, dt);
-  LS_MOTION;
-  LS_PAIRS;
-  const double* __restrict psm = pr.sqrt_m_eff + k0;
-  // Pass 1, every pair; the contacts' normal and R* kept for pass 3.
-  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
-  first_pass<Shifted, true>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
-  // Pass 2: the contacts, packed into lanes (branch-free: in contact or not is a coin toss for
-  // the branch predictor). The count is padded to a multiple of 8 lanes with copies of the last
-  // contact, so no contact runs in a scalar remainder loop; the copies' results are not used.
-  alignas(64) std::int32_t cl[kBlock];
-  int nc = 0;
-  for (int b = 0; b < n; ++b) {
-    cl[nc] = b;
-    nc += o.kind[b] == 2.0;
-  }
-  const int n_lanes = nc == 0 ? 0 : (nc + 7) & ~7;
-  for (int c = nc; c < n_lanes; ++c)
-    cl[c] = cl[nc - 1];
-  // Pass 3, the contacts: the law, results by lane.
-  alignas(64) double ctsx[kBlock], ctsy[kBlock], ctsz[kBlock], ctst[kBlock];
-  alignas(64) double crsx[kBlock], crsy[kBlock], crsz[kBlock], crst[kBlock];
-  // (Through pointers: gathers from the arrays themselves are not recognised.)
-  const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
-  const double* __restrict ggap = o.gap, * __restrict greff = sreff;
-  const double* __restrict gri = sri, * __restrict grj = srj;
-  const std::int32_t* __restrict lanes_b = cl;
-#pragma omp simd
-  for (int c = 0; c < n_lanes; ++c) {
-    const std::int32_t b = lanes_b[c];
-    const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
-    double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
-    double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
-    contact_law<Tangential, Rolling, Regularised>(
-        L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i],
-        pvz[i], pwx[i], pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy,
-        tsz, tst, rsx, rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
-    ctsx[c] = tsx, ctsy[c] = tsy, ctsz[c] = tsz, ctst[c] = tst;
-    crsx[c] = rsx, crsy[c] = rsy, crsz[c] = rsz, crst[c] = rst;
-    o.cfx[c] = fx, o.cfy[c] = fy, o.cfz[c] = fz;
-    o.ctix[c] = tix, o.ctiy[c] = tiy, o.ctiz[c] = tiz;
-    o.ctjx[c] = tjx, o.ctjy[c] = tjy, o.ctjz[c] = tjz;
-  }
-  // Pass 4: the contacts' histories and results back in place (so the caller reads every pair's
-  // results at its own index, without a branch on its kind).
-  for (int c = 0; c < nc; ++c) {
-    const int b = cl[c];
-    htsx[b] = ctsx[c], htsy[b] = ctsy[c], htsz[b] = ctsz[c], htst[b] = ctst[c];
-    hrsx[b] = crsx[c], hrsy[b] = crsy[c], hrsz[b] = crsz[c], hrst[b] = crst[c];
-    o.fx[b] = o.cfx[c], o.fy[b] = o.cfy[c], o.fz[b] = o.cfz[c];
-    o.tix[b] = o.ctix[c], o.tiy[b] = o.ctiy[c], o.tiz[b] = o.ctiz[c];
-    o.tjx[b] = o.ctjx[c], o.tjy[b] = o.ctjy[c], o.tjz[b] = o.ctjz[c];
-  }
-}
-
-/// Dense form, for pairs mostly in contact (those in contact at the last neighbour build): the
-/// geometry in a first pass of lanes, then the whole law on every lane, keeping per lane the
-/// contact's results or the attraction's (no packing; the pair's own data read contiguously).
-template <bool Tangential, bool Rolling, bool Shifted, bool Regularised>
-[[gnu::always_inline]] inline void dense(const PairArrays& pr, std::uint32_t k0, int n, double dt,
-                                         const ParticleArrays& p, const LawConstants& lc,
-                                         BlockOut& o) {
-  const Locals L = locals(lc, p.period_y, dt);
-  LS_MOTION;
-  LS_PAIRS;
-  const double* __restrict psm = pr.sqrt_m_eff + k0;
-  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
-  first_pass<Shifted, false>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
-  const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
-  const double* __restrict gri = sri, * __restrict grj = srj;
-  const double* __restrict gkind = o.kind, * __restrict ggap = o.gap;
-#pragma omp simd
-  for (int b = 0; b < n; ++b) {
-    const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    const double nx = gnx[b], ny = gny[b], nz = gnz[b], kind = gkind[b];
-    const bool touch = kind == 2.0;
-    double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
-    double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
-    double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
-    contact_law<Tangential, Rolling, Regularised>(
-        L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i], pvz[i], pwx[i],
-        pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy, tsz, tst, rsx,
-        rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
-    // Fresh histories for the other lanes; the first pass left their results.
-    htsx[b] = touch ? tsx : 0.0, htsy[b] = touch ? tsy : 0.0;
-    htsz[b] = touch ? tsz : 0.0, htst[b] = touch ? tst : 1.0;
-    hrsx[b] = touch ? rsx : 0.0, hrsy[b] = touch ? rsy : 0.0;
-    hrsz[b] = touch ? rsz : 0.0, hrst[b] = touch ? rst : 1.0;
-    o.fx[b] = touch ? fx : o.fx[b], o.fy[b] = touch ? fy : o.fy[b], o.fz[b] = touch ? fz : o.fz[b];
-    o.tix[b] = touch ? tix : o.tix[b], o.tiy[b] = touch ? tiy : o.tiy[b];
-    o.tiz[b] = touch ? tiz : o.tiz[b], o.tjx[b] = touch ? tjx : o.tjx[b];
-    o.tjy[b] = touch ? tjy : o.tjy[b], o.tjz[b] = touch ? tjz : o.tjz[b];
-  }
-}
-
+/// One block in either form, after a first pass of lanes over every pair (geometry, kind,
+/// attraction across a gap; the normals, R* and radii kept for the law):
+/// - sparse, for pairs mostly not in contact: the contacts packed, the law in lanes of contacts
+///   only, the results put back at their pairs (the first pass leaves fresh histories for the
+///   pairs not in contact);
+/// - dense, for pairs mostly in contact (those in contact at the last neighbour build): the whole
+///   law on every lane, keeping per lane the contact's results or the attraction's and a fresh
+///   history (no packing; the pair's own data read contiguously).
 template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regularised>
 [[gnu::always_inline]] inline void form(const PairArrays& pr, std::uint32_t k0, int n, double dt,
                                         const ParticleArrays& p, const LawConstants& lc,
                                         BlockOut& o) {
+  const Locals L = locals(lc, p.period_y, dt);
+  LS_MOTION;
+  LS_PAIRS;
+  const double* __restrict psm = pr.sqrt_m_eff + k0;
+  // Pass 1, every pair.
+  alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
+  first_pass<Shifted, !Dense>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
+  // (Through pointers: gathers from the arrays themselves are not recognised.)
+  const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
+  const double* __restrict ggap = o.gap, * __restrict greff = sreff;
+  const double* __restrict gri = sri, * __restrict grj = srj;
   if constexpr (Dense) {
-    dense<Tangential, Rolling, Shifted, Regularised>(pr, k0, n, dt, p, lc, o);
+    const double* __restrict gkind = o.kind;
+#pragma omp simd
+    for (int b = 0; b < n; ++b) {
+      const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
+      const double nx = gnx[b], ny = gny[b], nz = gnz[b], kind = gkind[b];
+      const bool touch = kind == 2.0;
+      double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
+      double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
+      double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+      contact_law<Tangential, Rolling, Regularised>(
+          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i], pvz[i], pwx[i],
+          pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy, tsz, tst, rsx,
+          rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
+      // Fresh histories for the other lanes; the first pass left their results.
+      htsx[b] = touch ? tsx : 0.0, htsy[b] = touch ? tsy : 0.0;
+      htsz[b] = touch ? tsz : 0.0, htst[b] = touch ? tst : 1.0;
+      hrsx[b] = touch ? rsx : 0.0, hrsy[b] = touch ? rsy : 0.0;
+      hrsz[b] = touch ? rsz : 0.0, hrst[b] = touch ? rst : 1.0;
+      o.fx[b] = touch ? fx : o.fx[b], o.fy[b] = touch ? fy : o.fy[b],
+      o.fz[b] = touch ? fz : o.fz[b];
+      o.tix[b] = touch ? tix : o.tix[b], o.tiy[b] = touch ? tiy : o.tiy[b];
+      o.tiz[b] = touch ? tiz : o.tiz[b], o.tjx[b] = touch ? tjx : o.tjx[b];
+      o.tjy[b] = touch ? tjy : o.tjy[b], o.tjz[b] = touch ? tjz : o.tjz[b];
+    }
   } else {
-    lanes<Tangential, Rolling, Shifted, Regularised>(pr, k0, n, dt, p, lc, o);
+    // Pass 2: the contacts, packed into lanes (branch-free: in contact or not is a coin toss for
+    // the branch predictor). The count is padded to a multiple of 8 lanes with copies of the last
+    // contact, so no contact runs in a scalar remainder loop; the copies' results are not used.
+    alignas(64) std::int32_t cl[kBlock];
+    int nc = 0;
+    for (int b = 0; b < n; ++b) {
+      cl[nc] = b;
+      nc += o.kind[b] == 2.0;
+    }
+    const int n_lanes = nc == 0 ? 0 : (nc + 7) & ~7;
+    for (int c = nc; c < n_lanes; ++c)
+      cl[c] = cl[nc - 1];
+    // Pass 3, the contacts: the law, results by lane.
+    alignas(64) double ctsx[kBlock], ctsy[kBlock], ctsz[kBlock], ctst[kBlock];
+    alignas(64) double crsx[kBlock], crsy[kBlock], crsz[kBlock], crst[kBlock];
+    const std::int32_t* __restrict lanes_b = cl;
+#pragma omp simd
+    for (int c = 0; c < n_lanes; ++c) {
+      const std::int32_t b = lanes_b[c];
+      const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
+      double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
+      double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
+      double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+      contact_law<Tangential, Rolling, Regularised>(
+          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i],
+          pvz[i], pwx[i], pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy,
+          tsz, tst, rsx, rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
+      ctsx[c] = tsx, ctsy[c] = tsy, ctsz[c] = tsz, ctst[c] = tst;
+      crsx[c] = rsx, crsy[c] = rsy, crsz[c] = rsz, crst[c] = rst;
+      o.cfx[c] = fx, o.cfy[c] = fy, o.cfz[c] = fz;
+      o.ctix[c] = tix, o.ctiy[c] = tiy, o.ctiz[c] = tiz;
+      o.ctjx[c] = tjx, o.ctjy[c] = tjy, o.ctjz[c] = tjz;
+    }
+    // Pass 4: the contacts' histories and results back in place (so the caller reads every pair's
+    // results at its own index, without a branch on its kind).
+    for (int c = 0; c < nc; ++c) {
+      const int b = cl[c];
+      htsx[b] = ctsx[c], htsy[b] = ctsy[c], htsz[b] = ctsz[c], htst[b] = ctst[c];
+      hrsx[b] = crsx[c], hrsy[b] = crsy[c], hrsz[b] = crsz[c], hrst[b] = crst[c];
+      o.fx[b] = o.cfx[c], o.fy[b] = o.cfy[c], o.fz[b] = o.cfz[c];
+      o.tix[b] = o.ctix[c], o.tiy[b] = o.ctiy[c], o.tiz[b] = o.ctiz[c];
+      o.tjx[b] = o.ctjx[c], o.tjy[b] = o.ctjy[c], o.tjz[b] = o.ctjz[c];
+    }
   }
 }
 

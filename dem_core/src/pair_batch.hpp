@@ -2,12 +2,12 @@
 /// Vectorised evaluation of a block of listed particle pairs (the simulation's hot loop). A first
 /// pass of SIMD lanes takes every pair: it reads the partners' data (structure of arrays), finds
 /// the minimum-image separation and the gap, sorts the pair into far, attracting across a gap
-/// (0 ≤ gap < range: adhesion only) or in contact (gap < 0), evaluates the attraction and resets
-/// the history of every pair not in contact. In the sparse form the contacts are then packed
-/// into lanes of their own, which evaluate the whole contact law with the pair histories; in the
-/// dense form (for blocks of pairs that were in contact at the last neighbour build) every lane
-/// evaluates the law and keeps the contact's or the attraction's results. The simulation adds the
-/// outputs in pair order.
+/// (0 ≤ gap < range: adhesion only) or in contact (gap < 0) and evaluates the attraction. In the
+/// sparse form it also resets the history of every pair not in contact, and the contacts are then
+/// packed into lanes of their own, which evaluate the whole contact law with the pair histories;
+/// in the dense form (for blocks of pairs that were in contact at the last neighbour build) every
+/// lane evaluates the law and keeps the contact's results, or the attraction's and a fresh
+/// history. The simulation adds the outputs in pair order.
 ///
 /// Every lane performs exactly the operations of Simulation::separation, n = d·(1/|d|) and
 /// kernel::contact in the same order, with no contraction into fused multiply–adds, so the results

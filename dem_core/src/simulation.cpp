@@ -912,7 +912,7 @@ void Simulation::compute_forces() {
       const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
       for (int q = 0; q < nb; ++q) {
         const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
-        const ContactHistory h = e.history ? *e.history : ContactHistory{};
+        ContactHistory h = e.history ? *e.history : ContactHistory{};
         if (wall_lanes) {
           wb.i[q] = e.i;
           wb.nx[q] = e.n.x, wb.ny[q] = e.n.y, wb.nz[q] = e.n.z, wb.gap[q] = e.gap;
@@ -923,11 +923,10 @@ void Simulation::compute_forces() {
           wb.rsz[q] = h.rolling_spring.z, wb.rst[q] = h.rolling_stick ? 1.0 : 0.0;
         } else {
           const auto i = static_cast<std::size_t>(e.i);
-          ContactHistory hh = h;
           const ContactGeometry g{e.n, e.gap, p_.radius[i], 0.0, p_.mass[i], true};
           const ContactKinematics kin{p_.velocity(i), p_.omega(i), e.v, {}};
-          const auto c = kernel::contact(g, kin, hh, dt_, lc_);
-          if (e.history) *e.history = hh;
+          const auto c = kernel::contact(g, kin, h, dt_, lc_);
+          if (e.history) *e.history = h;
           wb.fx[q] = c.force_i.x, wb.fy[q] = c.force_i.y, wb.fz[q] = c.force_i.z;
           wb.tx[q] = c.torque_i.x, wb.ty[q] = c.torque_i.y, wb.tz[q] = c.torque_i.z;
         }
@@ -1057,9 +1056,13 @@ double Simulation::spring_energy() const {
     }
   }
   if (roller_) {
+    const RollerPose pose(*roller_, time_);  // the facet nodes once, not per particle
+    RollerContactSet contacts;
     for (std::size_t i = 0; i < p_.size(); ++i) {
-      for (const auto& rc : roller_contacts(*roller_, p_.position(i), p_.radius[i], 0.0, time_)) {
-        e += 0.5 * k * rc.gap * rc.gap;
+      roller_contacts(pose, p_.position(i), p_.radius[i], 0.0, contacts);
+      for (int c = 0; c < contacts.n; ++c) {
+        const double gap = contacts.c[static_cast<std::size_t>(c)].gap;
+        e += 0.5 * k * gap * gap;
       }
     }
   }
