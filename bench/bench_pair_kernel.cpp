@@ -67,9 +67,11 @@ int main(int argc, char** argv) {
   std::vector<double> r_eff(list.size()), sqrt_m(list.size());
   batch::set_constants(pi.data(), pj.data(), p.radius.data(), p.mass.data(), 0, list.size(),
                        r_eff.data(), sqrt_m.data());
+  std::vector<std::uint8_t> live(list.size(), 1);  // (the sparse form keeps them up to date)
   const batch::PairArrays pr{pi.data(),       pj.data(),       h.tsx.data(), h.tsy.data(),
                              h.tsz.data(),    h.rsx.data(),    h.rsy.data(), h.rsz.data(),
-                             h.tstick.data(), h.rstick.data(), r_eff.data(), sqrt_m.data()};
+                             h.tstick.data(), h.rstick.data(), r_eff.data(), sqrt_m.data(),
+                             live.data()};
   const batch::ParticleArrays pa{p.x.data(),  p.y.data(),      p.z.data(),    p.vx.data(),
                                  p.vy.data(), p.vz.data(),     p.wx.data(),   p.wy.data(),
                                  p.wz.data(), p.radius.data(), p.mass.data(), dom.period_y_m};

@@ -189,8 +189,9 @@ template <bool Tangential, bool Rolling, bool Regularised, bool Wall = false>
   double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0
 
 /// The first pass of lanes over every pair: geometry, kind, the attraction across a gap
-/// (results of the pairs not in contact), fresh histories for them (Fresh; the dense form writes
-/// them itself); the normals and R* kept.
+/// (results of the pairs not in contact), fresh histories for those of them whose history may be
+/// in use (Fresh; the dense form writes them itself), the live flags (Fresh); the normals and R*
+/// kept.
 template <bool Shifted, bool Fresh>
 [[gnu::always_inline]] inline void first_pass(const Locals& L, const PairArrays& pr,
                                               std::uint32_t k0, int n, const ParticleArrays& p,
@@ -201,6 +202,7 @@ template <bool Shifted, bool Fresh>
   LS_POSITIONS;
   LS_PAIRS;
   const double* __restrict pre = pr.r_eff + k0;
+  std::uint8_t* __restrict plive = pr.live + k0;
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
@@ -213,12 +215,6 @@ template <bool Shifted, bool Fresh>
     const bool far = gap >= L.range || !(dist > 0);
     const bool touch = !far && gap < 0.0;
     snx[b] = nx, sny[b] = ny, snz[b] = nz, sreff[b] = r_eff;
-    if constexpr (Fresh) {
-      htsx[b] = touch ? htsx[b] : 0.0, htsy[b] = touch ? htsy[b] : 0.0;
-      htsz[b] = touch ? htsz[b] : 0.0, htst[b] = touch ? htst[b] : 1.0;
-      hrsx[b] = touch ? hrsx[b] : 0.0, hrsy[b] = touch ? hrsy[b] : 0.0;
-      hrsz[b] = touch ? hrsz[b] : 0.0, hrst[b] = touch ? hrst[b] : 1.0;
-    }
     o.kind[b] = far ? 0.0 : touch ? 2.0 : 1.0;
     o.gap[b] = gap;
     o.fx[b] = far ? 0.0 : 0.0 + nx * f_att;
@@ -226,6 +222,19 @@ template <bool Shifted, bool Fresh>
     o.fz[b] = far ? 0.0 : 0.0 + nz * f_att;
     o.tix[b] = 0.0, o.tiy[b] = 0.0, o.tiz[b] = 0.0;
     o.tjx[b] = 0.0, o.tjy[b] = 0.0, o.tjz[b] = 0.0;
+  }
+  // Fresh histories where one may be in use and the pair is not in contact (rare: a history
+  // known to be fresh is neither read nor written); the live flags (a loop of its own: bytes in
+  // the lanes' loop would set its vector length).
+  if constexpr (Fresh) {
+    for (int b = 0; b < n; ++b) {
+      const bool touch = o.kind[b] == 2.0;
+      if (!touch && plive[b] != 0) {
+        htsx[b] = 0.0, htsy[b] = 0.0, htsz[b] = 0.0, htst[b] = 1.0;
+        hrsx[b] = 0.0, hrsy[b] = 0.0, hrsz[b] = 0.0, hrst[b] = 1.0;
+      }
+      plive[b] = touch;
+    }
   }
 }
 

@@ -30,11 +30,14 @@ struct ParticleArrays {
 
 /// The pair list: partners (i < j), histories (springs, stick flags as 1.0 / 0.0) and the
 /// pair's constants R* = R_i R_j / (R_i + R_j) and sqrt(m*) = sqrt(m_i m_j / (m_i + m_j)), the
-/// scalar kernel's expressions (set_constants), so the lanes do no division for them.
+/// scalar kernel's expressions (set_constants), so the lanes do no division for them. live:
+/// per pair, 0 only if its history is fresh (the sparse form then leaves it untouched instead of
+/// writing a fresh one), updated by the sparse form (1 when in contact, else 0).
 struct PairArrays {
   const std::uint32_t *i, *j;
   double *tsx, *tsy, *tsz, *rsx, *rsy, *rsz, *tstick, *rstick;
   const double *r_eff, *sqrt_m_eff;
+  std::uint8_t* live;
 };
 
 /// R* and sqrt(m*) of pairs [lo, hi) from the radii r and masses m.

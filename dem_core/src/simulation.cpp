@@ -476,7 +476,12 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   // split (split_ on load).
   if (!split_) chunk_split_.assign(chunk_pair_.begin(), chunk_pair_.end() - 1);
   const auto snp = static_cast<std::ptrdiff_t>(np);
-  if (!split_ && np > 0) {
+  const auto in_use = [this](std::uint32_t q) {  // not a fresh history
+    return ph_.tstick[q] == 0.0 || ph_.rstick[q] == 0.0 || ph_.tsx[q] != 0.0 || ph_.tsy[q] != 0.0 ||
+           ph_.tsz[q] != 0.0 || ph_.rsx[q] != 0.0 || ph_.rsy[q] != 0.0 || ph_.rsz[q] != 0.0;
+  };
+  const bool splitting = !split_ && np > 0;
+  if (splitting) {
     std::vector<std::uint32_t> ord(np);
     const auto snc = static_cast<std::ptrdiff_t>(nchunks);
 #pragma omp parallel for schedule(static)
@@ -488,9 +493,7 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
           q = (*src)[q];
           if (q == kFresh) return false;
         }
-        return ph_.tstick[q] == 0.0 || ph_.rstick[q] == 0.0 || ph_.tsx[q] != 0.0 ||
-               ph_.tsy[q] != 0.0 || ph_.tsz[q] != 0.0 || ph_.rsx[q] != 0.0 || ph_.rsy[q] != 0.0 ||
-               ph_.rsz[q] != 0.0;
+        return in_use(q);
       };
       std::uint32_t w = lo;
       for (std::uint32_t q = lo; q < hi; ++q)
@@ -535,6 +538,15 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       v->clear();
   }
   split_ = true, split_chunk_ = chunk;
+  // Live flags: 1 in the dense parts; in the sparse parts 0 when just split (their histories are
+  // fresh: that is the split's criterion), else (a checkpoint's split) read off the histories.
+  pair_live_.resize(np);
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t cc = 0; cc < static_cast<std::ptrdiff_t>(nchunks); ++cc) {
+    const auto c = static_cast<std::size_t>(cc);
+    for (std::uint32_t q = chunk_pair_[c]; q < chunk_pair_[c + 1]; ++q)
+      pair_live_[q] = q < chunk_split_[c] || (!splitting && in_use(q));
+  }
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
   // when j is at or beyond the chunk's end (no division).
@@ -683,7 +695,8 @@ void Simulation::compute_forces() {
   const batch::PairArrays pr{pi_.data(),        pj_.data(),         ph_.tsx.data(),
                              ph_.tsy.data(),    ph_.tsz.data(),     ph_.rsx.data(),
                              ph_.rsy.data(),    ph_.rsz.data(),     ph_.tstick.data(),
-                             ph_.rstick.data(), pair_r_eff_.data(), pair_sqrt_m_eff_.data()};
+                             ph_.rstick.data(), pair_r_eff_.data(), pair_sqrt_m_eff_.data(),
+                             pair_live_.data()};
   // The scalar kernel on a block (laws the lanes lack, and vectorised_pairs = false).
   const auto scalar_pairs = [&](std::uint32_t k0, int nb, batch::BlockOut& o) {
     for (int q = 0; q < nb; ++q) {
@@ -693,6 +706,7 @@ void Simulation::compute_forces() {
       const double dist = norm(d);
       const double gap = dist - p_.radius[i] - p_.radius[j];
       o.gap[q] = gap;
+      pair_live_[k] = gap < 0.0;
       if (gap >= lc_.range || !(dist > 0)) {
         ph_.set(k, {});
         o.kind[q] = 0.0;

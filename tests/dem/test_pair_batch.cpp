@@ -47,10 +47,21 @@ struct Case {
             p.wx.data(), p.wy.data(), p.wz.data(), p.radius.data(), p.mass.data(), kLy};
   }
   std::vector<double> r_eff, sqrt_m_eff;  // the pairs' constants (set_constants)
-  batch::PairArrays pairs(PairHistories& hh) const {
-    return {i.data(),         j.data(),         hh.tsx.data(), hh.tsy.data(),
-            hh.tsz.data(),    hh.rsx.data(),    hh.rsy.data(), hh.rsz.data(),
-            hh.tstick.data(), hh.rstick.data(), r_eff.data(),  sqrt_m_eff.data()};
+  batch::PairArrays pairs(PairHistories& hh, std::vector<std::uint8_t>& live) const {
+    return {i.data(),      j.data(),          hh.tsx.data(), hh.tsy.data(),    hh.tsz.data(),
+            hh.rsx.data(), hh.rsy.data(),     hh.rsz.data(), hh.tstick.data(), hh.rstick.data(),
+            r_eff.data(),  sqrt_m_eff.data(), live.data()};
+  }
+  /// The engine's live flags: 0 exactly for the fresh histories.
+  std::vector<std::uint8_t> live() const {
+    std::vector<std::uint8_t> l(i.size());
+    for (std::size_t b = 0; b < l.size(); ++b) {
+      const ContactHistory hb = h.get(b);
+      const Vec3 &t = hb.tangential_spring, &r = hb.rolling_spring;
+      l[b] = !(t.x == 0.0 && t.y == 0.0 && t.z == 0.0 && r.x == 0.0 && r.y == 0.0 && r.z == 0.0 &&
+               hb.tangential_stick && hb.rolling_stick);
+    }
+    return l;
   }
 };
 
@@ -104,8 +115,9 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
     SCOPED_TRACE(batch::name(isa));
     SCOPED_TRACE(dense ? "dense" : "sparse");
     PairHistories hh = c.h;
+    auto live = c.live();
     batch::BlockOut o{};
-    batch::pairs(c.pairs(hh), 0, batch::kBlock, dt, c.arrays(), lc, o, isa, dense);
+    batch::pairs(c.pairs(hh, live), 0, batch::kBlock, dt, c.arrays(), lc, o, isa, dense);
     count = {};
     for (int b = 0; b < batch::kBlock; ++b) {
       SCOPED_TRACE(b);
@@ -133,6 +145,9 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
       ++count[static_cast<std::size_t>(kind)];
       count[3] += kind == 2.0 && !h.tangential_stick;
       EXPECT_EQ(o.kind[b], kind);
+      if (!dense) {
+        EXPECT_EQ(live[static_cast<std::size_t>(b)], kind == 2.0);
+      }
       if (kind > 0) {
         const double f[3] = {o.fx[b], o.fy[b], o.fz[b]};
         const double ti[3] = {o.tix[b], o.tiy[b], o.tiz[b]};
