@@ -983,15 +983,20 @@ void Simulation::compute_forces() {
 }
 
 void Simulation::step() {
+  run(1);
+}
+
+void Simulation::run(std::size_t steps) {
+  if (steps == 0) return;
   if (!forces_valid_) {
     force_time_ = time_;
     compute_forces();
   }
-  const std::size_t n = p_.size();
   const double h = 0.5 * dt_;
-  auto t0 = Clock::now();
-  // Half kick (and drift): restrict-qualified arrays, so the loop runs in SIMD lanes.
-  const auto kick = [this, n, h](bool drift) {
+  // Kicks over restrict-qualified arrays, so the loop runs in SIMD lanes. Kicks = 1: a half kick
+  // (with the drift when Drift); Kicks = 2: the second half kick of a step and the first of the
+  // next, with the same forces, in one pass (the same additions, in the same order).
+  const auto kick = [this, h]<int Kicks, bool Drift>() {
     double* __restrict vx = p_.vx.data(), * __restrict vy = p_.vy.data();
     double* __restrict vz = p_.vz.data(), * __restrict wx = p_.wx.data();
     double* __restrict wy = p_.wy.data(), * __restrict wz = p_.wz.data();
@@ -1001,50 +1006,61 @@ void Simulation::step() {
     const double* __restrict ty = p_.ty.data(), * __restrict tz = p_.tz.data();
     const double* __restrict m = p_.mass.data(), * __restrict in = p_.inertia.data();
     const double dt = dt_;
-    const auto sn = static_cast<std::ptrdiff_t>(n);
+    const auto sn = static_cast<std::ptrdiff_t>(p_.size());
 #pragma omp parallel for simd schedule(static)
     for (std::ptrdiff_t i = 0; i < sn; ++i) {
       const double im = 1.0 / m[i], iI = 1.0 / in[i];
-      vx[i] += h * fx[i] * im, vy[i] += h * fy[i] * im, vz[i] += h * fz[i] * im;
-      wx[i] += h * tx[i] * iI, wy[i] += h * ty[i] * iI, wz[i] += h * tz[i] * iI;
-      if (drift) x[i] += dt * vx[i], y[i] += dt * vy[i], z[i] += dt * vz[i];
+      const double ax = h * fx[i] * im, ay = h * fy[i] * im, az = h * fz[i] * im;
+      const double bx = h * tx[i] * iI, by = h * ty[i] * iI, bz = h * tz[i] * iI;
+      double ux = vx[i] + ax, uy = vy[i] + ay, uz = vz[i] + az;
+      double ox = wx[i] + bx, oy = wy[i] + by, oz = wz[i] + bz;
+      if constexpr (Kicks == 2) {
+        ux = ux + ax, uy = uy + ay, uz = uz + az;
+        ox = ox + bx, oy = oy + by, oz = oz + bz;
+      }
+      vx[i] = ux, vy[i] = uy, vz[i] = uz, wx[i] = ox, wy[i] = oy, wz[i] = oz;
+      if constexpr (Drift) x[i] += dt * ux, y[i] += dt * uy, z[i] += dt * uz;
     }
   };
-  kick(true);
-  // Move prescribed walls (the roller's pose is a function of the time of the forces).
-  for (auto& w : walls_)
-    w.point += dt_ * w.velocity;
-  force_time_ = time_ + dt_;
+  auto t0 = Clock::now();
+  kick.template operator()<1, true>();  // first half kick and drift
   times_.integration += since(t0);
-  // Neighbour update (inside compute_forces when the skin is exceeded), forces.
-  compute_forces();
-  t0 = Clock::now();
-  // Guard (evaluated inside compute_forces): NaN or runaway overlap stops the run with step,
-  // particle and contact named.
-  if (first_bad_pair_ < pi_.size()) {
-    const PairContact pc{pi_[first_bad_pair_], pj_[first_bad_pair_], {}};
-    throw AnalysisError(fmt::format(
-        "DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more than {} of the "
-        "smaller radius; reduce the time step or check the stiffness",
-        step_ + 1, time_ + dt_, p_.id[pc.i], p_.id[pc.j],
-        p_.radius[pc.i] + p_.radius[pc.j] - norm(separation(pc.i, pc.j)),
-        set_.overlap_limit_fraction));
+  for (std::size_t s = 0; s < steps; ++s) {
+    // Move prescribed walls (the roller's pose is a function of the time of the forces).
+    t0 = Clock::now();
+    for (auto& w : walls_)
+      w.point += dt_ * w.velocity;
+    force_time_ = time_ + dt_;
+    times_.integration += since(t0);
+    // Neighbour update (inside compute_forces when the skin is exceeded), forces.
+    compute_forces();
+    t0 = Clock::now();
+    // Guard (evaluated inside compute_forces): NaN or runaway overlap stops the run with step,
+    // particle and contact named.
+    if (first_bad_pair_ < pi_.size()) {
+      const PairContact pc{pi_[first_bad_pair_], pj_[first_bad_pair_], {}};
+      throw AnalysisError(fmt::format(
+          "DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more than {} of "
+          "the smaller radius; reduce the time step or check the stiffness",
+          step_ + 1, time_ + dt_, p_.id[pc.i], p_.id[pc.j],
+          p_.radius[pc.i] + p_.radius[pc.j] - norm(separation(pc.i, pc.j)),
+          set_.overlap_limit_fraction));
+    }
+    if (first_nonfinite_ < p_.size()) {
+      throw AnalysisError(
+          fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position or force",
+                      step_ + 1, time_ + dt_, p_.id[first_nonfinite_]));
+    }
+    // Second half kick; within a run, fused with the next step's first half kick and drift.
+    if (s + 1 < steps) {
+      kick.template operator()<2, true>();
+    } else {
+      kick.template operator()<1, false>();
+    }
+    time_ += dt_;
+    ++step_;
+    times_.integration += since(t0);
   }
-  if (first_nonfinite_ < p_.size()) {
-    throw AnalysisError(
-        fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position or force",
-                    step_ + 1, time_ + dt_, p_.id[first_nonfinite_]));
-  }
-  // Second half kick.
-  kick(false);
-  time_ += dt_;
-  ++step_;
-  times_.integration += since(t0);
-}
-
-void Simulation::run(std::size_t steps) {
-  for (std::size_t s = 0; s < steps; ++s)
-    step();
 }
 
 double Simulation::kinetic_energy() const {

@@ -405,8 +405,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
     cb.progress(pr);
   };
   auto run_batch = [&](std::uint64_t steps) {
-    for (std::uint64_t s = 0; s < steps; ++s)
-      sim->step();
+    sim->run(steps);
     steps_this_run += steps;
     particle_steps += static_cast<double>(steps) * static_cast<double>(sim->particles().size());
   };

@@ -110,7 +110,10 @@ class Simulation {
   /// exactly as it would have; returns the number removed.
   std::size_t remove_particles(const std::vector<std::uint8_t>& keep);
   const std::vector<PlaneWall>& walls() const { return walls_; }
+  /// One velocity-Verlet step (STYLE.md's phase order).
   void step();
+  /// `steps` steps; the same results as calling step() that many times, with each step's second
+  /// half kick and the next one's first half kick done in one pass over the particles.
   void run(std::size_t steps);
 
   double time_s() const { return time_; }
