@@ -267,6 +267,49 @@ TEST(Threads, ResultsAreBitIdenticalForOneTwoAndThreeThreads) {
   EXPECT_EQ(a.wy, c.wy);
 }
 
+TEST(Threads, RunIsBitIdenticalToSingleSteps) {
+  // run(n) fuses each step's second half kick with the next step's first one; the same cohesive
+  // lattice, 400 steps by run(), by run() in uneven batches, and one step() at a time.
+  auto make = [] {
+    ContactLaw law = seed_law();
+    law.adhesion = AdhesionVdWDMT{};
+    Particles p;
+    LogNormalRadius dist;
+    const auto r = dist.sample(200, 5);
+    const double a = 2.05 * *std::max_element(r.begin(), r.end());
+    std::mt19937 rng(12);
+    std::uniform_real_distribution<double> u(-0.1, 0.1);
+    for (int i = 0; i < 200; ++i) {
+      const Vec3 v{u(rng), u(rng), u(rng)};
+      p.add({(i % 10) * a, ((i / 10) % 5 + 0.5) * a, (i / 50 + 0.5) * a},
+            r[static_cast<std::size_t>(i)], kRho, v);
+    }
+    Domain dom;
+    dom.period_y_m = 5 * a;
+    Simulation sim(p, law, dom);
+    sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+    return sim;
+  };
+  Simulation a = make(), b = make(), c = make();
+  a.run(400);
+  for (std::size_t n : {1, 7, 150, 242})
+    b.run(n);
+  for (int s = 0; s < 400; ++s)
+    c.step();
+  EXPECT_EQ(a.steps_done(), 400u);
+  EXPECT_EQ(b.steps_done(), 400u);
+  EXPECT_GT(a.neighbour_builds(), 1u);
+  for (const Simulation* o : {&b, &c}) {
+    EXPECT_EQ(a.particles().x, o->particles().x);
+    EXPECT_EQ(a.particles().vz, o->particles().vz);
+    EXPECT_EQ(a.particles().wx, o->particles().wx);
+    EXPECT_EQ(a.particles().fy, o->particles().fy);
+    EXPECT_EQ(a.time_s(), o->time_s());
+  }
+  // And the run moved: the velocities are not the initial ones.
+  EXPECT_NE(a.particles().vx, make().particles().vx);
+}
+
 TEST(Guard, RunawayOverlapStopsWithParticlesNamed) {
   ContactLaw law = seed_law();
   Particles p;
