@@ -136,7 +136,20 @@ Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
   return d;
 }
 
-bool Simulation::skin_exceeded() const {
+namespace {
+/// δ_i − s_i, the y displacement to the nearest periodic image as min(|dy|, ||dy| − L|) (no
+/// rounding, so it runs in lanes; exact up to |dy| = 1.5 L, an over-estimate beyond); L = ∞ when
+/// not periodic.
+[[gnu::always_inline]] inline double skin_excess(double x, double y, double z, double x0, double y0,
+                                                 double z0, double s, double l) {
+  const double ady = std::abs(y - y0);
+  const double dy = std::min(ady, std::abs(ady - l));
+  const double dx = x - x0, dz = z - z0;
+  return std::sqrt(dx * dx + dy * dy + dz * dz) - s;
+}
+}  // namespace
+
+bool Simulation::skin_exceeded(std::optional<double> largest) const {
   // A pair missing from the list had d ≥ R_i + R_j + range + s_i + s_j at the build; it can
   // interact only after the partners' displacements δ_i + δ_j exceed s_i + s_j, so the list stays
   // valid while the two largest excesses δ − s sum to at most zero (some particle has moved more
@@ -144,26 +157,31 @@ bool Simulation::skin_exceeded() const {
   if (x0_.size() != p_.size() || half_skin_.size() != p_.size()) return true;
   const auto n = static_cast<std::ptrdiff_t>(p_.size());
   const double ly = dom_.period_y_m;
-  const int nt = omp_get_max_threads();
-  // Two largest excesses per thread.
-  std::vector<double> top(2 * static_cast<std::size_t>(nt), -1e300);
-#pragma omp parallel num_threads(nt)
-  {
-    double m1 = -1e300, m2 = -1e300;
-#pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t k = 0; k < n; ++k) {
-      const auto i = static_cast<std::size_t>(k);
-      double dy = p_.y[i] - y0_[i];
-      if (ly > 0 && std::abs(dy) > 0.5 * ly) dy -= ly * std::nearbyint(dy / ly);
-      const double dx = p_.x[i] - x0_[i], dz = p_.z[i] - z0_[i];
-      const double e = std::sqrt(dx * dx + dy * dy + dz * dz) - half_skin_[i];
-      m2 = std::max(m2, std::min(m1, e)), m1 = std::max(m1, e);  // branch-free top two
-    }
-    const auto t = static_cast<std::size_t>(omp_get_thread_num());
-    top[2 * t] = m1, top[2 * t + 1] = m2;
+  const double* __restrict x = p_.x.data(), * __restrict y = p_.y.data();
+  const double* __restrict z = p_.z.data(), * __restrict x0 = x0_.data();
+  const double* __restrict y0 = y0_.data(), * __restrict z0 = z0_.data();
+  const double* __restrict s = half_skin_.data();
+  const double l = ly > 0 ? ly : std::numeric_limits<double>::infinity();
+  const auto excess = [=](std::ptrdiff_t i) {
+    return skin_excess(x[i], y[i], z[i], x0[i], y0[i], z0[i], s[i], l);
+  };
+  // The largest excess e₁ (given by the drift, or found here); the list is valid when e₁ ≤ 0,
+  // else when no other excess exceeds −e₁ (e₁ + e₂ > 0 exactly when e₂ > −e₁). Passes in lanes
+  // instead of a top-two scan.
+  double e1 = -1e300;
+  if (largest) {
+    e1 = *largest;
+  } else {
+#pragma omp parallel for simd schedule(static) reduction(max : e1)
+    for (std::ptrdiff_t i = 0; i < n; ++i)
+      e1 = std::max(e1, excess(i));
   }
-  std::partial_sort(top.begin(), top.begin() + 2, top.end(), std::greater<>());
-  return top[0] + top[1] > 0.0;
+  if (e1 <= 0.0) return false;
+  std::ptrdiff_t above = 0;
+#pragma omp parallel for simd schedule(static) reduction(+ : above)
+  for (std::ptrdiff_t i = 0; i < n; ++i)
+    above += excess(i) > -e1;
+  return above >= 2;  // e₁'s own particle and another
 }
 
 namespace {
@@ -676,7 +694,7 @@ double since(Clock::time_point t0) {
 
 void Simulation::compute_forces() {
   auto t0 = Clock::now();
-  if (skin_exceeded()) build_neighbours();
+  if (skin_exceeded(std::exchange(drift_excess_, std::nullopt))) build_neighbours();
   times_.neighbours += since(t0);
   t0 = Clock::now();
   const std::size_t n = p_.size();
@@ -996,7 +1014,8 @@ void Simulation::run(std::size_t steps) {
   // Kicks over restrict-qualified arrays, so the loop runs in SIMD lanes. Kicks = 1: a half kick
   // (with the drift when Drift); Kicks = 2: the second half kick of a step and the first of the
   // next, with the same forces, in one pass (the same additions, in the same order).
-  const auto kick = [this, h]<int Kicks, bool Drift>() {
+  // Track: the drift also finds the largest skin excess for the neighbour check.
+  const auto kick = [ this, h ]<int Kicks, bool Drift, bool Track = false>() {
     double* __restrict vx = p_.vx.data(), * __restrict vy = p_.vy.data();
     double* __restrict vz = p_.vz.data(), * __restrict wx = p_.wx.data();
     double* __restrict wy = p_.wy.data(), * __restrict wz = p_.wz.data();
@@ -1005,9 +1024,14 @@ void Simulation::run(std::size_t steps) {
     const double* __restrict fz = p_.fz.data(), * __restrict tx = p_.tx.data();
     const double* __restrict ty = p_.ty.data(), * __restrict tz = p_.tz.data();
     const double* __restrict m = p_.mass.data(), * __restrict in = p_.inertia.data();
+    const double* __restrict x0 = x0_.data(), * __restrict y0 = y0_.data();
+    const double* __restrict z0 = z0_.data(), * __restrict s = half_skin_.data();
+    const double l =
+        dom_.period_y_m > 0 ? dom_.period_y_m : std::numeric_limits<double>::infinity();
     const double dt = dt_;
     const auto sn = static_cast<std::ptrdiff_t>(p_.size());
-#pragma omp parallel for simd schedule(static)
+    double e1 = -1e300;
+#pragma omp parallel for simd schedule(static) reduction(max : e1)
     for (std::ptrdiff_t i = 0; i < sn; ++i) {
       const double im = 1.0 / m[i], iI = 1.0 / in[i];
       const double ax = h * fx[i] * im, ay = h * fy[i] * im, az = h * fz[i] * im;
@@ -1020,10 +1044,20 @@ void Simulation::run(std::size_t steps) {
       }
       vx[i] = ux, vy[i] = uy, vz[i] = uz, wx[i] = ox, wy[i] = oy, wz[i] = oz;
       if constexpr (Drift) x[i] += dt * ux, y[i] += dt * uy, z[i] += dt * uz;
+      if constexpr (Track)
+        e1 = std::max(e1, skin_excess(x[i], y[i], z[i], x0[i], y0[i], z0[i], s[i], l));
     }
+    if constexpr (Track) drift_excess_ = e1;
+  };
+  const auto tracked = [this] {  // the skin excess can be found in the drift
+    return x0_.size() == p_.size() && half_skin_.size() == p_.size();
   };
   auto t0 = Clock::now();
-  kick.template operator()<1, true>();  // first half kick and drift
+  if (tracked()) {  // first half kick and drift
+    kick.template operator()<1, true, true>();
+  } else {
+    kick.template operator()<1, true>();
+  }
   times_.integration += since(t0);
   for (std::size_t s = 0; s < steps; ++s) {
     // Move prescribed walls (the roller's pose is a function of the time of the forces).
@@ -1053,7 +1087,11 @@ void Simulation::run(std::size_t steps) {
     }
     // Second half kick; within a run, fused with the next step's first half kick and drift.
     if (s + 1 < steps) {
-      kick.template operator()<2, true>();
+      if (tracked()) {
+        kick.template operator()<2, true, true>();
+      } else {
+        kick.template operator()<2, true>();
+      }
     } else {
       kick.template operator()<1, false>();
     }

@@ -164,7 +164,8 @@ class Simulation {
   void restore_key_order();
   void sort_pairs_by_key();  // the pair list sorted by (i, j) whatever its order (not split)
   void resort_by_cell(double reach);
-  bool skin_exceeded() const;
+  /// `largest`: the largest excess displacement − s_i when already known (the drift finds it).
+  bool skin_exceeded(std::optional<double> largest = std::nullopt) const;
   void refresh_touch();
 
   Particles p_;
@@ -238,6 +239,7 @@ class Simulation {
   std::uint64_t step_ = 0;
   std::size_t builds_ = 0;
   bool forces_valid_ = false;
+  std::optional<double> drift_excess_;  // the last drift's largest skin excess (compute_forces)
   std::size_t first_bad_pair_ = SIZE_MAX, first_nonfinite_ = SIZE_MAX;  // guard findings
   PhaseTimes times_;
 };
