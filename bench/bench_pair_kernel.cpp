@@ -72,9 +72,29 @@ int main(int argc, char** argv) {
                              h.tsz.data(),    h.rsx.data(),    h.rsy.data(), h.rsz.data(),
                              h.tstick.data(), h.rstick.data(), r_eff.data(), sqrt_m.data(),
                              live.data()};
-  const batch::ParticleArrays pa{p.x.data(),  p.y.data(),      p.z.data(),    p.vx.data(),
-                                 p.vy.data(), p.vz.data(),     p.wx.data(),   p.wy.data(),
-                                 p.wz.data(), p.radius.data(), p.mass.data(), dom.period_y_m};
+  // AOS=0: the lanes read the arrays only (gathers), not the records.
+  std::vector<double> rec;
+  double* pos4 = batch::aligned_records(rec, p.size());
+  double* mot8 = pos4 + 4 * p.size();
+  for (std::size_t i = 0; i < p.size(); ++i)
+    batch::set_record(pos4, mot8, i, p.x[i], p.y[i], p.z[i], p.radius[i], p.vx[i], p.vy[i],
+                      p.vz[i], p.wx[i], p.wy[i], p.wz[i]);
+  const char* aos = std::getenv("AOS");
+  const bool use_rec = !(aos && std::string(aos) == "0");
+  const batch::ParticleArrays pa{p.x.data(),
+                                 p.y.data(),
+                                 p.z.data(),
+                                 p.vx.data(),
+                                 p.vy.data(),
+                                 p.vz.data(),
+                                 p.wx.data(),
+                                 p.wy.data(),
+                                 p.wz.data(),
+                                 p.radius.data(),
+                                 p.mass.data(),
+                                 dom.period_y_m,
+                                 use_rec ? pos4 : nullptr,
+                                 use_rec ? mot8 : nullptr};
   const LawConstants lc = law.constants();
   batch::BlockOut o{};
   const bool dense = std::getenv("DENSE") != nullptr;

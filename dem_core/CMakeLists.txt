@@ -28,3 +28,5 @@ set_source_files_properties(src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS
   "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd;-mtune-ctrl=use_gather")
 # The neighbour build's candidate test: its AVX-512 form rounds as the scalar one.
 set_source_files_properties(src/cell_pairs.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# The skin check (simulation.cpp) rounds as the drift's lanes (pair_batch.cpp).
+set_source_files_properties(src/simulation.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")

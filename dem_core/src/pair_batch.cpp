@@ -3,6 +3,8 @@
 // every clone's rounding identical to the scalar kernel's.
 #include "pair_batch.hpp"
 
+#include <immintrin.h>
+
 #include <cmath>
 #include <limits>
 
@@ -188,11 +190,75 @@ template <bool Tangential, bool Rolling, bool Regularised, bool Wall = false>
   double* __restrict hrsy = pr.rsy + k0, * __restrict hrsz = pr.rsz + k0;      \
   double* __restrict htst = pr.tstick + k0, * __restrict hrst = pr.rstick + k0
 
+/// AVX-512: the 4 doubles at rec + stride·idx[q] (records of the particles' copy, ParticleArrays::
+/// pos4 / mot8) for q < n into a[q], b[q], c[q], d[q]: 8 records per step, loaded whole and
+/// transposed (fewer loads than 4 gathers of 8 lanes); the values are copied, not computed.
+// GCC 12 warns about its own intrinsics (_mm512_undefined_pd in their headers).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("arch=x86-64-v4"), noinline)) void transposed(
+    const double* __restrict rec, std::size_t stride, const std::uint32_t* __restrict idx, int n,
+    double* __restrict a, double* __restrict b, double* __restrict c, double* __restrict d) {
+  const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+  const __m512i hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+  int q = 0;
+  for (; q + 8 <= n; q += 8) {
+    __m512d h[4];  // records q + k (low half) and q + k + 4 (high half)
+    for (int k = 0; k < 4; ++k) {
+      h[k] = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(rec + stride * idx[q + k])),
+                                _mm256_loadu_pd(rec + stride * idx[q + k + 4]), 1);
+    }
+    const __m512d t0 = _mm512_unpacklo_pd(h[0], h[1]), t1 = _mm512_unpackhi_pd(h[0], h[1]);
+    const __m512d t2 = _mm512_unpacklo_pd(h[2], h[3]), t3 = _mm512_unpackhi_pd(h[2], h[3]);
+    _mm512_storeu_pd(a + q, _mm512_permutex2var_pd(t0, lo, t2));
+    _mm512_storeu_pd(c + q, _mm512_permutex2var_pd(t0, hi, t2));
+    _mm512_storeu_pd(b + q, _mm512_permutex2var_pd(t1, lo, t3));
+    _mm512_storeu_pd(d + q, _mm512_permutex2var_pd(t1, hi, t3));
+  }
+  for (; q < n; ++q) {
+    const double* r = rec + stride * idx[q];
+    a[q] = r[0], b[q] = r[1], c[q] = r[2], d[q] = r[3];
+  }
+}
+
+/// AVX-512, the converse for particles [lo, hi): a[i], b[i], c[i], d[i] (c, d = nullptr: zeros) to
+/// the 4 doubles at rec + stride·i, 8 particles per step.
+__attribute__((target("arch=x86-64-v4"), noinline)) void store_transposed(
+    double* __restrict rec, std::size_t stride, std::size_t lo, std::size_t hi,
+    const double* __restrict a, const double* __restrict b, const double* __restrict c,
+    const double* __restrict d) {
+  const __m512i lo_i = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+  const __m512i hi_i = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+  std::size_t i = lo;
+  for (; i + 8 <= hi; i += 8) {
+    const __m512d va = _mm512_loadu_pd(a + i), vb = _mm512_loadu_pd(b + i);
+    const __m512d vc = c ? _mm512_loadu_pd(c + i) : _mm512_setzero_pd();
+    const __m512d vd = d ? _mm512_loadu_pd(d + i) : _mm512_setzero_pd();
+    const __m512d t0 = _mm512_unpacklo_pd(va, vb), t1 = _mm512_unpackhi_pd(va, vb);
+    const __m512d t2 = _mm512_unpacklo_pd(vc, vd), t3 = _mm512_unpackhi_pd(vc, vd);
+    // Particles (k, k + 4) for k = 0..3 in the low and high halves.
+    const __m512d u[4] = {
+        _mm512_permutex2var_pd(t0, lo_i, t2), _mm512_permutex2var_pd(t1, lo_i, t3),
+        _mm512_permutex2var_pd(t0, hi_i, t2), _mm512_permutex2var_pd(t1, hi_i, t3)};
+    for (int k = 0; k < 4; ++k) {
+      _mm256_storeu_pd(rec + stride * (i + static_cast<std::size_t>(k)),
+                       _mm512_castpd512_pd256(u[k]));
+      _mm256_storeu_pd(rec + stride * (i + static_cast<std::size_t>(k) + 4),
+                       _mm512_extractf64x4_pd(u[k], 1));
+    }
+  }
+  for (; i < hi; ++i) {
+    double* r = rec + stride * i;
+    r[0] = a[i], r[1] = b[i], r[2] = c ? c[i] : 0.0, r[3] = d ? d[i] : 0.0;
+  }
+}
+#pragma GCC diagnostic pop
+
 /// The first pass of lanes over every pair: geometry, kind, the attraction across a gap
 /// (results of the pairs not in contact), fresh histories for those of them whose history may be
 /// in use (Fresh; the dense form writes them itself), the live flags (Fresh); the normals and R*
 /// kept.
-template <bool Shifted, bool Fresh>
+template <bool Shifted, bool Fresh, bool Aos>
 [[gnu::always_inline]] inline void first_pass(const Locals& L, const PairArrays& pr,
                                               std::uint32_t k0, int n, const ParticleArrays& p,
                                               BlockOut& o, double* __restrict snx,
@@ -203,14 +269,24 @@ template <bool Shifted, bool Fresh>
   LS_PAIRS;
   const double* __restrict pre = pr.r_eff + k0;
   std::uint8_t* __restrict plive = pr.live + k0;
+  // Aos: the partners' positions and radii from the records, transposed into the block.
+  alignas(64) double axi[Aos ? kBlock : 1], ayi[Aos ? kBlock : 1], azi[Aos ? kBlock : 1];
+  alignas(64) double ari[Aos ? kBlock : 1], axj[Aos ? kBlock : 1], ayj[Aos ? kBlock : 1];
+  alignas(64) double azj[Aos ? kBlock : 1], arj[Aos ? kBlock : 1];
+  if constexpr (Aos) {
+    transposed(p.pos4, 4, pi, n, axi, ayi, azi, ari);
+    transposed(p.pos4, 4, pj, n, axj, ayj, azj, arj);
+  }
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    const double r_eff = pre[b], ri = pr_[i], rj = pr_[j];
+    const double r_eff = pre[b];
+    const double ri = Aos ? ari[b] : pr_[i], rj = Aos ? arj[b] : pr_[j];
     double nx, ny, nz, gap, dist, f_att;
-    geometry<Shifted>(L, px[i], py[i], pz[i], ri, px[j], py[j], pz[j], rj, r_eff, nx, ny, nz, gap,
-                      dist, f_att);
+    geometry<Shifted>(L, Aos ? axi[b] : px[i], Aos ? ayi[b] : py[i], Aos ? azi[b] : pz[i], ri,
+                      Aos ? axj[b] : px[j], Aos ? ayj[b] : py[j], Aos ? azj[b] : pz[j], rj, r_eff,
+                      nx, ny, nz, gap, dist, f_att);
     sri[b] = ri, srj[b] = rj;
     const bool far = gap >= L.range || !(dist > 0);
     const bool touch = !far && gap < 0.0;
@@ -246,7 +322,8 @@ template <bool Shifted, bool Fresh>
 /// - dense, for pairs mostly in contact (those in contact at the last neighbour build): the whole
 ///   law on every lane, keeping per lane the contact's results or the attraction's and a fresh
 ///   history (no packing; the pair's own data read contiguously).
-template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regularised>
+template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regularised,
+          bool Aos = false>
 [[gnu::always_inline]] inline void form(const PairArrays& pr, std::uint32_t k0, int n, double dt,
                                         const ParticleArrays& p, const LawConstants& lc,
                                         BlockOut& o) {
@@ -256,13 +333,30 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   const double* __restrict psm = pr.sqrt_m_eff + k0;
   // Pass 1, every pair.
   alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
-  first_pass<Shifted, !Dense>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
+  first_pass<Shifted, !Dense, Aos>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
+  // Aos: the velocities and spins of the partners of the lanes (every pair in the dense form, the
+  // packed contacts in the sparse one) from the records, transposed into the block.
+  constexpr int kA = Aos ? kBlock : 1;
+  alignas(64) double mvix[kA], mviy[kA], mviz[kA], mwix[kA], mwiy[kA], mwiz[kA], mpad[kA],
+      mpad2[kA];
+  alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA];
+  const auto motion = [&](const std::uint32_t* ii, const std::uint32_t* jj, int m) {
+    if constexpr (Aos) {
+      transposed(p.mot8, 8, ii, m, mvix, mviy, mviz, mwix);
+      transposed(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mpad, mpad2);
+      transposed(p.mot8, 8, jj, m, mvjx, mvjy, mvjz, mwjx);
+      transposed(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mpad, mpad2);
+    } else {
+      (void)ii, (void)jj, (void)m;
+    }
+  };
   // (Through pointers: gathers from the arrays themselves are not recognised.)
   const double* __restrict gnx = snx, * __restrict gny = sny, * __restrict gnz = snz;
   const double* __restrict ggap = o.gap, * __restrict greff = sreff;
   const double* __restrict gri = sri, * __restrict grj = srj;
   if constexpr (Dense) {
     const double* __restrict gkind = o.kind;
+    motion(pi, pj, n);
 #pragma omp simd
     for (int b = 0; b < n; ++b) {
       const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
@@ -272,9 +366,12 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
       contact_law<Tangential, Rolling, Regularised>(
-          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i], pvz[i], pwx[i],
-          pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy, tsz, tst, rsx,
-          rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
+          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psm[b], Aos ? mvix[b] : pvx[i],
+          Aos ? mviy[b] : pvy[i], Aos ? mviz[b] : pvz[i], Aos ? mwix[b] : pwx[i],
+          Aos ? mwiy[b] : pwy[i], Aos ? mwiz[b] : pwz[i], Aos ? mvjx[b] : pvx[j],
+          Aos ? mvjy[b] : pvy[j], Aos ? mvjz[b] : pvz[j], Aos ? mwjx[b] : pwx[j],
+          Aos ? mwjy[b] : pwy[j], Aos ? mwjz[b] : pwz[j], tsx, tsy, tsz, tst, rsx, rsy, rsz, rst,
+          fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
       // Fresh histories for the other lanes; the first pass left their results.
       htsx[b] = touch ? tsx : 0.0, htsy[b] = touch ? tsy : 0.0;
       htsz[b] = touch ? tsz : 0.0, htst[b] = touch ? tst : 1.0;
@@ -299,6 +396,12 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
     const int n_lanes = nc == 0 ? 0 : (nc + 7) & ~7;
     for (int c = nc; c < n_lanes; ++c)
       cl[c] = cl[nc - 1];
+    if constexpr (Aos) {
+      alignas(64) std::uint32_t ci[kBlock], cj[kBlock];
+      for (int c = 0; c < n_lanes; ++c)
+        ci[c] = pi[cl[c]], cj[c] = pj[cl[c]];
+      motion(ci, cj, n_lanes);
+    }
     // Pass 3, the contacts: the law, results by lane.
     alignas(64) double ctsx[kBlock], ctsy[kBlock], ctsz[kBlock], ctst[kBlock];
     alignas(64) double crsx[kBlock], crsy[kBlock], crsz[kBlock], crst[kBlock];
@@ -311,9 +414,12 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
       contact_law<Tangential, Rolling, Regularised>(
-          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psm[b], pvx[i], pvy[i],
-          pvz[i], pwx[i], pwy[i], pwz[i], pvx[j], pvy[j], pvz[j], pwx[j], pwy[j], pwz[j], tsx, tsy,
-          tsz, tst, rsx, rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
+          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psm[b],
+          Aos ? mvix[c] : pvx[i], Aos ? mviy[c] : pvy[i], Aos ? mviz[c] : pvz[i],
+          Aos ? mwix[c] : pwx[i], Aos ? mwiy[c] : pwy[i], Aos ? mwiz[c] : pwz[i],
+          Aos ? mvjx[c] : pvx[j], Aos ? mvjy[c] : pvy[j], Aos ? mvjz[c] : pvz[j],
+          Aos ? mwjx[c] : pwx[j], Aos ? mwjy[c] : pwy[j], Aos ? mwjz[c] : pwz[j], tsx, tsy, tsz,
+          tst, rsx, rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
       ctsx[c] = tsx, ctsy[c] = tsy, ctsz[c] = tsz, ctst[c] = tst;
       crsx[c] = rsx, crsy[c] = rsy, crsz[c] = rsz, crst[c] = rst;
       o.cfx[c] = fx, o.cfy[c] = fy, o.cfz[c] = fz;
@@ -398,13 +504,18 @@ template <bool Tangential, bool Rolling, bool Shifted>
   }
 }
 
-template <bool Dense>
+template <bool Dense, bool Aos = false>
 [[gnu::always_inline]] inline void pairs_impl(const PairArrays& pr, std::uint32_t k0, int n,
                                               double dt, const ParticleArrays& p,
                                               const LawConstants& lc, BlockOut& o) {
   const bool t = lc.mu_t > 0.0, r = lc.rolling == 1, sh = lc.shifted;
   // Without damping regularisation (the default) the full law skips a division; the other
-  // combinations keep the general form (fewer instantiations).
+  // combinations keep the general form (fewer instantiations). Aos (AVX-512 with the records):
+  // the default law only.
+  if constexpr (Aos) {
+    if (t && r && sh && lc.damping_reg_factor == 0.0)
+      return form<Dense, true, true, true, false, true>(pr, k0, n, dt, p, lc, o);
+  }
   if (t && r && sh && lc.damping_reg_factor == 0.0) {
     form<Dense, true, true, true, false>(pr, k0, n, dt, p, lc, o);
   } else if (t && r) {
@@ -423,6 +534,114 @@ template <bool Dense>
 }
 
 }  // namespace
+
+namespace {
+template <int Kicks, bool Drift, bool Track, bool Avx512>
+[[gnu::always_inline]] inline void kick_impl(const KickArrays& a, std::size_t lo, std::size_t hi,
+                                             double h, double dt, double& excess) {
+  double* __restrict vx = a.vx, * __restrict vy = a.vy, * __restrict vz = a.vz;
+  double* __restrict wx = a.wx, * __restrict wy = a.wy, * __restrict wz = a.wz;
+  double* __restrict x = a.x, * __restrict y = a.y, * __restrict z = a.z;
+  const double* __restrict fx = a.fx, * __restrict fy = a.fy, * __restrict fz = a.fz;
+  const double* __restrict tx = a.tx, * __restrict ty = a.ty, * __restrict tz = a.tz;
+  const double* __restrict m = a.m, * __restrict in = a.inertia;
+  const double* __restrict x0 = a.x0, * __restrict y0 = a.y0, * __restrict z0 = a.z0;
+  const double* __restrict s = a.half_skin;
+  const double l = a.period_y > 0 ? a.period_y : std::numeric_limits<double>::infinity();
+  double e1 = excess;
+#pragma omp simd reduction(max : e1)
+  for (std::size_t i = lo; i < hi; ++i) {
+    const double im = 1.0 / m[i], iI = 1.0 / in[i];
+    const double ax = h * fx[i] * im, ay = h * fy[i] * im, az = h * fz[i] * im;
+    const double bx = h * tx[i] * iI, by = h * ty[i] * iI, bz = h * tz[i] * iI;
+    double ux = vx[i] + ax, uy = vy[i] + ay, uz = vz[i] + az;
+    double ox = wx[i] + bx, oy = wy[i] + by, oz = wz[i] + bz;
+    if constexpr (Kicks == 2) {  // the second half kick of a step and the next step's first
+      ux = ux + ax, uy = uy + ay, uz = uz + az;
+      ox = ox + bx, oy = oy + by, oz = oz + bz;
+    }
+    vx[i] = ux, vy[i] = uy, vz[i] = uz, wx[i] = ox, wy[i] = oy, wz[i] = oz;
+    if constexpr (Drift) {
+      const double xn = x[i] + dt * ux, yn = y[i] + dt * uy, zn = z[i] + dt * uz;
+      x[i] = xn, y[i] = yn, z[i] = zn;
+      if constexpr (Track) {
+        const double e = skin_excess(xn, yn, zn, x0[i], y0[i], z0[i], s[i], l);
+        e1 = e1 < e ? e : e1;
+      }
+    }
+  }
+  excess = e1;
+  if constexpr (Drift) {
+    if (a.pos4 != nullptr) {
+      const ParticleArrays p{a.x,  a.y,  a.z, a.vx, a.vy, a.vz,    a.wx,
+                             a.wy, a.wz, a.r, a.m,  0.0,  nullptr, nullptr};
+      if constexpr (Avx512) {
+        store_transposed(a.pos4, 4, lo, hi, p.x, p.y, p.z, p.r);
+        store_transposed(a.mot8, 8, lo, hi, p.vx, p.vy, p.vz, p.wx);
+        store_transposed(a.mot8 + 4, 8, lo, hi, p.wy, p.wz, nullptr, nullptr);
+      } else {
+        for (std::size_t i = lo; i < hi; ++i)
+          set_record(a.pos4, a.mot8, i, p.x[i], p.y[i], p.z[i], p.r[i], p.vx[i], p.vy[i], p.vz[i],
+                     p.wx[i], p.wy[i], p.wz[i]);
+      }
+    }
+  }
+}
+
+template <bool Avx512>
+[[gnu::always_inline]] inline void kick_dispatch(const KickArrays& a, std::size_t lo,
+                                                 std::size_t hi, double h, double dt, int kicks,
+                                                 bool drift, bool track, double& e) {
+  if (!drift) return kick_impl<1, false, false, Avx512>(a, lo, hi, h, dt, e);
+  if (kicks == 2) {
+    track ? kick_impl<2, true, true, Avx512>(a, lo, hi, h, dt, e)
+          : kick_impl<2, true, false, Avx512>(a, lo, hi, h, dt, e);
+  } else {
+    track ? kick_impl<1, true, true, Avx512>(a, lo, hi, h, dt, e)
+          : kick_impl<1, true, false, Avx512>(a, lo, hi, h, dt, e);
+  }
+}
+}  // namespace
+
+__attribute__((target("arch=x86-64-v4"))) static void kick_avx512(const KickArrays& a,
+                                                                  std::size_t lo, std::size_t hi,
+                                                                  double h, double dt, int kicks,
+                                                                  bool drift, bool track,
+                                                                  double& e) {
+  kick_dispatch<true>(a, lo, hi, h, dt, kicks, drift, track, e);
+}
+__attribute__((target("arch=x86-64-v3"))) static void kick_avx2(const KickArrays& a, std::size_t lo,
+                                                                std::size_t hi, double h, double dt,
+                                                                int kicks, bool drift, bool track,
+                                                                double& e) {
+  kick_dispatch<false>(a, lo, hi, h, dt, kicks, drift, track, e);
+}
+
+void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double dt, int kicks,
+          bool drift, bool track, double& excess, Isa isa) {
+  switch (isa) {
+    case Isa::avx512:
+      return kick_avx512(a, lo, hi, h, dt, kicks, drift, track, excess);
+    case Isa::avx2:
+      return kick_avx2(a, lo, hi, h, dt, kicks, drift, track, excess);
+    case Isa::baseline:
+      break;
+  }
+  kick_dispatch<false>(a, lo, hi, h, dt, kicks, drift, track, excess);
+}
+
+void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, double* pos4,
+                   double* mot8) {
+  if (best_isa() == Isa::avx512) {
+    store_transposed(pos4, 4, lo, hi, p.x, p.y, p.z, p.r);
+    store_transposed(mot8, 8, lo, hi, p.vx, p.vy, p.vz, p.wx);
+    store_transposed(mot8 + 4, 8, lo, hi, p.wy, p.wz, nullptr, nullptr);
+    return;
+  }
+  for (std::size_t i = lo; i < hi; ++i)
+    set_record(pos4, mot8, i, p.x[i], p.y[i], p.z[i], p.r[i], p.vx[i], p.vy[i], p.vz[i], p.wx[i],
+               p.wy[i], p.wz[i]);
+}
 
 void set_constants(const std::uint32_t* i, const std::uint32_t* j, const double* r, const double* m,
                    std::size_t lo, std::size_t hi, double* r_eff, double* sqrt_m_eff) {
@@ -443,7 +662,12 @@ bool supports(const LawConstants& lc) {
 __attribute__((target("arch=x86-64-v4"))) static void pairs_avx512(
     const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
     const LawConstants& lc, BlockOut& o, bool dense) {
-  dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
+  if (p.pos4 != nullptr && p.mot8 != nullptr) {
+    dense ? pairs_impl<true, true>(pr, k0, n, dt, p, lc, o)
+          : pairs_impl<false, true>(pr, k0, n, dt, p, lc, o);
+  } else {
+    dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
+  }
 }
 __attribute__((target("arch=x86-64-v3"))) static void pairs_avx2(const PairArrays& pr,
                                                                  std::uint32_t k0, int n, double dt,

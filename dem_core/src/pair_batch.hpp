@@ -13,8 +13,11 @@
 /// kernel::contact in the same order, with no contraction into fused multiply–adds, so the results
 /// are bit-identical to the scalar kernel (tests/dem: PairBatch.*) whichever instruction set runs
 /// them: the code is compiled for SSE2, AVX2 and AVX-512 and the best the processor has is used.
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #include "layerscope/dem/contact/law.hpp"
 
@@ -22,11 +25,47 @@ namespace layerscope::dem::batch {
 
 inline constexpr int kBlock = 64;
 
-/// The particle arrays the lanes read (structure of arrays, SI units).
+/// The particle arrays the lanes read (structure of arrays, SI units). Optionally a copy as
+/// records, 64-byte aligned, read by the AVX-512 lanes with whole loads instead of gathers:
+/// pos4 = (x, y, z, r) and mot8 = (vx, vy, vz, wx, wy, wz, 0, 0) per particle; the same values.
 struct ParticleArrays {
   const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *r, *m;
   double period_y = 0;  ///< 0: not periodic
+  const double* pos4 = nullptr;
+  const double* mot8 = nullptr;
 };
+
+/// The particles' copy as records for ParticleArrays::pos4 / mot8 in `buf`, 64-byte aligned:
+/// aligned_records sizes it for n particles and returns pos4; mot8 = pos4 + 4 n.
+inline double* aligned_records(std::vector<double>& buf, std::size_t n) {
+  if (buf.size() != 12 * n + 8) buf.assign(12 * n + 8, 0.0);
+  const auto addr = reinterpret_cast<std::uintptr_t>(buf.data());
+  return buf.data() + ((64 - addr % 64) % 64) / sizeof(double);
+}
+[[gnu::always_inline]] inline void set_record(double* __restrict pos4, double* __restrict mot8,
+                                              std::size_t i, double x, double y, double z, double r,
+                                              double vx, double vy, double vz, double wx, double wy,
+                                              double wz) {
+  double* p = pos4 + 4 * i;
+  p[0] = x, p[1] = y, p[2] = z, p[3] = r;
+  double* m = mot8 + 8 * i;
+  m[0] = vx, m[1] = vy, m[2] = vz, m[3] = wx, m[4] = wy, m[5] = wz;
+}
+
+/// δ − s of a particle for the neighbour-list check: the displacement since the build, its y part
+/// to the nearest periodic image as min(|dy|, ||dy| − L|) (no rounding, so it runs in lanes;
+/// exact up to |dy| = 1.5 L, an over-estimate beyond), L = ∞ when not periodic.
+[[gnu::always_inline]] inline double skin_excess(double x, double y, double z, double x0, double y0,
+                                                 double z0, double s, double l) {
+  const double ady = std::abs(y - y0);
+  const double dy = std::min(ady, std::abs(ady - l));
+  const double dx = x - x0, dz = z - z0;
+  return std::sqrt(dx * dx + dy * dy + dz * dz) - s;
+}
+
+/// Writes the records of particles [lo, hi) from the arrays of p (AVX-512: whole stores).
+void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, double* pos4,
+                   double* mot8);
 
 /// The pair list: partners (i < j), histories (springs, stick flags as 1.0 / 0.0) and the
 /// pair's constants R* = R_i R_j / (R_i + R_j) and sqrt(m*) = sqrt(m_i m_j / (m_i + m_j)), the
@@ -90,5 +129,21 @@ struct WallBlock {
 /// Evaluates entries [0, n) (n ≤ kBlock) of `w` with time step dt.
 void walls(WallBlock& w, int n, double dt, const ParticleArrays& p, const LawConstants& lc,
            Isa isa = best_isa());
+
+/// The integrator's particle arrays (velocity Verlet's kicks and drift).
+struct KickArrays {
+  double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
+  const double *fx, *fy, *fz, *tx, *ty, *tz, *m, *inertia, *r;
+  const double *x0, *y0, *z0, *half_skin;  ///< the skin check (track)
+  double period_y = 0;                     ///< 0: not periodic
+  double* pos4 = nullptr;                  ///< records written when set (drift)
+  double* mot8 = nullptr;
+};
+
+/// Particles [lo, hi): `kicks` (1 or 2) half kicks v += (h F / m), ω += (h τ / I) with the same
+/// forces, then, with `drift`, x += dt v, the records (when pos4 is set) and, with `track`, the
+/// largest skin excess into `excess` (a maximum with its value on entry).
+void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double dt, int kicks,
+          bool drift, bool track, double& excess, Isa isa = best_isa());
 
 }  // namespace layerscope::dem::batch

@@ -136,19 +136,6 @@ Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
   return d;
 }
 
-namespace {
-/// δ_i − s_i, the y displacement to the nearest periodic image as min(|dy|, ||dy| − L|) (no
-/// rounding, so it runs in lanes; exact up to |dy| = 1.5 L, an over-estimate beyond); L = ∞ when
-/// not periodic.
-[[gnu::always_inline]] inline double skin_excess(double x, double y, double z, double x0, double y0,
-                                                 double z0, double s, double l) {
-  const double ady = std::abs(y - y0);
-  const double dy = std::min(ady, std::abs(ady - l));
-  const double dx = x - x0, dz = z - z0;
-  return std::sqrt(dx * dx + dy * dy + dz * dz) - s;
-}
-}  // namespace
-
 bool Simulation::skin_exceeded(std::optional<double> largest) const {
   // A pair missing from the list had d ≥ R_i + R_j + range + s_i + s_j at the build; it can
   // interact only after the partners' displacements δ_i + δ_j exceed s_i + s_j, so the list stays
@@ -163,7 +150,7 @@ bool Simulation::skin_exceeded(std::optional<double> largest) const {
   const double* __restrict s = half_skin_.data();
   const double l = ly > 0 ? ly : std::numeric_limits<double>::infinity();
   const auto excess = [=](std::ptrdiff_t i) {
-    return skin_excess(x[i], y[i], z[i], x0[i], y0[i], z0[i], s[i], l);
+    return batch::skin_excess(x[i], y[i], z[i], x0[i], y0[i], z0[i], s[i], l);
   };
   // The largest excess e₁ (given by the drift, or found here); the list is valid when e₁ ≤ 0,
   // else when no other excess exceeds −e₁ (e₁ + e₂ > 0 exactly when e₂ > −e₁). Passes in lanes
@@ -289,6 +276,7 @@ void Simulation::build_neighbours() {
   if (set_.resort_every_builds > 0 && p_.size() >= set_.resort_min_particles && builds_ > 0 &&
       builds_ % static_cast<std::size_t>(set_.resort_every_builds) == 0) {
     resort_by_cell(reach);
+    records_valid_ = false;
   }
   const std::size_t n = p_.size();
   // Each particle's half-skin from its speed (SimulationSettings::skin_lookahead_steps); the
@@ -692,6 +680,16 @@ double since(Clock::time_point t0) {
 }
 }  // namespace
 
+void Simulation::refresh_records() {
+  const std::size_t n = p_.size();
+  double* pos4 = batch::aligned_records(records_, n);
+  const batch::ParticleArrays pa{p_.x.data(),  p_.y.data(),      p_.z.data(),    p_.vx.data(),
+                                 p_.vy.data(), p_.vz.data(),     p_.wx.data(),   p_.wy.data(),
+                                 p_.wz.data(), p_.radius.data(), p_.mass.data(), 0.0};
+  batch::write_records(pa, 0, n, pos4, pos4 + 4 * n);
+  records_valid_ = true;
+}
+
 void Simulation::compute_forces() {
   auto t0 = Clock::now();
   if (skin_exceeded(std::exchange(drift_excess_, std::nullopt))) build_neighbours();
@@ -748,9 +746,18 @@ void Simulation::compute_forces() {
       o.tjx[q] = cc.torque_j.x, o.tjy[q] = cc.torque_j.y, o.tjz[q] = cc.torque_j.z;
     }
   };
-  const batch::ParticleArrays pa{p_.x.data(),  p_.y.data(),      p_.z.data(),    p_.vx.data(),
-                                 p_.vy.data(), p_.vz.data(),     p_.wx.data(),   p_.wy.data(),
-                                 p_.wz.data(), p_.radius.data(), p_.mass.data(), dom_.period_y_m};
+  // The lanes read the records on AVX-512 (the same values as the arrays).
+  const bool records = use_batch && batch::best_isa() == batch::Isa::avx512;
+  if (records && !records_valid_) refresh_records();
+  double* const pos4 = records ? batch::aligned_records(records_, n) : nullptr;
+  const batch::ParticleArrays pa{p_.x.data(),    p_.y.data(),
+                                 p_.z.data(),    p_.vx.data(),
+                                 p_.vy.data(),   p_.vz.data(),
+                                 p_.wx.data(),   p_.wy.data(),
+                                 p_.wz.data(),   p_.radius.data(),
+                                 p_.mass.data(), dom_.period_y_m,
+                                 pos4,           records ? pos4 + 4 * n : nullptr};
+  records_valid_ = false;  // the next kick changes the velocities
   // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
   // chunk adds to both partners, one crossing chunks adds partner j's share to its slot. Each
   // thread takes a run of consecutive chunks of about equal cost (a pair in the dense part
@@ -1014,50 +1021,55 @@ void Simulation::run(std::size_t steps) {
   // Kicks over restrict-qualified arrays, so the loop runs in SIMD lanes. Kicks = 1: a half kick
   // (with the drift when Drift); Kicks = 2: the second half kick of a step and the first of the
   // next, with the same forces, in one pass (the same additions, in the same order).
-  // Track: the drift also finds the largest skin excess for the neighbour check.
-  const auto kick = [ this, h ]<int Kicks, bool Drift, bool Track = false>() {
-    double* __restrict vx = p_.vx.data(), * __restrict vy = p_.vy.data();
-    double* __restrict vz = p_.vz.data(), * __restrict wx = p_.wx.data();
-    double* __restrict wy = p_.wy.data(), * __restrict wz = p_.wz.data();
-    double* __restrict x = p_.x.data(), * __restrict y = p_.y.data(), * __restrict z = p_.z.data();
-    const double* __restrict fx = p_.fx.data(), * __restrict fy = p_.fy.data();
-    const double* __restrict fz = p_.fz.data(), * __restrict tx = p_.tx.data();
-    const double* __restrict ty = p_.ty.data(), * __restrict tz = p_.tz.data();
-    const double* __restrict m = p_.mass.data(), * __restrict in = p_.inertia.data();
-    const double* __restrict x0 = x0_.data(), * __restrict y0 = y0_.data();
-    const double* __restrict z0 = z0_.data(), * __restrict s = half_skin_.data();
-    const double l =
-        dom_.period_y_m > 0 ? dom_.period_y_m : std::numeric_limits<double>::infinity();
+  // The records for the AVX-512 lanes are written by the drift.
+  const bool rec =
+      set_.vectorised_pairs && batch::supports(lc_) && batch::best_isa() == batch::Isa::avx512;
+  // Half kicks (kicks = 2: a step's second and the next step's first, with the same forces, in
+  // one pass) and the drift, in blocks of particles (the records are written from the block's
+  // fresh values); with track, the drift finds the largest skin excess for the neighbour check.
+  const auto kick = [this, h, rec](int kicks, bool drift) {
+    const std::size_t n = p_.size();
+    const bool track = drift && x0_.size() == n && half_skin_.size() == n;
+    double* pos4 = rec && drift ? batch::aligned_records(records_, n) : nullptr;
+    const batch::KickArrays a{p_.x.data(),
+                              p_.y.data(),
+                              p_.z.data(),
+                              p_.vx.data(),
+                              p_.vy.data(),
+                              p_.vz.data(),
+                              p_.wx.data(),
+                              p_.wy.data(),
+                              p_.wz.data(),
+                              p_.fx.data(),
+                              p_.fy.data(),
+                              p_.fz.data(),
+                              p_.tx.data(),
+                              p_.ty.data(),
+                              p_.tz.data(),
+                              p_.mass.data(),
+                              p_.inertia.data(),
+                              p_.radius.data(),
+                              x0_.data(),
+                              y0_.data(),
+                              z0_.data(),
+                              half_skin_.data(),
+                              dom_.period_y_m,
+                              pos4,
+                              pos4 ? pos4 + 4 * n : nullptr};
+    constexpr std::size_t kKickBlock = 512;
+    const auto nb = static_cast<std::ptrdiff_t>((n + kKickBlock - 1) / kKickBlock);
     const double dt = dt_;
-    const auto sn = static_cast<std::ptrdiff_t>(p_.size());
     double e1 = -1e300;
-#pragma omp parallel for simd schedule(static) reduction(max : e1)
-    for (std::ptrdiff_t i = 0; i < sn; ++i) {
-      const double im = 1.0 / m[i], iI = 1.0 / in[i];
-      const double ax = h * fx[i] * im, ay = h * fy[i] * im, az = h * fz[i] * im;
-      const double bx = h * tx[i] * iI, by = h * ty[i] * iI, bz = h * tz[i] * iI;
-      double ux = vx[i] + ax, uy = vy[i] + ay, uz = vz[i] + az;
-      double ox = wx[i] + bx, oy = wy[i] + by, oz = wz[i] + bz;
-      if constexpr (Kicks == 2) {
-        ux = ux + ax, uy = uy + ay, uz = uz + az;
-        ox = ox + bx, oy = oy + by, oz = oz + bz;
-      }
-      vx[i] = ux, vy[i] = uy, vz[i] = uz, wx[i] = ox, wy[i] = oy, wz[i] = oz;
-      if constexpr (Drift) x[i] += dt * ux, y[i] += dt * uy, z[i] += dt * uz;
-      if constexpr (Track)
-        e1 = std::max(e1, skin_excess(x[i], y[i], z[i], x0[i], y0[i], z0[i], s[i], l));
+#pragma omp parallel for schedule(static) reduction(max : e1)
+    for (std::ptrdiff_t blk = 0; blk < nb; ++blk) {
+      const std::size_t lo = static_cast<std::size_t>(blk) * kKickBlock;
+      batch::kick(a, lo, std::min(n, lo + kKickBlock), h, dt, kicks, drift, track, e1);
     }
-    if constexpr (Track) drift_excess_ = e1;
-  };
-  const auto tracked = [this] {  // the skin excess can be found in the drift
-    return x0_.size() == p_.size() && half_skin_.size() == p_.size();
+    if (track) drift_excess_ = e1;
+    if (pos4) records_valid_ = true;
   };
   auto t0 = Clock::now();
-  if (tracked()) {  // first half kick and drift
-    kick.template operator()<1, true, true>();
-  } else {
-    kick.template operator()<1, true>();
-  }
+  kick(1, true);  // first half kick and drift
   times_.integration += since(t0);
   for (std::size_t s = 0; s < steps; ++s) {
     // Move prescribed walls (the roller's pose is a function of the time of the forces).
@@ -1087,13 +1099,9 @@ void Simulation::run(std::size_t steps) {
     }
     // Second half kick; within a run, fused with the next step's first half kick and drift.
     if (s + 1 < steps) {
-      if (tracked()) {
-        kick.template operator()<2, true, true>();
-      } else {
-        kick.template operator()<2, true>();
-      }
+      kick(2, true);
     } else {
-      kick.template operator()<1, false>();
+      kick(1, false);
     }
     time_ += dt_;
     ++step_;

@@ -108,16 +108,25 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
   dom.period_y_m = kLy;
   const Simulation sim(c.p, law, dom);
   std::array<int, 4> count{};
-  for (int form = 0; form < 2 * 3; ++form) {  // each instruction set, sparse and dense
-    const auto isa = kIsas[form / 2];
+  // The particles' records (read by the AVX-512 lanes instead of gathers when given).
+  std::vector<double> rec;
+  double* pos4 = batch::aligned_records(rec, c.p.size());
+  batch::write_records(c.arrays(), 0, c.p.size(), pos4, pos4 + 4 * c.p.size());
+  // Each instruction set, sparse and dense, and AVX-512 with the records.
+  for (int form = 0; form < 2 * 4; ++form) {
+    const auto isa = kIsas[std::min(form / 2, 2)];
+    const bool records = form / 2 == 3;
     const bool dense = form % 2 == 1;
     if (!batch::available(isa)) continue;
     SCOPED_TRACE(batch::name(isa));
     SCOPED_TRACE(dense ? "dense" : "sparse");
+    SCOPED_TRACE(records ? "records" : "arrays");
+    batch::ParticleArrays pa = c.arrays();
+    if (records) pa.pos4 = pos4, pa.mot8 = pos4 + 4 * c.p.size();
     PairHistories hh = c.h;
     auto live = c.live();
     batch::BlockOut o{};
-    batch::pairs(c.pairs(hh, live), 0, batch::kBlock, dt, c.arrays(), lc, o, isa, dense);
+    batch::pairs(c.pairs(hh, live), 0, batch::kBlock, dt, pa, lc, o, isa, dense);
     count = {};
     for (int b = 0; b < batch::kBlock; ++b) {
       SCOPED_TRACE(b);
@@ -299,6 +308,69 @@ TEST(PairBatch, WallLanesMatchTheScalarKernelWithRollerAndBlade) {
     EXPECT_GT(moved, 10) << (blade ? "blade" : "roller");
     if (!blade) {
       EXPECT_NE(fa.x, 0.0);
+    }
+  }
+}
+
+TEST(PairBatch, KickAndDriftMatchThePlainLoopOnEveryInstructionSet) {
+  // 203 particles (not a multiple of 8: the remainder path too), random state and forces, some
+  // displaced across the periodic boundary since the build.
+  const std::size_t n = 203;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), pos(0.2, 1.3);
+  std::vector<std::vector<double>> v(22, std::vector<double>(n));
+  for (auto& a : v)
+    for (auto& e : a)
+      e = u(rng);
+  for (std::size_t i = 0; i < n; ++i) {
+    v[15][i] = pos(rng), v[16][i] = pos(rng), v[17][i] = pos(rng);           // m, I, r > 0
+    v[18][i] = v[0][i] + 1e-3 * u(rng), v[20][i] = v[2][i] + 1e-3 * u(rng);  // x0, z0
+    v[19][i] = v[1][i] + (i % 7 == 0 ? 0.97 : 1e-3 * u(rng));  // y0, some an image away
+    v[21][i] = 1e-3 * pos(rng);                                // half skins
+  }
+  const double h = 0.4e-6, dt = 0.8e-6, ly = 1.0;
+  // The plain loop: two half kicks with the same forces, then the drift and the skin excess.
+  auto ref = v;
+  double ref_e = -1e300;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 2; ++k) {
+      ref[3][i] += h * ref[9][i] * (1.0 / ref[15][i]),
+          ref[4][i] += h * ref[10][i] * (1.0 / ref[15][i]);
+      ref[5][i] += h * ref[11][i] * (1.0 / ref[15][i]),
+          ref[6][i] += h * ref[12][i] * (1.0 / ref[16][i]);
+      ref[7][i] += h * ref[13][i] * (1.0 / ref[16][i]),
+          ref[8][i] += h * ref[14][i] * (1.0 / ref[16][i]);
+    }
+    ref[0][i] += dt * ref[3][i], ref[1][i] += dt * ref[4][i], ref[2][i] += dt * ref[5][i];
+    double dy = ref[1][i] - ref[19][i];
+    if (std::abs(dy) > 0.5 * ly) dy -= ly * std::nearbyint(dy / ly);
+    const double dx = ref[0][i] - ref[18][i], dz = ref[2][i] - ref[20][i];
+    ref_e = std::max(ref_e, std::sqrt(dx * dx + dy * dy + dz * dz) - ref[21][i]);
+  }
+  for (const auto isa : kIsas) {
+    if (!batch::available(isa)) continue;
+    SCOPED_TRACE(batch::name(isa));
+    auto w = v;
+    std::vector<double> rec;
+    double* pos4 = batch::aligned_records(rec, n);
+    const batch::KickArrays a{w[0].data(),  w[1].data(),  w[2].data(),  w[3].data(),  w[4].data(),
+                              w[5].data(),  w[6].data(),  w[7].data(),  w[8].data(),  w[9].data(),
+                              w[10].data(), w[11].data(), w[12].data(), w[13].data(), w[14].data(),
+                              w[15].data(), w[16].data(), w[17].data(), w[18].data(), w[19].data(),
+                              w[20].data(), w[21].data(), ly,           pos4,         pos4 + 4 * n};
+    double e = -1e300;
+    batch::kick(a, 0, 100, h, dt, 2, true, true, e, isa);  // two blocks, as the engine's
+    batch::kick(a, 100, n, h, dt, 2, true, true, e, isa);
+    for (int k = 0; k < 9; ++k)
+      EXPECT_EQ(w[static_cast<std::size_t>(k)], ref[static_cast<std::size_t>(k)]) << k;
+    EXPECT_EQ(e, ref_e);
+    for (std::size_t i = 0; i < n; ++i) {  // the records hold the new state
+      const double* p = pos4 + 4 * i;
+      const double* m = pos4 + 4 * n + 8 * i;
+      ASSERT_TRUE(p[0] == w[0][i] && p[1] == w[1][i] && p[2] == w[2][i] && p[3] == w[17][i]) << i;
+      ASSERT_TRUE(m[0] == w[3][i] && m[1] == w[4][i] && m[2] == w[5][i] && m[3] == w[6][i] &&
+                  m[4] == w[7][i] && m[5] == w[8][i] && m[6] == 0.0 && m[7] == 0.0)
+          << i;
     }
   }
 }
