@@ -1018,9 +1018,6 @@ void Simulation::run(std::size_t steps) {
     compute_forces();
   }
   const double h = 0.5 * dt_;
-  // Kicks over restrict-qualified arrays, so the loop runs in SIMD lanes. Kicks = 1: a half kick
-  // (with the drift when Drift); Kicks = 2: the second half kick of a step and the first of the
-  // next, with the same forces, in one pass (the same additions, in the same order).
   // The records for the AVX-512 lanes are written by the drift.
   const bool rec =
       set_.vectorised_pairs && batch::supports(lc_) && batch::best_isa() == batch::Isa::avx512;
