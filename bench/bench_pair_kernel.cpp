@@ -77,8 +77,8 @@ int main(int argc, char** argv) {
   double* pos4 = batch::aligned_records(rec, p.size());
   double* mot8 = pos4 + 4 * p.size();
   for (std::size_t i = 0; i < p.size(); ++i)
-    batch::set_record(pos4, mot8, i, p.x[i], p.y[i], p.z[i], p.radius[i], p.vx[i], p.vy[i],
-                      p.vz[i], p.wx[i], p.wy[i], p.wz[i]);
+    batch::set_record(pos4, mot8, i, p.x[i], p.y[i], p.z[i], p.radius[i], p.vx[i], p.vy[i], p.vz[i],
+                      p.wx[i], p.wy[i], p.wz[i]);
   const char* aos = std::getenv("AOS");
   const bool use_rec = !(aos && std::string(aos) == "0");
   const batch::ParticleArrays pa{p.x.data(),
