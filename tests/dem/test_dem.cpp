@@ -222,6 +222,29 @@ TEST(Periodic, ContactsAcrossTheYBoundaryUseTheMinimumImage) {
   EXPECT_NEAR(sim.separation(0, 1).y, -1.8 * kR, 1e-15);
 }
 
+/// 200 cohesive spheres on a tight lattice with random velocities (seed `seed`) above a substrate,
+/// periodic in y: many collisions, particles with several contacts at once.
+Simulation cohesive_lattice(unsigned seed, SimulationSettings set = {}) {
+  ContactLaw law = seed_law();
+  law.adhesion = AdhesionVdWDMT{};
+  Particles p;
+  LogNormalRadius dist;
+  const auto r = dist.sample(200, 5);
+  const double a = 2.05 * *std::max_element(r.begin(), r.end());
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  for (int i = 0; i < 200; ++i) {
+    const Vec3 v{u(rng), u(rng), u(rng)};
+    p.add({(i % 10) * a, ((i / 10) % 5 + 0.5) * a, (i / 50 + 0.5) * a},
+          r[static_cast<std::size_t>(i)], kRho, v);
+  }
+  Domain dom;
+  dom.period_y_m = 5 * a;
+  Simulation sim(p, law, dom, set);
+  sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  return sim;
+}
+
 TEST(Threads, ResultsAreBitIdenticalForOneTwoAndThreeThreads) {
   // 200 cohesive spheres on a tight lattice with random velocities (many collisions, particles
   // with several contacts at once) and force chunks of 16 particles: 13 chunks, many pairs
@@ -229,25 +252,9 @@ TEST(Threads, ResultsAreBitIdenticalForOneTwoAndThreeThreads) {
   std::size_t contacts = 0;
   auto run = [&contacts](int threads) {
     omp_set_num_threads(threads);
-    ContactLaw law = seed_law();
-    law.adhesion = AdhesionVdWDMT{};
-    Particles p;
-    LogNormalRadius dist;
-    const auto r = dist.sample(200, 5);
-    const double a = 2.05 * *std::max_element(r.begin(), r.end());
-    std::mt19937 rng(11);
-    std::uniform_real_distribution<double> u(-0.1, 0.1);
-    for (int i = 0; i < 200; ++i) {
-      const Vec3 v{u(rng), u(rng), u(rng)};
-      p.add({(i % 10) * a, ((i / 10) % 5 + 0.5) * a, (i / 50 + 0.5) * a},
-            r[static_cast<std::size_t>(i)], kRho, v);
-    }
-    Domain dom;
-    dom.period_y_m = 5 * a;
     SimulationSettings set;
-    set.force_chunk_particles = 16;
-    Simulation sim(p, law, dom, set);
-    sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+    set.force_chunk_particles = 16;  // 13 chunks, many pairs across chunks
+    Simulation sim = cohesive_lattice(11, set);
     for (int s = 0; s < 60; ++s) {
       sim.run(50);
       for (const auto& pc : sim.pairs())
@@ -270,26 +277,7 @@ TEST(Threads, ResultsAreBitIdenticalForOneTwoAndThreeThreads) {
 TEST(Threads, RunIsBitIdenticalToSingleSteps) {
   // run(n) fuses each step's second half kick with the next step's first one; the same cohesive
   // lattice, 400 steps by run(), by run() in uneven batches, and one step() at a time.
-  auto make = [] {
-    ContactLaw law = seed_law();
-    law.adhesion = AdhesionVdWDMT{};
-    Particles p;
-    LogNormalRadius dist;
-    const auto r = dist.sample(200, 5);
-    const double a = 2.05 * *std::max_element(r.begin(), r.end());
-    std::mt19937 rng(12);
-    std::uniform_real_distribution<double> u(-0.1, 0.1);
-    for (int i = 0; i < 200; ++i) {
-      const Vec3 v{u(rng), u(rng), u(rng)};
-      p.add({(i % 10) * a, ((i / 10) % 5 + 0.5) * a, (i / 50 + 0.5) * a},
-            r[static_cast<std::size_t>(i)], kRho, v);
-    }
-    Domain dom;
-    dom.period_y_m = 5 * a;
-    Simulation sim(p, law, dom);
-    sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
-    return sim;
-  };
+  auto make = [] { return cohesive_lattice(12); };
   Simulation a = make(), b = make(), c = make();
   a.run(400);
   for (std::size_t n : {1, 7, 150, 242})
