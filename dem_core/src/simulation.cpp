@@ -276,7 +276,7 @@ void Simulation::build_neighbours() {
   if (set_.resort_every_builds > 0 && p_.size() >= set_.resort_min_particles && builds_ > 0 &&
       builds_ % static_cast<std::size_t>(set_.resort_every_builds) == 0) {
     resort_by_cell(reach);
-    records_valid_ = false;
+    ++resorts_;
   }
   const std::size_t n = p_.size();
   // Each particle's half-skin from its speed (SimulationSettings::skin_lookahead_steps); the
@@ -544,14 +544,20 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       v->clear();
   }
   split_ = true, split_chunk_ = chunk;
-  // Live flags: 1 in the dense parts; in the sparse parts 0 when just split (their histories are
-  // fresh: that is the split's criterion), else (a checkpoint's split) read off the histories.
+  // Live flags: 1 in the dense parts; in the sparse parts read off the histories (all fresh when
+  // just split, by the split's criterion, but a checkpoint's split may hold some in use), where a
+  // spring holding −0 (a re-sort's sign change of a zero spring) counts as in use, so the lanes
+  // reset it to +0 as they always did.
   pair_live_.resize(np);
+  const auto negative_zero = [this](std::uint32_t q) {
+    return std::signbit(ph_.tsx[q]) || std::signbit(ph_.tsy[q]) || std::signbit(ph_.tsz[q]) ||
+           std::signbit(ph_.rsx[q]) || std::signbit(ph_.rsy[q]) || std::signbit(ph_.rsz[q]);
+  };
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t cc = 0; cc < static_cast<std::ptrdiff_t>(nchunks); ++cc) {
     const auto c = static_cast<std::size_t>(cc);
     for (std::uint32_t q = chunk_pair_[c]; q < chunk_pair_[c + 1]; ++q)
-      pair_live_[q] = q < chunk_split_[c] || (!splitting && in_use(q));
+      pair_live_[q] = q < chunk_split_[c] || (!splitting && in_use(q)) || negative_zero(q);
   }
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
@@ -691,6 +697,10 @@ void Simulation::refresh_records() {
 }
 
 void Simulation::compute_forces() {
+  // The drift's records hold unless a re-sort renumbers the particles in the build below (the
+  // flag is cleared first, so an exception leaves no stale records behind).
+  const bool drift_records = std::exchange(records_valid_, false);
+  const std::size_t resorts = resorts_;
   auto t0 = Clock::now();
   if (skin_exceeded(std::exchange(drift_excess_, std::nullopt))) build_neighbours();
   times_.neighbours += since(t0);
@@ -748,6 +758,7 @@ void Simulation::compute_forces() {
   };
   // The lanes read the records on AVX-512 (the same values as the arrays).
   const bool records = use_batch && batch::best_isa() == batch::Isa::avx512;
+  records_valid_ = drift_records && resorts == resorts_;
   if (records && !records_valid_) refresh_records();
   double* const pos4 = records ? batch::aligned_records(records_, n) : nullptr;
   const batch::ParticleArrays pa{p_.x.data(),    p_.y.data(),
