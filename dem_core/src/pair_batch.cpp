@@ -512,12 +512,8 @@ template <bool Dense, bool Aos = false>
   // Without damping regularisation (the default) the full law skips a division; the other
   // combinations keep the general form (fewer instantiations). Aos (AVX-512 with the records):
   // the default law only.
-  if constexpr (Aos) {
-    if (t && r && sh && lc.damping_reg_factor == 0.0)
-      return form<Dense, true, true, true, false, true>(pr, k0, n, dt, p, lc, o);
-  }
   if (t && r && sh && lc.damping_reg_factor == 0.0) {
-    form<Dense, true, true, true, false>(pr, k0, n, dt, p, lc, o);
+    form<Dense, true, true, true, false, Aos>(pr, k0, n, dt, p, lc, o);
   } else if (t && r) {
     sh ? form<Dense, true, true, true, true>(pr, k0, n, dt, p, lc, o)
        : form<Dense, true, true, false, true>(pr, k0, n, dt, p, lc, o);
@@ -536,7 +532,7 @@ template <bool Dense, bool Aos = false>
 }  // namespace
 
 namespace {
-template <int Kicks, bool Drift, bool Track, bool Avx512>
+template <int Kicks, bool Drift, bool Track>
 [[gnu::always_inline]] inline void kick_impl(const KickArrays& a, std::size_t lo, std::size_t hi,
                                              double h, double dt, double& excess) {
   double* __restrict vx = a.vx, * __restrict vy = a.vy, * __restrict vz = a.vz;
@@ -575,30 +571,21 @@ template <int Kicks, bool Drift, bool Track, bool Avx512>
     if (a.pos4 != nullptr) {
       const ParticleArrays p{a.x,  a.y,  a.z, a.vx, a.vy, a.vz,    a.wx,
                              a.wy, a.wz, a.r, a.m,  0.0,  nullptr, nullptr};
-      if constexpr (Avx512) {
-        store_transposed(a.pos4, 4, lo, hi, p.x, p.y, p.z, p.r);
-        store_transposed(a.mot8, 8, lo, hi, p.vx, p.vy, p.vz, p.wx);
-        store_transposed(a.mot8 + 4, 8, lo, hi, p.wy, p.wz, nullptr, nullptr);
-      } else {
-        for (std::size_t i = lo; i < hi; ++i)
-          set_record(a.pos4, a.mot8, i, p.x[i], p.y[i], p.z[i], p.r[i], p.vx[i], p.vy[i], p.vz[i],
-                     p.wx[i], p.wy[i], p.wz[i]);
-      }
+      write_records(p, lo, hi, a.pos4, a.mot8);
     }
   }
 }
 
-template <bool Avx512>
 [[gnu::always_inline]] inline void kick_dispatch(const KickArrays& a, std::size_t lo,
                                                  std::size_t hi, double h, double dt, int kicks,
                                                  bool drift, bool track, double& e) {
-  if (!drift) return kick_impl<1, false, false, Avx512>(a, lo, hi, h, dt, e);
+  if (!drift) return kick_impl<1, false, false>(a, lo, hi, h, dt, e);
   if (kicks == 2) {
-    track ? kick_impl<2, true, true, Avx512>(a, lo, hi, h, dt, e)
-          : kick_impl<2, true, false, Avx512>(a, lo, hi, h, dt, e);
+    track ? kick_impl<2, true, true>(a, lo, hi, h, dt, e)
+          : kick_impl<2, true, false>(a, lo, hi, h, dt, e);
   } else {
-    track ? kick_impl<1, true, true, Avx512>(a, lo, hi, h, dt, e)
-          : kick_impl<1, true, false, Avx512>(a, lo, hi, h, dt, e);
+    track ? kick_impl<1, true, true>(a, lo, hi, h, dt, e)
+          : kick_impl<1, true, false>(a, lo, hi, h, dt, e);
   }
 }
 }  // namespace
@@ -608,13 +595,13 @@ __attribute__((target("arch=x86-64-v4"))) static void kick_avx512(const KickArra
                                                                   double h, double dt, int kicks,
                                                                   bool drift, bool track,
                                                                   double& e) {
-  kick_dispatch<true>(a, lo, hi, h, dt, kicks, drift, track, e);
+  kick_dispatch(a, lo, hi, h, dt, kicks, drift, track, e);
 }
 __attribute__((target("arch=x86-64-v3"))) static void kick_avx2(const KickArrays& a, std::size_t lo,
                                                                 std::size_t hi, double h, double dt,
                                                                 int kicks, bool drift, bool track,
                                                                 double& e) {
-  kick_dispatch<false>(a, lo, hi, h, dt, kicks, drift, track, e);
+  kick_dispatch(a, lo, hi, h, dt, kicks, drift, track, e);
 }
 
 void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double dt, int kicks,
@@ -627,7 +614,7 @@ void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double 
     case Isa::baseline:
       break;
   }
-  kick_dispatch<false>(a, lo, hi, h, dt, kicks, drift, track, excess);
+  kick_dispatch(a, lo, hi, h, dt, kicks, drift, track, excess);
 }
 
 void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, double* pos4,

@@ -686,6 +686,10 @@ double since(Clock::time_point t0) {
 }
 }  // namespace
 
+bool Simulation::uses_records() const {
+  return set_.vectorised_pairs && batch::supports(lc_) && batch::best_isa() == batch::Isa::avx512;
+}
+
 void Simulation::refresh_records() {
   const std::size_t n = p_.size();
   double* pos4 = batch::aligned_records(records_, n);
@@ -757,7 +761,7 @@ void Simulation::compute_forces() {
     }
   };
   // The lanes read the records on AVX-512 (the same values as the arrays).
-  const bool records = use_batch && batch::best_isa() == batch::Isa::avx512;
+  const bool records = uses_records();
   records_valid_ = drift_records && resorts == resorts_;
   if (records && !records_valid_) refresh_records();
   double* const pos4 = records ? batch::aligned_records(records_, n) : nullptr;
@@ -1030,8 +1034,7 @@ void Simulation::run(std::size_t steps) {
   }
   const double h = 0.5 * dt_;
   // The records for the AVX-512 lanes are written by the drift.
-  const bool rec =
-      set_.vectorised_pairs && batch::supports(lc_) && batch::best_isa() == batch::Isa::avx512;
+  const bool rec = uses_records();
   // Half kicks (kicks = 2: a step's second and the next step's first, with the same forces, in
   // one pass) and the drift, in blocks of particles (the records are written from the block's
   // fresh values); with track, the drift finds the largest skin excess for the neighbour check.

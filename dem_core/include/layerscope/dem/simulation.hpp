@@ -198,7 +198,8 @@ class Simulation {
   // the drift (or by compute_forces when not valid: first evaluation, after a re-sort).
   std::vector<double> records_;
   bool records_valid_ = false;
-  std::size_t resorts_ = 0;  // re-sorts by cell so far (they invalidate the records)
+  std::size_t resorts_ = 0;   // re-sorts by cell so far (they invalidate the records)
+  bool uses_records() const;  // the AVX-512 pair lanes read the records
   void refresh_records();
   struct BuildScratch {  // build_neighbours' buffers, kept between builds
     std::vector<std::uint32_t> head, order, cid, start, js, ni, nj, src;
