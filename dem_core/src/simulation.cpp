@@ -487,26 +487,78 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
            ph_.tsz[q] != 0.0 || ph_.rsx[q] != 0.0 || ph_.rsy[q] != 0.0 || ph_.rsz[q] != 0.0;
   };
   const bool splitting = !split_ && np > 0;
-  if (splitting) {
+  bool live_set = false;  // the live flags set with the split
+  if (splitting && src) {
+    // A build: per chunk, each new pair's history gathered once from the current histories (or
+    // fresh) into a scratch block while counting those in use, then the pairs in use and the
+    // rest written to their places in the split order, with their live flags.
+    auto &ni = build_scratch_.ni, &nj = build_scratch_.nj;
+    ni.resize(np), nj.resize(np), pair_live_.resize(np);
+    const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
+    constexpr std::size_t kH = 8;  // the history arrays (PairHistories::arrays order)
+    std::array<const double*, kH> from{};
+    std::array<double*, kH> to{};
+    std::array<double, kH> fresh{};
+    {
+      PairHistories fresh_one;
+      fresh_one.assign_fresh(1);
+      const auto fa = fresh_one.arrays();
+      for (std::size_t a = 0; a < kH; ++a) {
+        spare[a]->resize(np);
+        from[a] = hist[a]->data(), to[a] = spare[a]->data(), fresh[a] = (*fa[a])[0];
+      }
+    }
+    const auto snc = static_cast<std::ptrdiff_t>(nchunks);
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
+      const auto c = static_cast<std::size_t>(cc);
+      const std::uint32_t lo = chunk_pair_[c], hi = chunk_pair_[c + 1];
+      static thread_local std::vector<double> tmp;
+      static thread_local std::vector<std::uint8_t> used;
+      tmp.resize(kH * (hi - lo)), used.resize(hi - lo);
+      std::uint32_t count = 0;
+      for (std::uint32_t q = lo; q < hi; ++q) {
+        const std::uint32_t o = (*src)[q];
+        double* t = tmp.data() + kH * (q - lo);
+        for (std::size_t a = 0; a < kH; ++a)
+          t[a] = o == kFresh ? fresh[a] : from[a][o];
+        // In use: not a fresh history (arrays order: tsx, tsy, tsz, rsx, rsy, rsz, tstick,
+        // rstick).
+        const bool u = t[6] == 0.0 || t[7] == 0.0 || t[0] != 0.0 || t[1] != 0.0 || t[2] != 0.0 ||
+                       t[3] != 0.0 || t[4] != 0.0 || t[5] != 0.0;
+        used[q - lo] = u;
+        count += u;
+      }
+      chunk_split_[c] = lo + count;
+      std::uint32_t wd = lo, ws = lo + count;
+      for (std::uint32_t q = lo; q < hi; ++q) {
+        const bool u = used[q - lo] != 0;
+        const std::uint32_t d = u ? wd++ : ws++;
+        ni[d] = pi_[q], nj[d] = pj_[q];
+        const double* t = tmp.data() + kH * (q - lo);
+        bool neg = false;  // a spring holding −0 (see the live flags below)
+        for (std::size_t a = 0; a < kH; ++a) {
+          to[a][d] = t[a];
+          if (a < 6) neg = neg || std::signbit(t[a]);
+        }
+        pair_live_[d] = u || neg;
+      }
+    }
+    std::swap(pi_, ni), std::swap(pj_, nj), std::swap(ph_, ph_spare_);
+    live_set = true;
+  } else if (splitting) {
     std::vector<std::uint32_t> ord(np);
     const auto snc = static_cast<std::ptrdiff_t>(nchunks);
 #pragma omp parallel for schedule(static)
     for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
       const auto c = static_cast<std::size_t>(cc);
       const std::uint32_t lo = chunk_pair_[c], hi = chunk_pair_[c + 1];
-      const auto used = [&](std::uint32_t q) {
-        if (src) {
-          q = (*src)[q];
-          if (q == kFresh) return false;
-        }
-        return in_use(q);
-      };
       std::uint32_t w = lo;
       for (std::uint32_t q = lo; q < hi; ++q)
-        if (used(q)) ord[w++] = q;
+        if (in_use(q)) ord[w++] = q;
       chunk_split_[c] = w;
       for (std::uint32_t q = lo; q < hi; ++q)
-        if (!used(q)) ord[w++] = q;
+        if (!in_use(q)) ord[w++] = q;
     }
     // Into the spare buffers (their capacity kept between builds), then swapped in.
     const auto into = [&](auto& v, auto& spare) {
@@ -518,27 +570,8 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
     };
     into(pi_, build_scratch_.ni), into(pj_, build_scratch_.nj);
     const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
-    if (src) {
-      // Gathered from the current histories, fresh where there is none.
-      PairHistories fresh_one;
-      fresh_one.assign_fresh(1);
-      const auto fresh_arrays = fresh_one.arrays();
-      for (std::size_t a = 0; a < hist.size(); ++a) {
-        const double fresh = (*fresh_arrays[a])[0];
-        const double* from = hist[a]->data();
-        std::vector<double>& to = *spare[a];
-        to.resize(np);
-#pragma omp parallel for schedule(static)
-        for (std::ptrdiff_t q = 0; q < snp; ++q) {
-          const std::uint32_t o = (*src)[ord[static_cast<std::size_t>(q)]];
-          to[static_cast<std::size_t>(q)] = o == kFresh ? fresh : from[o];
-        }
-      }
-      std::swap(ph_, ph_spare_);
-    } else {
-      for (std::size_t a = 0; a < hist.size(); ++a)
-        into(*hist[a], *spare[a]);
-    }
+    for (std::size_t a = 0; a < hist.size(); ++a)
+      into(*hist[a], *spare[a]);
   } else if (src) {  // no pairs
     for (auto* v : ph_.arrays())
       v->clear();
@@ -548,16 +581,18 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   // just split, by the split's criterion, but a checkpoint's split may hold some in use), where a
   // spring holding −0 (a re-sort's sign change of a zero spring) counts as in use, so the lanes
   // reset it to +0 as they always did.
-  pair_live_.resize(np);
-  const auto negative_zero = [this](std::uint32_t q) {
-    return std::signbit(ph_.tsx[q]) || std::signbit(ph_.tsy[q]) || std::signbit(ph_.tsz[q]) ||
-           std::signbit(ph_.rsx[q]) || std::signbit(ph_.rsy[q]) || std::signbit(ph_.rsz[q]);
-  };
+  if (!live_set) {
+    pair_live_.resize(np);
+    const auto negative_zero = [this](std::uint32_t q) {
+      return std::signbit(ph_.tsx[q]) || std::signbit(ph_.tsy[q]) || std::signbit(ph_.tsz[q]) ||
+             std::signbit(ph_.rsx[q]) || std::signbit(ph_.rsy[q]) || std::signbit(ph_.rsz[q]);
+    };
 #pragma omp parallel for schedule(static)
-  for (std::ptrdiff_t cc = 0; cc < static_cast<std::ptrdiff_t>(nchunks); ++cc) {
-    const auto c = static_cast<std::size_t>(cc);
-    for (std::uint32_t q = chunk_pair_[c]; q < chunk_pair_[c + 1]; ++q)
-      pair_live_[q] = q < chunk_split_[c] || (!splitting && in_use(q)) || negative_zero(q);
+    for (std::ptrdiff_t cc = 0; cc < static_cast<std::ptrdiff_t>(nchunks); ++cc) {
+      const auto c = static_cast<std::size_t>(cc);
+      for (std::uint32_t q = chunk_pair_[c]; q < chunk_pair_[c + 1]; ++q)
+        pair_live_[q] = q < chunk_split_[c] || (!splitting && in_use(q)) || negative_zero(q);
+    }
   }
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
@@ -572,13 +607,18 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
     }
   };
   crossing([&](std::size_t q) { ++cross_start_[pj_[q] + 1]; });
+  // How far ahead of partner i the pair phase prefetches: the largest j − i, and some lead.
+  std::uint32_t span = 0;
+  for (std::size_t q = 0; q < np; ++q)
+    span = std::max(span, pj_[q] - pi_[q]);
+  prefetch_ahead_ = span + 64;
   for (std::size_t i = 0; i < n; ++i)
     cross_start_[i + 1] += cross_start_[i];
   const std::uint32_t slots = cross_start_[n];
   std::vector<std::uint32_t> fill(cross_start_.begin(), cross_start_.end() - 1);
   crossing(
       [&](std::size_t q) { pair_target_[q] = static_cast<std::uint32_t>(n) + fill[pj_[q]]++; });
-  acc_.assign(n + slots, {});
+  acc_.resize(n + slots);  // (every record and slot is written before it is read)
   // The pairs' constants for the lanes (the scalar kernel computes the same from the arrays).
   pair_r_eff_.resize(np), pair_sqrt_m_eff_.resize(np);
 #pragma omp parallel for schedule(static)
@@ -765,14 +805,15 @@ void Simulation::compute_forces() {
   records_valid_ = drift_records && resorts == resorts_;
   if (records && !records_valid_) refresh_records();
   double* const pos4 = records ? batch::aligned_records(records_, n) : nullptr;
-  const batch::ParticleArrays pa{p_.x.data(),    p_.y.data(),
-                                 p_.z.data(),    p_.vx.data(),
-                                 p_.vy.data(),   p_.vz.data(),
-                                 p_.wx.data(),   p_.wy.data(),
-                                 p_.wz.data(),   p_.radius.data(),
-                                 p_.mass.data(), dom_.period_y_m,
-                                 pos4,           records ? pos4 + 4 * n : nullptr};
+  const double* const mot8 = records ? pos4 + 4 * n : nullptr;
+  const batch::ParticleArrays pa{
+      p_.x.data(),    p_.y.data(),     p_.z.data(),  p_.vx.data(), p_.vy.data(),
+      p_.vz.data(),   p_.wx.data(),    p_.wy.data(), p_.wz.data(), p_.radius.data(),
+      p_.mass.data(), dom_.period_y_m, pos4,         mot8};
   records_valid_ = false;  // the next kick changes the velocities
+  const std::array<double*, 8> hist_p{ph_.tsx.data(),    ph_.tsy.data(),   ph_.tsz.data(),
+                                      ph_.rsx.data(),    ph_.rsy.data(),   ph_.rsz.data(),
+                                      ph_.tstick.data(), ph_.rstick.data()};
   // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
   // chunk adds to both partners, one crossing chunks adds partner j's share to its slot. Each
   // thread takes a run of consecutive chunks of about equal cost (a pair in the dense part
@@ -800,6 +841,7 @@ void Simulation::compute_forces() {
       if (owner > t && c_hi == nchunks) c_hi = c;
     }
     if (c_lo == nchunks) c_hi = nchunks;
+    std::size_t pf_next = static_cast<std::size_t>(c_lo) * chunk;  // next record to prefetch
     for (std::ptrdiff_t c = c_lo; c < c_hi; ++c) {
       const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
       for (std::size_t i = lo; i < hi; ++i) {
@@ -817,6 +859,29 @@ void Simulation::compute_forces() {
         const int nb =
             static_cast<int>(std::min<std::uint32_t>(batch::kBlock, (dense ? ksplit : kend) - k0));
         static thread_local batch::BlockOut o;  // one block's results per thread (L1-sized)
+        // The records of the particles ahead of the block's first i (the leading edge of the
+        // partners j: their first reads in the step) on their way into the cache.
+        if (pos4 != nullptr) {
+          const std::size_t want = std::min<std::size_t>(n, pi_[k0] + prefetch_ahead_);
+          for (; pf_next < want; pf_next += 2) {
+            __builtin_prefetch(pos4 + 4 * pf_next);
+            __builtin_prefetch(mot8 + 8 * pf_next);
+            __builtin_prefetch(mot8 + 8 * pf_next + 8);
+          }
+        }
+        // The dense part's histories and the pairs' constants two blocks ahead (with the
+        // records and the sums, more streams than the hardware prefetcher follows).
+        if (const std::uint32_t kp = k0 + 2 * static_cast<std::uint32_t>(batch::kBlock);
+            kp < kend) {
+          for (int a = 0; a < batch::kBlock; a += 8) {
+            if (dense) {
+              for (double* hv : hist_p)
+                __builtin_prefetch(hv + kp + a, 1);
+            }
+            __builtin_prefetch(pair_r_eff_.data() + kp + a);
+            __builtin_prefetch(pair_sqrt_m_eff_.data() + kp + a);
+          }
+        }
         if (use_batch) {
           batch::pairs(pr, k0, nb, dt_, pa, lc_, o, batch::best_isa(), dense);
         } else {
@@ -824,8 +889,12 @@ void Simulation::compute_forces() {
         }
         // In pair order, without a branch: partner i's record (no pair of its run writes it as
         // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
+        // A slot takes one pair's share: it is written from a zero record instead of read (the
+        // same 0 − f; its line, last touched in the previous walls phase, is not waited for).
         const std::uint32_t* __restrict pik = pi_.data() + k0;
         const std::uint32_t* __restrict ptk = pair_target_.data() + k0;
+        const auto n32 = static_cast<std::uint32_t>(n);
+        static constexpr Acc zero{};
         for (int q = 0; q < nb; ++q) {
           // Guard: the smallest radius first (overlaps are tiny; the radii are read only when
           // this conservative test fails).
@@ -838,9 +907,11 @@ void Simulation::compute_forces() {
           Acc& ai = acc[pik[q]];
           ai.fx += fx, ai.fy += fy, ai.fz += fz;
           ai.tx += o.tix[q], ai.ty += o.tiy[q], ai.tz += o.tiz[q];
-          Acc& aj = acc[ptk[q]];
-          aj.fx -= fx, aj.fy -= fy, aj.fz -= fz;
-          aj.tx += o.tjx[q], aj.ty += o.tjy[q], aj.tz += o.tjz[q];
+          const std::uint32_t tj = ptk[q];
+          const Acc& from = tj < n32 ? acc[tj] : zero;
+          const Acc aj{from.fx - fx,       from.fy - fy,       from.fz - fz,
+                       from.tx + o.tjx[q], from.ty + o.tjy[q], from.tz + o.tjz[q]};
+          acc[tj] = aj;
         }
         k0 += static_cast<std::uint32_t>(nb);
       }
@@ -894,9 +965,8 @@ void Simulation::compute_forces() {
       Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
       const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
       for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
-        Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks, zeroed for the next step
+        const Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks
         f.x += s.fx, f.y += s.fy, f.z += s.fz, t.x += s.tx, t.y += s.ty, t.z += s.tz;
-        s = {};
       }
       const std::size_t first = list.size();
       const auto p32 = static_cast<std::int32_t>(i);

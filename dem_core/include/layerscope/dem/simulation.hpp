@@ -209,13 +209,14 @@ class Simulation {
   BuildScratch build_scratch_;
   // Force plan (build_force_plan): pairs of chunk c are [chunk_pair_[c], chunk_pair_[c + 1]);
   // pair k adds partner j's share to record pair_target_[k] of acc_: j itself, or, crossing
-  // chunks, a slot record n + s after the particles' (zeroed again once read), and particle p
+  // chunks, a slot record n + s after the particles' (written by that pair alone), and particle p
   // adds the slots [cross_start_[p], cross_start_[p + 1]) in order.
   std::size_t chunk_ = 1;  // particles per chunk (build_force_plan)
   // Within chunk c, the pairs in contact at the last build (reference positions) come first,
   // [chunk_pair_[c], chunk_split_[c]), then the others, each part in (i, j) order: the lanes
   // take the first part in their dense form and the rest in their sparse form.
   std::vector<std::uint32_t> chunk_pair_, chunk_split_, pair_target_, cross_start_;
+  std::size_t prefetch_ahead_ = 0;  // particles ahead of partner i whose records are prefetched
   bool split_ = false;  // the list is in the split order of chunk_split_ (else in (i, j) order)
   std::size_t split_chunk_ = 0;  // the chunk size the split refers to
   struct Acc {
