@@ -863,17 +863,18 @@ void Simulation::compute_forces() {
         // partners j: their first reads in the step) on their way into the cache.
         if (pos4 != nullptr) {
           const std::size_t want = std::min<std::size_t>(n, pi_[k0] + prefetch_ahead_);
-          for (; pf_next < want; pf_next += 2) {
+          for (; pf_next < want; pf_next += 2) {  // (two records of pos4 per line)
             __builtin_prefetch(pos4 + 4 * pf_next);
             __builtin_prefetch(mot8 + 8 * pf_next);
-            __builtin_prefetch(mot8 + 8 * pf_next + 8);
+            if (pf_next + 1 < n) __builtin_prefetch(mot8 + 8 * (pf_next + 1));
           }
         }
         // The dense part's histories and the pairs' constants two blocks ahead (with the
         // records and the sums, more streams than the hardware prefetcher follows).
         if (const std::uint32_t kp = k0 + 2 * static_cast<std::uint32_t>(batch::kBlock);
             kp < kend) {
-          for (int a = 0; a < batch::kBlock; a += 8) {
+          for (std::uint32_t a = 0; a < static_cast<std::uint32_t>(batch::kBlock) && kp + a < kend;
+               a += 8) {
             if (dense) {
               for (double* hv : hist_p)
                 __builtin_prefetch(hv + kp + a, 1);
