@@ -9,6 +9,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <stdexcept>
 
 #include "cell_pairs.hpp"
 #include "layerscope/dem/contact/kernel.hpp"
@@ -496,6 +497,8 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
     ni.resize(np), nj.resize(np), pair_live_.resize(np);
     const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
     constexpr std::size_t kH = 8;  // the history arrays (PairHistories::arrays order)
+    if (hist.size() != kH || spare.size() != kH)
+      throw std::logic_error("build_force_plan: PairHistories changed; update the gather");
     std::array<const double*, kH> from{};
     std::array<double*, kH> to{};
     std::array<double, kH> fresh{};
@@ -577,10 +580,10 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       v->clear();
   }
   split_ = true, split_chunk_ = chunk;
-  // Live flags: 1 in the dense parts; in the sparse parts read off the histories (all fresh when
-  // just split, by the split's criterion, but a checkpoint's split may hold some in use), where a
-  // spring holding −0 (a re-sort's sign change of a zero spring) counts as in use, so the lanes
-  // reset it to +0 as they always did.
+  // Live flags (set with the split at a build): 1 in the dense parts; in the sparse parts read
+  // off the histories (all fresh when just split, by the split's criterion, but a checkpoint's
+  // split may hold some in use), where a spring holding −0 (a re-sort's sign change of a zero
+  // spring) counts as in use, so the lanes reset it to +0 as they always did.
   if (!live_set) {
     pair_live_.resize(np);
     const auto negative_zero = [this](std::uint32_t q) {
@@ -607,11 +610,13 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
     }
   };
   crossing([&](std::size_t q) { ++cross_start_[pj_[q] + 1]; });
-  // How far ahead of partner i the pair phase prefetches: the largest j − i, and some lead.
+  // How far ahead of partner i the pair phase prefetches: the largest j − i, and some lead, at
+  // most 4096 particles (about 400 kB of records: a list not sorted by cell, or a few far
+  // partners, must not prefetch the whole bed at once).
   std::uint32_t span = 0;
   for (std::size_t q = 0; q < np; ++q)
     span = std::max(span, pj_[q] - pi_[q]);
-  prefetch_ahead_ = span + 64;
+  prefetch_ahead_ = std::min<std::size_t>(span + 64, 4096);
   for (std::size_t i = 0; i < n; ++i)
     cross_start_[i + 1] += cross_start_[i];
   const std::uint32_t slots = cross_start_[n];
@@ -815,7 +820,7 @@ void Simulation::compute_forces() {
                                       ph_.rsx.data(),    ph_.rsy.data(),   ph_.rsz.data(),
                                       ph_.tstick.data(), ph_.rstick.data()};
   // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
-  // chunk adds to both partners, one crossing chunks adds partner j's share to its slot. Each
+  // chunk adds to both partners, one crossing chunks writes partner j's share to its slot. Each
   // thread takes a run of consecutive chunks of about equal cost (a pair in the dense part
   // costs about 1.7 sparse ones; measured with bench_pair_kernel): spreading runs crowd the
   // contacts into part of the bed. Which thread runs a chunk does not change the results.
@@ -873,9 +878,10 @@ void Simulation::compute_forces() {
         // records and the sums, more streams than the hardware prefetcher follows).
         if (const std::uint32_t kp = k0 + 2 * static_cast<std::uint32_t>(batch::kBlock);
             kp < kend) {
+          const bool kp_dense = kp < ksplit;  // (the sparse part's histories are rarely read)
           for (std::uint32_t a = 0; a < static_cast<std::uint32_t>(batch::kBlock) && kp + a < kend;
                a += 8) {
-            if (dense) {
+            if (kp_dense) {
               for (double* hv : hist_p)
                 __builtin_prefetch(hv + kp + a, 1);
             }
@@ -891,7 +897,8 @@ void Simulation::compute_forces() {
         // In pair order, without a branch: partner i's record (no pair of its run writes it as
         // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
         // A slot takes one pair's share: it is written from a zero record instead of read (the
-        // same 0 − f; its line, last touched in the previous walls phase, is not waited for).
+        // same 0 − f; the loop does not wait for its line, last touched in the previous walls
+        // phase, to arrive).
         const std::uint32_t* __restrict pik = pi_.data() + k0;
         const std::uint32_t* __restrict ptk = pair_target_.data() + k0;
         const auto n32 = static_cast<std::uint32_t>(n);
