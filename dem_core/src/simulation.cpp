@@ -114,6 +114,20 @@ bool is_fresh(const ContactHistory& h) {
   return h.tangential_stick && h.rolling_stick && norm2(h.tangential_spring) == 0 &&
          norm2(h.rolling_spring) == 0;
 }
+
+/// A pair history as the lanes store it (springs, stick flags as 1.0 / 0.0) is in use: not a
+/// fresh one.
+bool in_use(double tsx, double tsy, double tsz, double rsx, double rsy, double rsz, double tst,
+            double rst) {
+  return tst == 0.0 || rst == 0.0 || tsx != 0.0 || tsy != 0.0 || tsz != 0.0 || rsx != 0.0 ||
+         rsy != 0.0 || rsz != 0.0;
+}
+
+/// A spring component holding −0 (a re-sort's sign change of a zero spring).
+bool negative_zero(double tsx, double tsy, double tsz, double rsx, double rsy, double rsz) {
+  return std::signbit(tsx) || std::signbit(tsy) || std::signbit(tsz) || std::signbit(rsx) ||
+         std::signbit(rsy) || std::signbit(rsz);
+}
 }  // namespace
 
 void Simulation::refresh_touch() {
@@ -483,9 +497,9 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   // split (split_ on load).
   if (!split_) chunk_split_.assign(chunk_pair_.begin(), chunk_pair_.end() - 1);
   const auto snp = static_cast<std::ptrdiff_t>(np);
-  const auto in_use = [this](std::uint32_t q) {  // not a fresh history
-    return ph_.tstick[q] == 0.0 || ph_.rstick[q] == 0.0 || ph_.tsx[q] != 0.0 || ph_.tsy[q] != 0.0 ||
-           ph_.tsz[q] != 0.0 || ph_.rsx[q] != 0.0 || ph_.rsy[q] != 0.0 || ph_.rsz[q] != 0.0;
+  const auto held = [this](std::uint32_t q) {  // pair q's history in use
+    return in_use(ph_.tsx[q], ph_.tsy[q], ph_.tsz[q], ph_.rsx[q], ph_.rsy[q], ph_.rsz[q],
+                  ph_.tstick[q], ph_.rstick[q]);
   };
   const bool splitting = !split_ && np > 0;
   bool live_set = false;  // the live flags set with the split
@@ -525,10 +539,8 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
         double* t = tmp.data() + kH * (q - lo);
         for (std::size_t a = 0; a < kH; ++a)
           t[a] = o == kFresh ? fresh[a] : from[a][o];
-        // In use: not a fresh history (arrays order: tsx, tsy, tsz, rsx, rsy, rsz, tstick,
-        // rstick).
-        const bool u = t[6] == 0.0 || t[7] == 0.0 || t[0] != 0.0 || t[1] != 0.0 || t[2] != 0.0 ||
-                       t[3] != 0.0 || t[4] != 0.0 || t[5] != 0.0;
+        // (arrays order: tsx, tsy, tsz, rsx, rsy, rsz, tstick, rstick)
+        const bool u = in_use(t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7]);
         used[q - lo] = u;
         count += u;
       }
@@ -539,12 +551,9 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
         const std::uint32_t d = u ? wd++ : ws++;
         ni[d] = pi_[q], nj[d] = pj_[q];
         const double* t = tmp.data() + kH * (q - lo);
-        bool neg = false;  // a spring holding −0 (see the live flags below)
-        for (std::size_t a = 0; a < kH; ++a) {
+        for (std::size_t a = 0; a < kH; ++a)
           to[a][d] = t[a];
-          if (a < 6) neg = neg || std::signbit(t[a]);
-        }
-        pair_live_[d] = u || neg;
+        pair_live_[d] = u || negative_zero(t[0], t[1], t[2], t[3], t[4], t[5]);  // (see below)
       }
     }
     std::swap(pi_, ni), std::swap(pj_, nj), std::swap(ph_, ph_spare_);
@@ -558,10 +567,10 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       const std::uint32_t lo = chunk_pair_[c], hi = chunk_pair_[c + 1];
       std::uint32_t w = lo;
       for (std::uint32_t q = lo; q < hi; ++q)
-        if (in_use(q)) ord[w++] = q;
+        if (held(q)) ord[w++] = q;
       chunk_split_[c] = w;
       for (std::uint32_t q = lo; q < hi; ++q)
-        if (!in_use(q)) ord[w++] = q;
+        if (!held(q)) ord[w++] = q;
     }
     // Into the spare buffers (their capacity kept between builds), then swapped in.
     const auto into = [&](auto& v, auto& spare) {
@@ -586,15 +595,13 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   // spring) counts as in use, so the lanes reset it to +0 as they always did.
   if (!live_set) {
     pair_live_.resize(np);
-    const auto negative_zero = [this](std::uint32_t q) {
-      return std::signbit(ph_.tsx[q]) || std::signbit(ph_.tsy[q]) || std::signbit(ph_.tsz[q]) ||
-             std::signbit(ph_.rsx[q]) || std::signbit(ph_.rsy[q]) || std::signbit(ph_.rsz[q]);
-    };
 #pragma omp parallel for schedule(static)
     for (std::ptrdiff_t cc = 0; cc < static_cast<std::ptrdiff_t>(nchunks); ++cc) {
       const auto c = static_cast<std::size_t>(cc);
       for (std::uint32_t q = chunk_pair_[c]; q < chunk_pair_[c + 1]; ++q)
-        pair_live_[q] = q < chunk_split_[c] || (!splitting && in_use(q)) || negative_zero(q);
+        pair_live_[q] =
+            q < chunk_split_[c] || (!splitting && held(q)) ||
+            negative_zero(ph_.tsx[q], ph_.tsy[q], ph_.tsz[q], ph_.rsx[q], ph_.rsy[q], ph_.rsz[q]);
     }
   }
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
