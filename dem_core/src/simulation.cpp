@@ -5,10 +5,12 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 
 #include "cell_pairs.hpp"
@@ -736,6 +738,59 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
+
+/// Items of a parallel loop shared out with stealing: thread t starts with its own range and
+/// takes items from its front; when it has none left it takes the last item of the thread with
+/// the most left. Cost models are approximate, and a core of a shared machine can run slower than
+/// the other for a while (measured: one thread's pair phase 40 % longer than the other's, in turn).
+/// Only for items whose results do not depend on the thread that runs them. Written here: OpenMP's
+/// schedules split either statically or in arrival order, not a static split that rebalances.
+class Stealing {
+ public:
+  explicit Stealing(std::size_t threads) : r_(std::make_unique<Slot[]>(threads)), n_(threads) {}
+  /// Thread t's own items [lo, hi); every thread of the team sets its range, then a barrier.
+  void set(int t, std::size_t lo, std::size_t hi) {
+    r_[static_cast<std::size_t>(t)].v.store(lo << 32 | hi, std::memory_order_relaxed);
+  }
+  /// An even split of `items` (thread t's share).
+  void set_even(int t, int nt, std::size_t items) {
+    const auto ut = static_cast<std::size_t>(t), unt = static_cast<std::size_t>(nt);
+    set(t, items * ut / unt, items * (ut + 1) / unt);
+  }
+  /// The next item for thread t of a team of nt, or −1 when none is left.
+  [[gnu::noinline]] std::ptrdiff_t next(int t, int nt) {
+    auto& own = r_[static_cast<std::size_t>(t)].v;
+    for (std::uint64_t r = own.load(std::memory_order_relaxed);;) {
+      const std::uint64_t lo = r >> 32, hi = r & kLow;
+      if (lo >= hi) break;
+      if (own.compare_exchange_weak(r, (lo + 1) << 32 | hi, std::memory_order_relaxed))
+        return static_cast<std::ptrdiff_t>(lo);
+    }
+    for (;;) {
+      std::size_t victim = n_;
+      std::uint64_t most = 0;
+      for (std::size_t u = 0; u < static_cast<std::size_t>(nt) && u < n_; ++u) {
+        const std::uint64_t r = r_[u].v.load(std::memory_order_relaxed);
+        const std::uint64_t lo = r >> 32, hi = r & kLow;
+        if (hi > lo && hi - lo > most) victim = u, most = hi - lo;
+      }
+      if (victim == n_) return -1;
+      auto& other = r_[victim].v;
+      std::uint64_t r = other.load(std::memory_order_relaxed);
+      const std::uint64_t lo = r >> 32, hi = r & kLow;
+      if (lo < hi && other.compare_exchange_weak(r, lo << 32 | (hi - 1), std::memory_order_relaxed))
+        return static_cast<std::ptrdiff_t>(hi - 1);
+    }
+  }
+
+ private:
+  static constexpr std::uint64_t kLow = 0xffffffffu;
+  struct alignas(64) Slot {  // one cache line per thread
+    std::atomic<std::uint64_t> v{0};
+  };
+  std::unique_ptr<Slot[]> r_;
+  std::size_t n_;
+};
 }  // namespace
 
 bool Simulation::uses_records() const {
@@ -831,6 +886,10 @@ void Simulation::compute_forces() {
   // thread takes a run of consecutive chunks of about equal cost (a pair in the dense part
   // costs about 1.7 sparse ones; measured with bench_pair_kernel): spreading runs crowd the
   // contacts into part of the bed. Which thread runs a chunk does not change the results.
+  // Each thread starts with a run of consecutive chunks of about equal cost (see below) and
+  // takes chunks of the others when it is done (Stealing): chunks are independent (the class
+  // comment), so results do not depend on which thread runs one.
+  Stealing chunks(static_cast<std::size_t>(omp_get_max_threads()));
 #pragma omp parallel reduction(min : bad)
   {
     const int nt = omp_get_num_threads(), t = omp_get_thread_num();
@@ -853,8 +912,12 @@ void Simulation::compute_forces() {
       if (owner > t && c_hi == nchunks) c_hi = c;
     }
     if (c_lo == nchunks) c_hi = nchunks;
-    std::size_t pf_next = static_cast<std::size_t>(c_lo) * chunk;  // next record to prefetch
-    for (std::ptrdiff_t c = c_lo; c < c_hi; ++c) {
+    chunks.set(t, static_cast<std::size_t>(c_lo), static_cast<std::size_t>(c_hi));
+#pragma omp barrier
+    std::size_t pf_next = 0;  // next record to prefetch
+    for (std::ptrdiff_t c = chunks.next(t, nt), prev = -2; c >= 0;
+         prev = c, c = chunks.next(t, nt)) {
+      if (c != prev + 1) pf_next = static_cast<std::size_t>(c) * chunk;
       const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
       for (std::size_t i = lo; i < hi; ++i) {
         const double m = p_.mass[i];
@@ -970,129 +1033,136 @@ void Simulation::compute_forces() {
   const bool wall_lanes = set_.vectorised_pairs && batch::supports(lc_);
   const Vec3 c0 = roller_c;
   wall_entries_.resize(static_cast<std::size_t>(omp_get_max_threads()));
+  constexpr std::size_t kWallBlock = 512;
+  const auto nblk = static_cast<std::ptrdiff_t>((n + kWallBlock - 1) / kWallBlock);
+  Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()));
 #pragma omp parallel reduction(min : nonfinite)
   {
-    auto& list = wall_entries_[static_cast<std::size_t>(omp_get_thread_num())].v;
-    list.clear();
-#pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
-      const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
-      for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
-        const Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks
-        f.x += s.fx, f.y += s.fy, f.z += s.fz, t.x += s.tx, t.y += s.ty, t.z += s.tz;
-      }
-      const std::size_t first = list.size();
-      const auto p32 = static_cast<std::int32_t>(i);
-      // A history (and the roller's share) is reset only when its touch bit says it may be in
-      // use.
-      std::uint32_t touch = touches[i];
-      for (std::size_t w = 0; w < nw; ++w) {
-        const double* pl = &plane[6 * w];  // dot(x − point, normal) − R, as the kernel's geometry
-        const double gap =
-            ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri;
-        const std::uint32_t bit = 1u << w;
-        if (gap >= range) {
-          if (touch & bit) wall_history_[w][i] = {}, touch &= ~bit;
-          continue;
-        }
-        touch |= bit;
-        const auto& wall = walls_[w];
-        list.push_back(
-            {p32, WallEntry::plane, &wall_history_[w][i], -wall.normal, gap, wall.velocity, {}});
-      }
-      if (roller_) {
-        // Most particles are far from the roller: one distance test before the facet search.
-        const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
-        static thread_local RollerContactSet contacts;  // (not zeroed for every particle)
-        contacts.n = 0;
-        if (rdx * rdx + rdz * rdz <= roller_reach2)
-          roller_contacts(*roller_pose, p_.position(i), ri, range, contacts);
-        if (contacts.n == 0 && (touch & kRollerBit)) {
-          roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
-          touch &= ~kRollerBit;
-        }
-        if (contacts.n > 0) touch |= kRollerBit;
-        // The deepest contact keeps the history; the others start fresh every step.
-        for (int k = 0; k < contacts.n; ++k) {
-          const auto& rc = contacts.c[static_cast<std::size_t>(k)];
-          list.push_back({p32, k == 0 ? WallEntry::roller_first : WallEntry::roller,
-                          k == 0 ? &roller_history_[i] : nullptr, rc.n, rc.gap,
-                          roller_->velocity_at(rc.point, force_time_), rc.point});
-        }
-      }
-      if (blade_) {
-        const auto bc = blade_->contact(p_.position(i), ri, force_time_);
-        if (!bc || bc->gap >= range) {
-          if (touch & kBladeBit) blade_history_[i] = {}, touch &= ~kBladeBit;
-        } else {
-          touch |= kBladeBit;
-          list.push_back({p32,
-                          WallEntry::blade,
-                          &blade_history_[i],
-                          bc->n,
-                          bc->gap,
-                          blade_->velocity(force_time_),
-                          {}});
-        }
-      }
-      touches[i] = touch;
-      pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
-      ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
-      if (list.size() == first && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
-        nonfinite = std::min(nonfinite, ii);
-    }
-    // The thread's wall contacts, block by block (its own particles': the roller's crowd into
-    // a few chunks, but an even split would need a barrier, which costs more here).
+    const int nth = omp_get_num_threads(), th = omp_get_thread_num();
+    auto& list = wall_entries_[static_cast<std::size_t>(th)].v;
     static thread_local batch::WallBlock wb;
-    Vec3 fr, tr;  // the current particle's roller share
-    for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
-      const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
-      for (int q = 0; q < nb; ++q) {
-        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
-        ContactHistory h = e.history ? *e.history : ContactHistory{};
-        if (wall_lanes) {
-          wb.i[q] = e.i;
-          wb.nx[q] = e.n.x, wb.ny[q] = e.n.y, wb.nz[q] = e.n.z, wb.gap[q] = e.gap;
-          wb.vx[q] = e.v.x, wb.vy[q] = e.v.y, wb.vz[q] = e.v.z;
-          wb.tsx[q] = h.tangential_spring.x, wb.tsy[q] = h.tangential_spring.y;
-          wb.tsz[q] = h.tangential_spring.z, wb.tst[q] = h.tangential_stick ? 1.0 : 0.0;
-          wb.rsx[q] = h.rolling_spring.x, wb.rsy[q] = h.rolling_spring.y;
-          wb.rsz[q] = h.rolling_spring.z, wb.rst[q] = h.rolling_stick ? 1.0 : 0.0;
-        } else {
-          const auto i = static_cast<std::size_t>(e.i);
-          const ContactGeometry g{e.n, e.gap, p_.radius[i], 0.0, p_.mass[i], true};
-          const ContactKinematics kin{p_.velocity(i), p_.omega(i), e.v, {}};
-          const auto c = kernel::contact(g, kin, h, dt_, lc_);
-          if (e.history) *e.history = h;
-          wb.fx[q] = c.force_i.x, wb.fy[q] = c.force_i.y, wb.fz[q] = c.force_i.z;
-          wb.tx[q] = c.torque_i.x, wb.ty[q] = c.torque_i.y, wb.tz[q] = c.torque_i.z;
+    wall_blocks.set_even(th, nth, static_cast<std::size_t>(nblk));
+#pragma omp barrier
+    for (std::ptrdiff_t blk; (blk = wall_blocks.next(th, nth)) >= 0;) {
+      list.clear();
+      const std::size_t b_lo = static_cast<std::size_t>(blk) * kWallBlock;
+      for (std::size_t i = b_lo; i < std::min(n, b_lo + kWallBlock); ++i) {
+        const auto ii = static_cast<std::ptrdiff_t>(i);
+        Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
+        const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
+        for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
+          const Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks
+          f.x += s.fx, f.y += s.fy, f.z += s.fz, t.x += s.tx, t.y += s.ty, t.z += s.tz;
         }
+        const std::size_t first = list.size();
+        const auto p32 = static_cast<std::int32_t>(i);
+        // A history (and the roller's share) is reset only when its touch bit says it may be in
+        // use.
+        std::uint32_t touch = touches[i];
+        for (std::size_t w = 0; w < nw; ++w) {
+          const double* pl = &plane[6 * w];  // dot(x − point, normal) − R, as the kernel's geometry
+          const double gap =
+              ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri;
+          const std::uint32_t bit = 1u << w;
+          if (gap >= range) {
+            if (touch & bit) wall_history_[w][i] = {}, touch &= ~bit;
+            continue;
+          }
+          touch |= bit;
+          const auto& wall = walls_[w];
+          list.push_back(
+              {p32, WallEntry::plane, &wall_history_[w][i], -wall.normal, gap, wall.velocity, {}});
+        }
+        if (roller_) {
+          // Most particles are far from the roller: one distance test before the facet search.
+          const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
+          static thread_local RollerContactSet contacts;  // (not zeroed for every particle)
+          contacts.n = 0;
+          if (rdx * rdx + rdz * rdz <= roller_reach2)
+            roller_contacts(*roller_pose, p_.position(i), ri, range, contacts);
+          if (contacts.n == 0 && (touch & kRollerBit)) {
+            roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
+            touch &= ~kRollerBit;
+          }
+          if (contacts.n > 0) touch |= kRollerBit;
+          // The deepest contact keeps the history; the others start fresh every step.
+          for (int k = 0; k < contacts.n; ++k) {
+            const auto& rc = contacts.c[static_cast<std::size_t>(k)];
+            list.push_back({p32, k == 0 ? WallEntry::roller_first : WallEntry::roller,
+                            k == 0 ? &roller_history_[i] : nullptr, rc.n, rc.gap,
+                            roller_->velocity_at(rc.point, force_time_), rc.point});
+          }
+        }
+        if (blade_) {
+          const auto bc = blade_->contact(p_.position(i), ri, force_time_);
+          if (!bc || bc->gap >= range) {
+            if (touch & kBladeBit) blade_history_[i] = {}, touch &= ~kBladeBit;
+          } else {
+            touch |= kBladeBit;
+            list.push_back({p32,
+                            WallEntry::blade,
+                            &blade_history_[i],
+                            bc->n,
+                            bc->gap,
+                            blade_->velocity(force_time_),
+                            {}});
+          }
+        }
+        touches[i] = touch;
+        pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
+        ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
+        if (list.size() == first && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
+          nonfinite = std::min(nonfinite, ii);
       }
-      if (wall_lanes) batch::walls(wb, nb, dt_, pa, lc_, batch::best_isa());
-      for (int q = 0; q < nb; ++q) {
-        const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
-        const auto i = static_cast<std::size_t>(e.i);
-        if (wall_lanes && e.history) {
-          ContactHistory& h = *e.history;
-          h.tangential_spring = {wb.tsx[q], wb.tsy[q], wb.tsz[q]};
-          h.rolling_spring = {wb.rsx[q], wb.rsy[q], wb.rsz[q]};
-          h.tangential_stick = wb.tst[q] != 0.0, h.rolling_stick = wb.rst[q] != 0.0;
+      // The block's wall contacts, in blocks of lanes.
+      Vec3 fr, tr;  // the current particle's roller share
+      for (std::size_t k0 = 0; k0 < list.size(); k0 += batch::kBlock) {
+        const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, list.size() - k0));
+        for (int q = 0; q < nb; ++q) {
+          const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
+          ContactHistory h = e.history ? *e.history : ContactHistory{};
+          if (wall_lanes) {
+            wb.i[q] = e.i;
+            wb.nx[q] = e.n.x, wb.ny[q] = e.n.y, wb.nz[q] = e.n.z, wb.gap[q] = e.gap;
+            wb.vx[q] = e.v.x, wb.vy[q] = e.v.y, wb.vz[q] = e.v.z;
+            wb.tsx[q] = h.tangential_spring.x, wb.tsy[q] = h.tangential_spring.y;
+            wb.tsz[q] = h.tangential_spring.z, wb.tst[q] = h.tangential_stick ? 1.0 : 0.0;
+            wb.rsx[q] = h.rolling_spring.x, wb.rsy[q] = h.rolling_spring.y;
+            wb.rsz[q] = h.rolling_spring.z, wb.rst[q] = h.rolling_stick ? 1.0 : 0.0;
+          } else {
+            const auto i = static_cast<std::size_t>(e.i);
+            const ContactGeometry g{e.n, e.gap, p_.radius[i], 0.0, p_.mass[i], true};
+            const ContactKinematics kin{p_.velocity(i), p_.omega(i), e.v, {}};
+            const auto c = kernel::contact(g, kin, h, dt_, lc_);
+            if (e.history) *e.history = h;
+            wb.fx[q] = c.force_i.x, wb.fy[q] = c.force_i.y, wb.fz[q] = c.force_i.z;
+            wb.tx[q] = c.torque_i.x, wb.ty[q] = c.torque_i.y, wb.tz[q] = c.torque_i.z;
+          }
         }
-        const Vec3 fc{wb.fx[q], wb.fy[q], wb.fz[q]};
-        pfx[i] += fc.x, pfy[i] += fc.y, pfz[i] += fc.z;
-        ptx[i] += wb.tx[q], pty[i] += wb.ty[q], ptz[i] += wb.tz[q];
-        if (e.kind == WallEntry::roller_first) fr = {}, tr = {};
-        if (e.kind == WallEntry::roller_first || e.kind == WallEntry::roller) {
-          fr -= fc;
-          tr += cross(Vec3{e.point.x - c0.x, 0.0, e.point.z - c0.z}, -fc);
-          roller_f_[i] = fr, roller_t_[i] = tr;
+        if (wall_lanes) batch::walls(wb, nb, dt_, pa, lc_, batch::best_isa());
+        for (int q = 0; q < nb; ++q) {
+          const WallEntry& e = list[k0 + static_cast<std::size_t>(q)];
+          const auto i = static_cast<std::size_t>(e.i);
+          if (wall_lanes && e.history) {
+            ContactHistory& h = *e.history;
+            h.tangential_spring = {wb.tsx[q], wb.tsy[q], wb.tsz[q]};
+            h.rolling_spring = {wb.rsx[q], wb.rsy[q], wb.rsz[q]};
+            h.tangential_stick = wb.tst[q] != 0.0, h.rolling_stick = wb.rst[q] != 0.0;
+          }
+          const Vec3 fc{wb.fx[q], wb.fy[q], wb.fz[q]};
+          pfx[i] += fc.x, pfy[i] += fc.y, pfz[i] += fc.z;
+          ptx[i] += wb.tx[q], pty[i] += wb.ty[q], ptz[i] += wb.tz[q];
+          if (e.kind == WallEntry::roller_first) fr = {}, tr = {};
+          if (e.kind == WallEntry::roller_first || e.kind == WallEntry::roller) {
+            fr -= fc;
+            tr += cross(Vec3{e.point.x - c0.x, 0.0, e.point.z - c0.z}, -fc);
+            roller_f_[i] = fr, roller_t_[i] = tr;
+          }
+          // (Non-finite is absorbing under addition: testing after each contact is testing the
+          // sum.)
+          if (!std::isfinite(px[i] + py[i] + pz[i] + pfx[i] + pfy[i] + pfz[i]))
+            nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
         }
-        // (Non-finite is absorbing under addition: testing after each contact is testing the
-        // sum.)
-        if (!std::isfinite(px[i] + py[i] + pz[i] + pfx[i] + pfy[i] + pfz[i]))
-          nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
       }
     }
   }
@@ -1156,10 +1226,16 @@ void Simulation::run(std::size_t steps) {
     const auto nb = static_cast<std::ptrdiff_t>((n + kKickBlock - 1) / kKickBlock);
     const double dt = dt_;
     double e1 = -1e300;
-#pragma omp parallel for schedule(static) reduction(max : e1)
-    for (std::ptrdiff_t blk = 0; blk < nb; ++blk) {
-      const std::size_t lo = static_cast<std::size_t>(blk) * kKickBlock;
-      batch::kick(a, lo, std::min(n, lo + kKickBlock), h, dt, kicks, drift, track, e1);
+    Stealing blocks(static_cast<std::size_t>(omp_get_max_threads()));
+#pragma omp parallel reduction(max : e1)
+    {
+      const int nt = omp_get_num_threads(), t = omp_get_thread_num();
+      blocks.set_even(t, nt, static_cast<std::size_t>(nb));
+#pragma omp barrier
+      for (std::ptrdiff_t blk; (blk = blocks.next(t, nt)) >= 0;) {
+        const std::size_t lo = static_cast<std::size_t>(blk) * kKickBlock;
+        batch::kick(a, lo, std::min(n, lo + kKickBlock), h, dt, kicks, drift, track, e1);
+      }
     }
     if (track) drift_excess_ = e1;
     if (pos4) records_valid_ = true;
