@@ -1046,15 +1046,38 @@ void Simulation::compute_forces() {
     for (std::ptrdiff_t blk; (blk = wall_blocks.next(th, nth)) >= 0;) {
       list.clear();
       const std::size_t b_lo = static_cast<std::size_t>(blk) * kWallBlock;
-      for (std::size_t i = b_lo; i < std::min(n, b_lo + kWallBlock); ++i) {
-        const auto ii = static_cast<std::ptrdiff_t>(i);
+      const std::size_t b_hi = std::min(n, b_lo + kWallBlock);
+      // Every particle's pair sums into the force arrays, and the candidates: the particles near
+      // a wall or with a wall history that may be in use (most have neither).
+      std::array<std::uint32_t, kWallBlock> cand;
+      std::size_t nc = 0;
+      for (std::size_t i = b_lo; i < b_hi; ++i) {
         Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
-        const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
         for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
           const Acc& s = acc[n + e];  // −f and τ_j of a pair crossing chunks
           f.x += s.fx, f.y += s.fy, f.z += s.fz, t.x += s.tx, t.y += s.ty, t.z += s.tz;
         }
-        const std::size_t first = list.size();
+        pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
+        ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
+        const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
+        // (Non-finite is absorbing under addition: a wall contact added below keeps it.)
+        if (!std::isfinite(xi + yi + zi + f.x + f.y + f.z))
+          nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
+        bool near = touches[i] != 0 || blade_;
+        for (std::size_t w = 0; w < nw; ++w) {
+          const double* pl = &plane[6 * w];
+          near |= ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri < range;
+        }
+        if (roller_) {
+          const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
+          near |= rdx * rdx + rdz * rdz <= roller_reach2;
+        }
+        cand[nc] = static_cast<std::uint32_t>(i);
+        nc += near;
+      }
+      for (std::size_t ci = 0; ci < nc; ++ci) {
+        const std::size_t i = cand[ci];
+        const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
         const auto p32 = static_cast<std::int32_t>(i);
         // A history (and the roller's share) is reset only when its touch bit says it may be in
         // use.
@@ -1109,10 +1132,6 @@ void Simulation::compute_forces() {
           }
         }
         touches[i] = touch;
-        pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
-        ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
-        if (list.size() == first && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
-          nonfinite = std::min(nonfinite, ii);
       }
       // The block's wall contacts, in blocks of lanes.
       Vec3 fr, tr;  // the current particle's roller share
