@@ -747,8 +747,13 @@ double since(Clock::time_point t0) {
 /// schedules split either statically or in arrival order, not a static split that rebalances.
 class Stealing {
  public:
-  explicit Stealing(std::size_t threads) : r_(std::make_unique<Slot[]>(threads)), n_(threads) {}
-  /// Thread t's own items [lo, hi); every thread of the team sets its range, then a barrier.
+  /// For `items` items (indices packed in 32 bits) and up to `threads` threads.
+  Stealing(std::size_t threads, std::size_t items)
+      : r_(std::make_unique<Slot[]>(threads)), n_(threads) {
+    if (items > kLow) throw std::length_error("Stealing: more than 2^32 - 1 items");
+  }
+  /// Thread t's own items [lo, hi) (hi ≤ items); every thread of the team sets its range, then
+  /// a barrier.
   void set(int t, std::size_t lo, std::size_t hi) {
     r_[static_cast<std::size_t>(t)].v.store(lo << 32 | hi, std::memory_order_relaxed);
   }
@@ -883,13 +888,13 @@ void Simulation::compute_forces() {
                                       ph_.tstick.data(), ph_.rstick.data()};
   // Pairs, chunk by chunk: gravity first, then the chunk's pairs in order; a pair inside the
   // chunk adds to both partners, one crossing chunks writes partner j's share to its slot. Each
-  // thread takes a run of consecutive chunks of about equal cost (a pair in the dense part
-  // costs about 1.7 sparse ones; measured with bench_pair_kernel): spreading runs crowd the
-  // contacts into part of the bed. Which thread runs a chunk does not change the results.
-  // Each thread starts with a run of consecutive chunks of about equal cost (see below) and
-  // takes chunks of the others when it is done (Stealing): chunks are independent (the class
-  // comment), so results do not depend on which thread runs one.
-  Stealing chunks(static_cast<std::size_t>(omp_get_max_threads()));
+  // thread starts with a run of consecutive chunks of about equal cost (a pair in the dense part
+  // costs about 1.7 sparse ones; measured with bench_pair_kernel; spreading runs crowd the
+  // contacts into part of the bed) and takes chunks of the others when it is done (Stealing).
+  // Chunks are independent (the class comment): which thread runs one does not change the
+  // results.
+  Stealing chunks(static_cast<std::size_t>(omp_get_max_threads()),
+                  static_cast<std::size_t>(nchunks));
 #pragma omp parallel reduction(min : bad)
   {
     const int nt = omp_get_num_threads(), t = omp_get_thread_num();
@@ -1025,17 +1030,28 @@ void Simulation::compute_forces() {
   double* __restrict pfz = p_.fz.data(), * __restrict ptx = p_.tx.data();
   double* __restrict pty = p_.ty.data(), * __restrict ptz = p_.tz.data();
   std::uint32_t* __restrict touches = touch_.data();
-  // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. Each thread
-  // takes its particles in order: their pair sums into the force arrays and their wall contacts
-  // into a list (planes in order, then the roller's, then the blade's), then the list in blocks
-  // of lanes (or the scalar kernel), each contact added to its particle in list order: the
-  // additions of the per-particle sum, whatever the thread count.
+  // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. The particles
+  // in blocks of kWallBlock (shared out with Stealing), each block in order: its pair sums into
+  // the force arrays, the wall contacts of its particles near a wall into the thread's list
+  // (planes in order, then the roller's, then the blade's), then the list in blocks of lanes (or
+  // the scalar kernel), each contact added to its particle in list order: the additions of the
+  // per-particle sum, whatever the thread count.
   const bool wall_lanes = set_.vectorised_pairs && batch::supports(lc_);
   const Vec3 c0 = roller_c;
   wall_entries_.resize(static_cast<std::size_t>(omp_get_max_threads()));
   constexpr std::size_t kWallBlock = 512;
   const auto nblk = static_cast<std::ptrdiff_t>((n + kWallBlock - 1) / kWallBlock);
-  Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()));
+  // dot(x − point, normal) − R for plane w, as the kernel's geometry; within the roller's reach.
+  const auto plane_gap = [&plane](std::size_t w, double x, double y, double z, double r) {
+    const double* pl = &plane[6 * w];
+    return ((x - pl[0]) * pl[3] + (y - pl[1]) * pl[4] + (z - pl[2]) * pl[5]) - r;
+  };
+  const auto roller_near = [&](double x, double z) {
+    const double rdx = x - roller_c.x, rdz = z - roller_c.z;
+    return rdx * rdx + rdz * rdz <= roller_reach2;
+  };
+  Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()),
+                       static_cast<std::size_t>(nblk));
 #pragma omp parallel reduction(min : nonfinite)
   {
     const int nth = omp_get_num_threads(), th = omp_get_thread_num();
@@ -1060,18 +1076,13 @@ void Simulation::compute_forces() {
         pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
         ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
         const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
-        // (Non-finite is absorbing under addition: a wall contact added below keeps it.)
-        if (!std::isfinite(xi + yi + zi + f.x + f.y + f.z))
-          nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
         bool near = touches[i] != 0 || blade_;
-        for (std::size_t w = 0; w < nw; ++w) {
-          const double* pl = &plane[6 * w];
-          near |= ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri < range;
-        }
-        if (roller_) {
-          const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
-          near |= rdx * rdx + rdz * rdz <= roller_reach2;
-        }
+        for (std::size_t w = 0; w < nw; ++w)
+          near |= !(plane_gap(w, xi, yi, zi, ri) >= range);  // (a NaN gap is near, as below)
+        if (roller_) near |= roller_near(xi, zi);
+        // The guard for a particle without wall contacts (the others: below).
+        if (!near && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
+          nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
         cand[nc] = static_cast<std::uint32_t>(i);
         nc += near;
       }
@@ -1079,13 +1090,12 @@ void Simulation::compute_forces() {
         const std::size_t i = cand[ci];
         const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
         const auto p32 = static_cast<std::int32_t>(i);
+        const std::size_t first = list.size();
         // A history (and the roller's share) is reset only when its touch bit says it may be in
         // use.
         std::uint32_t touch = touches[i];
         for (std::size_t w = 0; w < nw; ++w) {
-          const double* pl = &plane[6 * w];  // dot(x − point, normal) − R, as the kernel's geometry
-          const double gap =
-              ((xi - pl[0]) * pl[3] + (yi - pl[1]) * pl[4] + (zi - pl[2]) * pl[5]) - ri;
+          const double gap = plane_gap(w, xi, yi, zi, ri);
           const std::uint32_t bit = 1u << w;
           if (gap >= range) {
             if (touch & bit) wall_history_[w][i] = {}, touch &= ~bit;
@@ -1098,10 +1108,9 @@ void Simulation::compute_forces() {
         }
         if (roller_) {
           // Most particles are far from the roller: one distance test before the facet search.
-          const double rdx = xi - roller_c.x, rdz = zi - roller_c.z;
           static thread_local RollerContactSet contacts;  // (not zeroed for every particle)
           contacts.n = 0;
-          if (rdx * rdx + rdz * rdz <= roller_reach2)
+          if (roller_near(xi, zi))
             roller_contacts(*roller_pose, p_.position(i), ri, range, contacts);
           if (contacts.n == 0 && (touch & kRollerBit)) {
             roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
@@ -1132,6 +1141,8 @@ void Simulation::compute_forces() {
           }
         }
         touches[i] = touch;
+        if (list.size() == first && !std::isfinite(xi + yi + zi + pfx[i] + pfy[i] + pfz[i]))
+          nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
       }
       // The block's wall contacts, in blocks of lanes.
       Vec3 fr, tr;  // the current particle's roller share
@@ -1245,7 +1256,7 @@ void Simulation::run(std::size_t steps) {
     const auto nb = static_cast<std::ptrdiff_t>((n + kKickBlock - 1) / kKickBlock);
     const double dt = dt_;
     double e1 = -1e300;
-    Stealing blocks(static_cast<std::size_t>(omp_get_max_threads()));
+    Stealing blocks(static_cast<std::size_t>(omp_get_max_threads()), static_cast<std::size_t>(nb));
 #pragma omp parallel reduction(max : e1)
     {
       const int nt = omp_get_num_threads(), t = omp_get_thread_num();
