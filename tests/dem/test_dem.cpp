@@ -222,18 +222,19 @@ TEST(Periodic, ContactsAcrossTheYBoundaryUseTheMinimumImage) {
   EXPECT_NEAR(sim.separation(0, 1).y, -1.8 * kR, 1e-15);
 }
 
-/// 200 cohesive spheres on a tight lattice with random velocities (seed `seed`) above a substrate,
-/// periodic in y: many collisions, particles with several contacts at once.
-Simulation cohesive_lattice(unsigned seed, SimulationSettings set = {}) {
+/// `count` cohesive spheres on a tight lattice (10 × 5 per layer) with random velocities (seed
+/// `seed`) above a substrate, periodic in y: many collisions, particles with several contacts at
+/// once.
+Simulation cohesive_lattice(unsigned seed, SimulationSettings set = {}, int count = 200) {
   ContactLaw law = seed_law();
   law.adhesion = AdhesionVdWDMT{};
   Particles p;
   LogNormalRadius dist;
-  const auto r = dist.sample(200, 5);
+  const auto r = dist.sample(static_cast<std::size_t>(count), 5);
   const double a = 2.05 * *std::max_element(r.begin(), r.end());
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-0.1, 0.1);
-  for (int i = 0; i < 200; ++i) {
+  for (int i = 0; i < count; ++i) {
     const Vec3 v{u(rng), u(rng), u(rng)};
     p.add({(i % 10) * a, ((i / 10) % 5 + 0.5) * a, (i / 50 + 0.5) * a},
           r[static_cast<std::size_t>(i)], kRho, v);
@@ -272,6 +273,30 @@ TEST(Threads, ResultsAreBitIdenticalForOneTwoAndThreeThreads) {
   EXPECT_EQ(a.x, c.x);
   EXPECT_EQ(a.fz, c.fz);
   EXPECT_EQ(a.wy, c.wy);
+}
+
+TEST(Threads, WorkTakenFromSlowerThreadsGivesTheSameBits) {
+  // 2 000 spheres: 4 blocks of the walls phase and of the kicks and 125 force chunks, and more
+  // threads than this machine's cores, so threads fall behind and the others take their chunks
+  // and blocks (Stealing): the results must not change.
+  auto run = [](int threads) {
+    omp_set_num_threads(threads);
+    SimulationSettings set;
+    set.force_chunk_particles = 16;
+    Simulation sim = cohesive_lattice(13, set, 2000);
+    sim.run(150);
+    return sim.particles();
+  };
+  const auto a = run(1), b = run(5), c = run(7);
+  omp_set_num_threads(2);
+  for (const auto* o : {&b, &c}) {
+    EXPECT_EQ(a.x, o->x);
+    EXPECT_EQ(a.vz, o->vz);
+    EXPECT_EQ(a.fz, o->fz);
+    EXPECT_EQ(a.wy, o->wy);
+    EXPECT_EQ(a.tx, o->tx);
+  }
+  EXPECT_NE(a.vx, cohesive_lattice(13, {}, 2000).particles().vx);  // the run moved
 }
 
 TEST(Threads, RunIsBitIdenticalToSingleSteps) {
