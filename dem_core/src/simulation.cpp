@@ -762,7 +762,8 @@ class Stealing {
     const auto ut = static_cast<std::size_t>(t), unt = static_cast<std::size_t>(nt);
     set(t, items * ut / unt, items * (ut + 1) / unt);
   }
-  /// The next item for thread t of a team of nt, or −1 when none is left.
+  /// The next item for thread t of a team of nt, or −1 when none is left. (Out of line: inlined
+  /// into the pair phase it made the phase about 5 % slower on one thread.)
   [[gnu::noinline]] std::ptrdiff_t next(int t, int nt) {
     auto& own = r_[static_cast<std::size_t>(t)].v;
     for (std::uint64_t r = own.load(std::memory_order_relaxed);;) {
