@@ -752,15 +752,16 @@ class Stealing {
       : r_(std::make_unique<Slot[]>(threads)), n_(threads) {
     if (items > kLow) throw std::length_error("Stealing: more than 2^32 - 1 items");
   }
-  /// Thread t's own items [lo, hi) (hi ≤ items); every thread of the team sets its range, then
-  /// a barrier.
-  void set(int t, std::size_t lo, std::size_t hi) {
+  /// Called by every thread of the team: thread t's own items [lo, hi) (hi ≤ items), then a
+  /// barrier (no thread takes from a range not yet set).
+  void start(int t, std::size_t lo, std::size_t hi) {
     r_[static_cast<std::size_t>(t)].v.store(lo << 32 | hi, std::memory_order_relaxed);
+#pragma omp barrier
   }
-  /// An even split of `items` (thread t's share).
-  void set_even(int t, int nt, std::size_t items) {
+  /// start() with an even split of `items` (thread t's share of a team of nt).
+  void start_even(int t, int nt, std::size_t items) {
     const auto ut = static_cast<std::size_t>(t), unt = static_cast<std::size_t>(nt);
-    set(t, items * ut / unt, items * (ut + 1) / unt);
+    start(t, items * ut / unt, items * (ut + 1) / unt);
   }
   /// The next item for thread t of a team of nt, or −1 when none is left. (Out of line: inlined
   /// into the pair phase it made the phase about 5 % slower on one thread.)
@@ -918,8 +919,7 @@ void Simulation::compute_forces() {
       if (owner > t && c_hi == nchunks) c_hi = c;
     }
     if (c_lo == nchunks) c_hi = nchunks;
-    chunks.set(t, static_cast<std::size_t>(c_lo), static_cast<std::size_t>(c_hi));
-#pragma omp barrier
+    chunks.start(t, static_cast<std::size_t>(c_lo), static_cast<std::size_t>(c_hi));
     std::size_t pf_next = 0;  // next record to prefetch
     for (std::ptrdiff_t c = chunks.next(t, nt), prev = -2; c >= 0;
          prev = c, c = chunks.next(t, nt)) {
@@ -1058,8 +1058,7 @@ void Simulation::compute_forces() {
     const int nth = omp_get_num_threads(), th = omp_get_thread_num();
     auto& list = wall_entries_[static_cast<std::size_t>(th)].v;
     static thread_local batch::WallBlock wb;
-    wall_blocks.set_even(th, nth, static_cast<std::size_t>(nblk));
-#pragma omp barrier
+    wall_blocks.start_even(th, nth, static_cast<std::size_t>(nblk));
     for (std::ptrdiff_t blk; (blk = wall_blocks.next(th, nth)) >= 0;) {
       list.clear();
       const std::size_t b_lo = static_cast<std::size_t>(blk) * kWallBlock;
@@ -1261,8 +1260,7 @@ void Simulation::run(std::size_t steps) {
 #pragma omp parallel reduction(max : e1)
     {
       const int nt = omp_get_num_threads(), t = omp_get_thread_num();
-      blocks.set_even(t, nt, static_cast<std::size_t>(nb));
-#pragma omp barrier
+      blocks.start_even(t, nt, static_cast<std::size_t>(nb));
       for (std::ptrdiff_t blk; (blk = blocks.next(t, nt)) >= 0;) {
         const std::size_t lo = static_cast<std::size_t>(blk) * kKickBlock;
         batch::kick(a, lo, std::min(n, lo + kKickBlock), h, dt, kicks, drift, track, e1);
