@@ -64,21 +64,17 @@ int main(int argc, char** argv) {
     pi.push_back(pc.i), pj.push_back(pc.j);
     h.set(q, pc.history);
   }
-  std::vector<double> r_eff(list.size()), sqrt_m(list.size());
-  batch::set_constants(pi.data(), pj.data(), p.radius.data(), p.mass.data(), 0, list.size(),
-                       r_eff.data(), sqrt_m.data());
   std::vector<std::uint8_t> live(list.size(), 1);  // (the sparse form keeps them up to date)
   const batch::PairArrays pr{pi.data(),       pj.data(),       h.tsx.data(), h.tsy.data(),
                              h.tsz.data(),    h.rsx.data(),    h.rsy.data(), h.rsz.data(),
-                             h.tstick.data(), h.rstick.data(), r_eff.data(), sqrt_m.data(),
-                             live.data()};
+                             h.tstick.data(), h.rstick.data(), live.data()};
   // AOS=0: the lanes read the arrays only (gathers), not the records.
   std::vector<double> rec;
   double* pos4 = batch::aligned_records(rec, p.size());
   double* mot8 = pos4 + 4 * p.size();
   for (std::size_t i = 0; i < p.size(); ++i)
     batch::set_record(pos4, mot8, i, p.x[i], p.y[i], p.z[i], p.radius[i], p.vx[i], p.vy[i], p.vz[i],
-                      p.wx[i], p.wy[i], p.wz[i]);
+                      p.wx[i], p.wy[i], p.wz[i], p.mass[i]);
   const char* aos = std::getenv("AOS");
   const bool use_rec = !(aos && std::string(aos) == "0");
   const batch::ParticleArrays pa{p.x.data(),

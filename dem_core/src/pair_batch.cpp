@@ -267,7 +267,6 @@ template <bool Shifted, bool Fresh, bool Aos>
                                               double* __restrict srj) {
   LS_POSITIONS;
   LS_PAIRS;
-  const double* __restrict pre = pr.r_eff + k0;
   std::uint8_t* __restrict plive = pr.live + k0;
   // Aos: the partners' positions and radii from the records, transposed into the block.
   alignas(64) double axi[Aos ? kBlock : 1], ayi[Aos ? kBlock : 1], azi[Aos ? kBlock : 1];
@@ -281,8 +280,8 @@ template <bool Shifted, bool Fresh, bool Aos>
   for (int b = 0; b < n; ++b) {
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    const double r_eff = pre[b];
     const double ri = Aos ? ari[b] : pr_[i], rj = Aos ? arj[b] : pr_[j];
+    const double r_eff = ri * rj / (ri + rj);  // R*, as the scalar kernel
     double nx, ny, nz, gap, dist, f_att;
     geometry<Shifted>(L, Aos ? axi[b] : px[i], Aos ? ayi[b] : py[i], Aos ? azi[b] : pz[i], ri,
                       Aos ? axj[b] : px[j], Aos ? ayj[b] : py[j], Aos ? azj[b] : pz[j], rj, r_eff,
@@ -330,22 +329,21 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   const Locals L = locals(lc, p.period_y, dt);
   LS_MOTION;
   LS_PAIRS;
-  const double* __restrict psm = pr.sqrt_m_eff + k0;
+  const double* __restrict pm = p.m;
   // Pass 1, every pair.
   alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
   first_pass<Shifted, !Dense, Aos>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
   // Aos: the velocities and spins of the partners of the lanes (every pair in the dense form, the
   // packed contacts in the sparse one) from the records, transposed into the block.
   constexpr int kA = Aos ? kBlock : 1;
-  alignas(64) double mvix[kA], mviy[kA], mviz[kA], mwix[kA], mwiy[kA], mwiz[kA], mpad[kA],
-      mpad2[kA];
-  alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA];
+  alignas(64) double mvix[kA], mviy[kA], mviz[kA], mwix[kA], mwiy[kA], mwiz[kA], mmi[kA], mpad[kA];
+  alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA], mmj[kA];
   const auto motion = [&](const std::uint32_t* ii, const std::uint32_t* jj, int m) {
     if constexpr (Aos) {
       transposed(p.mot8, 8, ii, m, mvix, mviy, mviz, mwix);
-      transposed(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mpad, mpad2);
+      transposed(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mmi, mpad);
       transposed(p.mot8, 8, jj, m, mvjx, mvjy, mvjz, mwjx);
-      transposed(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mpad, mpad2);
+      transposed(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mmj, mpad);
     } else {
       (void)ii, (void)jj, (void)m;
     }
@@ -365,8 +363,10 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+      const double mi = Aos ? mmi[b] : pm[i], mj = Aos ? mmj[b] : pm[j];
+      const double sqrt_m = std::sqrt(mi * mj / (mi + mj));  // sqrt(m*), as the scalar kernel
       contact_law<Tangential, Rolling, Regularised>(
-          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psm[b], Aos ? mvix[b] : pvx[i],
+          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], sqrt_m, Aos ? mvix[b] : pvx[i],
           Aos ? mviy[b] : pvy[i], Aos ? mviz[b] : pvz[i], Aos ? mwix[b] : pwx[i],
           Aos ? mwiy[b] : pwy[i], Aos ? mwiz[b] : pwz[i], Aos ? mvjx[b] : pvx[j],
           Aos ? mvjy[b] : pvy[j], Aos ? mvjz[b] : pvz[j], Aos ? mwjx[b] : pwx[j],
@@ -413,8 +413,10 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
+      const double mi = Aos ? mmi[c] : pm[i], mj = Aos ? mmj[c] : pm[j];
+      const double sqrt_m = std::sqrt(mi * mj / (mi + mj));
       contact_law<Tangential, Rolling, Regularised>(
-          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psm[b],
+          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], sqrt_m,
           Aos ? mvix[c] : pvx[i], Aos ? mviy[c] : pvy[i], Aos ? mviz[c] : pvz[i],
           Aos ? mwix[c] : pwx[i], Aos ? mwiy[c] : pwy[i], Aos ? mwiz[c] : pwz[i],
           Aos ? mvjx[c] : pvx[j], Aos ? mvjy[c] : pvy[j], Aos ? mvjz[c] : pvz[j],
@@ -622,21 +624,12 @@ void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, doub
   if (best_isa() == Isa::avx512) {
     store_transposed(pos4, 4, lo, hi, p.x, p.y, p.z, p.r);
     store_transposed(mot8, 8, lo, hi, p.vx, p.vy, p.vz, p.wx);
-    store_transposed(mot8 + 4, 8, lo, hi, p.wy, p.wz, nullptr, nullptr);
+    store_transposed(mot8 + 4, 8, lo, hi, p.wy, p.wz, p.m, nullptr);
     return;
   }
   for (std::size_t i = lo; i < hi; ++i)
     set_record(pos4, mot8, i, p.x[i], p.y[i], p.z[i], p.r[i], p.vx[i], p.vy[i], p.vz[i], p.wx[i],
-               p.wy[i], p.wz[i]);
-}
-
-void set_constants(const std::uint32_t* i, const std::uint32_t* j, const double* r, const double* m,
-                   std::size_t lo, std::size_t hi, double* r_eff, double* sqrt_m_eff) {
-  for (std::size_t k = lo; k < hi; ++k) {
-    const double ri = r[i[k]], rj = r[j[k]], mi = m[i[k]], mj = m[j[k]];
-    r_eff[k] = ri * rj / (ri + rj);
-    sqrt_m_eff[k] = std::sqrt(mi * mj / (mi + mj));
-  }
+               p.wy[i], p.wz[i], p.m[i]);
 }
 
 bool supports(const LawConstants& lc) {

@@ -27,7 +27,7 @@ inline constexpr int kBlock = 64;
 
 /// The particle arrays the lanes read (structure of arrays, SI units). Optionally a copy as
 /// records, 64-byte aligned, read by the AVX-512 lanes with whole loads instead of gathers:
-/// pos4 = (x, y, z, r) and mot8 = (vx, vy, vz, wx, wy, wz, 0, 0) per particle; the same values.
+/// pos4 = (x, y, z, r) and mot8 = (vx, vy, vz, wx, wy, wz, m, 0) per particle; the same values.
 struct ParticleArrays {
   const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *r, *m;
   double period_y = 0;  ///< 0: not periodic
@@ -45,11 +45,11 @@ inline double* aligned_records(std::vector<double>& buf, std::size_t n) {
 [[gnu::always_inline]] inline void set_record(double* __restrict pos4, double* __restrict mot8,
                                               std::size_t i, double x, double y, double z, double r,
                                               double vx, double vy, double vz, double wx, double wy,
-                                              double wz) {
+                                              double wz, double mass) {
   double* p = pos4 + 4 * i;
   p[0] = x, p[1] = y, p[2] = z, p[3] = r;
   double* m = mot8 + 8 * i;
-  m[0] = vx, m[1] = vy, m[2] = vz, m[3] = wx, m[4] = wy, m[5] = wz;
+  m[0] = vx, m[1] = vy, m[2] = vz, m[3] = wx, m[4] = wy, m[5] = wz, m[6] = mass;
 }
 
 /// δ − s of a particle for the neighbour-list check: the displacement since the build, its y part
@@ -67,21 +67,15 @@ inline double* aligned_records(std::vector<double>& buf, std::size_t n) {
 void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, double* pos4,
                    double* mot8);
 
-/// The pair list: partners (i < j), histories (springs, stick flags as 1.0 / 0.0) and the
-/// pair's constants R* = R_i R_j / (R_i + R_j) and sqrt(m*) = sqrt(m_i m_j / (m_i + m_j)), the
-/// scalar kernel's expressions (set_constants), so the lanes do no division for them. live:
+/// The pair list: partners (i < j) and histories (springs, stick flags as 1.0 / 0.0; the lanes
+/// compute R* and sqrt(m*) from the partners' radii and masses, as the scalar kernel). live:
 /// per pair, 0 only if its history is fresh (the sparse form then leaves it untouched instead of
 /// writing a fresh one), updated by the sparse form (1 when in contact, else 0).
 struct PairArrays {
   const std::uint32_t *i, *j;
   double *tsx, *tsy, *tsz, *rsx, *rsy, *rsz, *tstick, *rstick;
-  const double *r_eff, *sqrt_m_eff;
   std::uint8_t* live;
 };
-
-/// R* and sqrt(m*) of pairs [lo, hi) from the radii r and masses m.
-void set_constants(const std::uint32_t* i, const std::uint32_t* j, const double* r, const double* m,
-                   std::size_t lo, std::size_t hi, double* r_eff, double* sqrt_m_eff);
 
 /// Per pair b of a block: kind (0 far, 1 attracting across a gap, 2 in contact), gap, force on i
 /// and torques on i and j (zero when far); cf*, ct*: the contacts' results by packed lane

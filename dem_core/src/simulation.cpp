@@ -633,14 +633,6 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   crossing(
       [&](std::size_t q) { pair_target_[q] = static_cast<std::uint32_t>(n) + fill[pj_[q]]++; });
   acc_.resize(n + slots);  // (every record and slot is written before it is read)
-  // The pairs' constants for the lanes (the scalar kernel computes the same from the arrays).
-  pair_r_eff_.resize(np), pair_sqrt_m_eff_.resize(np);
-#pragma omp parallel for schedule(static)
-  for (std::ptrdiff_t b = 0; b < snp; b += 4096) {
-    const auto lo = static_cast<std::size_t>(b);
-    batch::set_constants(pi_.data(), pj_.data(), p_.radius.data(), p_.mass.data(), lo,
-                         std::min(np, lo + 4096), pair_r_eff_.data(), pair_sqrt_m_eff_.data());
-  }
 }
 
 std::vector<std::uint32_t> Simulation::key_order() const {
@@ -836,11 +828,9 @@ void Simulation::compute_forces() {
   if (acc_.size() != n + slots) acc_.assign(n + slots, {});
   Acc* acc = acc_.data();
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
-  const batch::PairArrays pr{pi_.data(),        pj_.data(),         ph_.tsx.data(),
-                             ph_.tsy.data(),    ph_.tsz.data(),     ph_.rsx.data(),
-                             ph_.rsy.data(),    ph_.rsz.data(),     ph_.tstick.data(),
-                             ph_.rstick.data(), pair_r_eff_.data(), pair_sqrt_m_eff_.data(),
-                             pair_live_.data()};
+  const batch::PairArrays pr{pi_.data(),        pj_.data(),        ph_.tsx.data(),   ph_.tsy.data(),
+                             ph_.tsz.data(),    ph_.rsx.data(),    ph_.rsy.data(),   ph_.rsz.data(),
+                             ph_.tstick.data(), ph_.rstick.data(), pair_live_.data()};
   // The scalar kernel on a block (laws the lanes lack, and vectorised_pairs = false).
   const auto scalar_pairs = [&](std::uint32_t k0, int nb, batch::BlockOut& o) {
     for (int q = 0; q < nb; ++q) {
@@ -950,19 +940,14 @@ void Simulation::compute_forces() {
             if (pf_next + 1 < n) __builtin_prefetch(mot8 + 8 * (pf_next + 1));
           }
         }
-        // The dense part's histories and the pairs' constants two blocks ahead (with the
-        // records and the sums, more streams than the hardware prefetcher follows).
+        // The dense part's histories two blocks ahead (with the records and the sums, more
+        // streams than the hardware prefetcher follows; the sparse part's are rarely read).
         if (const std::uint32_t kp = k0 + 2 * static_cast<std::uint32_t>(batch::kBlock);
-            kp < kend) {
-          const bool kp_dense = kp < ksplit;  // (the sparse part's histories are rarely read)
+            kp < ksplit) {
           for (std::uint32_t a = 0; a < static_cast<std::uint32_t>(batch::kBlock) && kp + a < kend;
                a += 8) {
-            if (kp_dense) {
-              for (double* hv : hist_p)
-                __builtin_prefetch(hv + kp + a, 1);
-            }
-            __builtin_prefetch(pair_r_eff_.data() + kp + a);
-            __builtin_prefetch(pair_sqrt_m_eff_.data() + kp + a);
+            for (double* hv : hist_p)
+              __builtin_prefetch(hv + kp + a, 1);
           }
         }
         if (use_batch) {

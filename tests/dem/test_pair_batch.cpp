@@ -46,11 +46,10 @@ struct Case {
     return {p.x.data(),  p.y.data(),  p.z.data(),  p.vx.data(),     p.vy.data(),   p.vz.data(),
             p.wx.data(), p.wy.data(), p.wz.data(), p.radius.data(), p.mass.data(), kLy};
   }
-  std::vector<double> r_eff, sqrt_m_eff;  // the pairs' constants (set_constants)
   batch::PairArrays pairs(PairHistories& hh, std::vector<std::uint8_t>& live) const {
-    return {i.data(),      j.data(),          hh.tsx.data(), hh.tsy.data(),    hh.tsz.data(),
-            hh.rsx.data(), hh.rsy.data(),     hh.rsz.data(), hh.tstick.data(), hh.rstick.data(),
-            r_eff.data(),  sqrt_m_eff.data(), live.data()};
+    return {i.data(),         j.data(),         hh.tsx.data(), hh.tsy.data(),
+            hh.tsz.data(),    hh.rsx.data(),    hh.rsy.data(), hh.rsz.data(),
+            hh.tstick.data(), hh.rstick.data(), live.data()};
   }
   /// The engine's live flags: 0 exactly for the fresh histories.
   std::vector<std::uint8_t> live() const {
@@ -93,9 +92,6 @@ Case make_case(unsigned seed, double gap_lo, double gap_hi, double v) {
     hb.rolling_stick = b % 5 != 0;
     c.h.set(static_cast<std::size_t>(b), hb);
   }
-  c.r_eff.resize(batch::kBlock), c.sqrt_m_eff.resize(batch::kBlock);
-  batch::set_constants(c.i.data(), c.j.data(), c.p.radius.data(), c.p.mass.data(), 0, batch::kBlock,
-                       c.r_eff.data(), c.sqrt_m_eff.data());
   return c;
 }
 
@@ -369,7 +365,7 @@ TEST(PairBatch, KickAndDriftMatchThePlainLoopOnEveryInstructionSet) {
       const double* m = pos4 + 4 * n + 8 * i;
       ASSERT_TRUE(p[0] == w[0][i] && p[1] == w[1][i] && p[2] == w[2][i] && p[3] == w[17][i]) << i;
       ASSERT_TRUE(m[0] == w[3][i] && m[1] == w[4][i] && m[2] == w[5][i] && m[3] == w[6][i] &&
-                  m[4] == w[7][i] && m[5] == w[8][i] && m[6] == 0.0 && m[7] == 0.0)
+                  m[4] == w[7][i] && m[5] == w[8][i] && m[6] == w[15][i] && m[7] == 0.0)
           << i;
     }
   }

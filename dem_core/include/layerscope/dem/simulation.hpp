@@ -190,7 +190,6 @@ class Simulation {
   std::vector<std::uint32_t> pi_, pj_;  // the pair list (order: chunk_split_)
   PairHistories ph_, ph_spare_;         // the spare receives the next build's histories
   static constexpr std::uint32_t kFresh = UINT32_MAX;  // a new pair's history source (none)
-  std::vector<double> pair_r_eff_, pair_sqrt_m_eff_;   // per pair: R*, sqrt(m*) (the lanes')
   // Per pair: 0 when its history is fresh for certain (reset and not in contact since), so the
   // sparse lanes neither read nor rewrite it; 1 when it may be in use.
   std::vector<std::uint8_t> pair_live_;
