@@ -20,6 +20,17 @@
 
 namespace layerscope::dem {
 
+namespace {
+/// v.resize(n), with a quarter more capacity when it must grow: the pair list's length changes a
+/// little at every build, and an exact fit would be reallocated at most builds (fresh pages
+/// faulted in and zeroed, the old contents copied).
+template <class V>
+void grow(V& v, std::size_t n) {
+  if (n > v.capacity()) v.reserve(n + n / 4);
+  v.resize(n);
+}
+}  // namespace
+
 Simulation::Simulation(Particles particles, ContactLaw law, Domain domain,
                        SimulationSettings settings)
     : p_(std::move(particles)), law_(std::move(law)), dom_(domain), set_(settings) {
@@ -333,7 +344,8 @@ void Simulation::build_neighbours() {
   for (std::size_t c = 0; c < ncell; ++c)
     head[c + 1] += head[c];
   {
-    std::vector<std::uint32_t> fill(head.begin(), head.end() - 1);
+    auto& fill = sc.fill;
+    fill.assign(head.begin(), head.end() - 1);
     for (std::size_t i = 0; i < n; ++i)
       order[fill[cid[i]]++] = static_cast<std::uint32_t>(i);
   }
@@ -411,16 +423,17 @@ void Simulation::build_neighbours() {
   for (std::size_t i = 0; i < n; ++i)
     start[i + 1] += start[i];
   auto& js = sc.js;
-  js.resize(start[n]);
+  grow(js, start[n]);
   {
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    auto& fill = sc.fill;
+    fill.assign(start.begin(), start.end() - 1);
     for (const auto& part : found)
       for (const std::uint64_t ij : part)
         js[fill[ij >> 32]++] = static_cast<std::uint32_t>(ij);
   }
   const std::size_t total = start[n];
   auto &ni = sc.ni, &nj = sc.nj;  // swapped with the pair list below
-  ni.resize(total), nj.resize(total);
+  grow(ni, total), grow(nj, total);
   const auto nn_i = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t ii = 0; ii < nn_i; ++ii) {
@@ -434,12 +447,13 @@ void Simulation::build_neighbours() {
   // list read in (i, j) order, in parallel over blocks of pairs; kFresh if it is new. The
   // histories themselves are gathered once, into the split order (build_force_plan).
   auto& src = sc.src;
-  src.resize(total);
+  grow(src, total);
   const auto key = [](std::uint32_t i, std::uint32_t j) {
     return (static_cast<std::uint64_t>(i) << 32) | j;
   };
   const std::size_t nold = pi_.size();
-  const auto old_ord = key_order();
+  auto& old_ord = sc.ord;
+  key_order(old_ord);
   const auto old_key = [&](std::size_t q) { return key(pi_[old_ord[q]], pj_[old_ord[q]]); };
 #pragma omp parallel num_threads(nthreads)
   {
@@ -510,7 +524,7 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
     // fresh) into a scratch block while counting those in use, then the pairs in use and the
     // rest written to their places in the split order, with their live flags.
     auto &ni = build_scratch_.ni, &nj = build_scratch_.nj;
-    ni.resize(np), nj.resize(np), pair_live_.resize(np);
+    grow(ni, np), grow(nj, np), grow(pair_live_, np);
     const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
     constexpr std::size_t kH = 8;  // the history arrays (PairHistories::arrays order)
     if (hist.size() != kH || spare.size() != kH)
@@ -523,7 +537,7 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       fresh_one.assign_fresh(1);
       const auto fa = fresh_one.arrays();
       for (std::size_t a = 0; a < kH; ++a) {
-        spare[a]->resize(np);
+        grow(*spare[a], np);
         from[a] = hist[a]->data(), to[a] = spare[a]->data(), fresh[a] = (*fa[a])[0];
       }
     }
@@ -609,7 +623,8 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
   // when j is at or beyond the chunk's end (no division).
-  pair_target_.assign(pj_.begin(), pj_.end());
+  grow(pair_target_, np);
+  std::copy(pj_.begin(), pj_.end(), pair_target_.begin());
   cross_start_.assign(n + 1, 0);
   const auto crossing = [&](auto&& f) {
     for (std::size_t c = 0; c < nchunks; ++c) {
@@ -629,19 +644,26 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   for (std::size_t i = 0; i < n; ++i)
     cross_start_[i + 1] += cross_start_[i];
   const std::uint32_t slots = cross_start_[n];
-  std::vector<std::uint32_t> fill(cross_start_.begin(), cross_start_.end() - 1);
+  auto& fill = build_scratch_.fill;
+  fill.assign(cross_start_.begin(), cross_start_.end() - 1);
   crossing(
       [&](std::size_t q) { pair_target_[q] = static_cast<std::uint32_t>(n) + fill[pj_[q]]++; });
-  acc_.resize(n + slots);  // (every record and slot is written before it is read)
+  grow(acc_, n + slots);  // (every record and slot is written before it is read)
 }
 
 std::vector<std::uint32_t> Simulation::key_order() const {
+  std::vector<std::uint32_t> ord;
+  key_order(ord);
+  return ord;
+}
+
+void Simulation::key_order(std::vector<std::uint32_t>& ord) const {
   const std::size_t np = pi_.size();
-  std::vector<std::uint32_t> ord(np);
+  grow(ord, np);
   if (!split_) {  // the list is in (i, j) order
     for (std::size_t k = 0; k < np; ++k)
       ord[k] = static_cast<std::uint32_t>(k);
-    return ord;
+    return;
   }
   const auto key = [this](std::uint32_t q) {
     return (static_cast<std::uint64_t>(pi_[q]) << 32) | pj_[q];
@@ -660,7 +682,6 @@ std::vector<std::uint32_t> Simulation::key_order() const {
     while (b < b_end)
       ord[w++] = b++;
   }
-  return ord;
 }
 
 void Simulation::restore_key_order() {

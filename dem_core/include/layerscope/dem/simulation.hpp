@@ -161,6 +161,7 @@ class Simulation {
   void build_neighbours();
   void build_force_plan(const std::vector<std::uint32_t>* src = nullptr);
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
+  void key_order(std::vector<std::uint32_t>& ord) const;  // the same into ord
   void restore_key_order();
   void sort_pairs_by_key();  // the pair list sorted by (i, j) whatever its order (not split)
   void resort_by_cell(double reach);
@@ -201,7 +202,7 @@ class Simulation {
   bool uses_records() const;  // the AVX-512 pair lanes read the records
   void refresh_records();
   struct BuildScratch {  // build_neighbours' buffers, kept between builds
-    std::vector<std::uint32_t> head, order, cid, start, js, ni, nj, src;
+    std::vector<std::uint32_t> head, order, cid, start, js, ni, nj, src, ord, fill;
     std::vector<double> px, py, pz, pr;             // packed copy, in cell order
     std::vector<std::vector<std::uint64_t>> found;  // per thread: (i << 32) | j
   };
