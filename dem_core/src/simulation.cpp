@@ -828,6 +828,40 @@ void Simulation::refresh_records() {
 }
 
 void Simulation::compute_forces() {
+  forces(0);
+}
+
+batch::KickArrays Simulation::kick_arrays(bool drift) {
+  const std::size_t n = p_.size();
+  double* pos4 = drift && uses_records() ? batch::aligned_records(records_, n) : nullptr;
+  return {p_.x.data(),
+          p_.y.data(),
+          p_.z.data(),
+          p_.vx.data(),
+          p_.vy.data(),
+          p_.vz.data(),
+          p_.wx.data(),
+          p_.wy.data(),
+          p_.wz.data(),
+          p_.fx.data(),
+          p_.fy.data(),
+          p_.fz.data(),
+          p_.tx.data(),
+          p_.ty.data(),
+          p_.tz.data(),
+          p_.mass.data(),
+          p_.inertia.data(),
+          p_.radius.data(),
+          x0_.data(),
+          y0_.data(),
+          z0_.data(),
+          half_skin_.data(),
+          dom_.period_y_m,
+          pos4,
+          pos4 ? pos4 + 4 * n : nullptr};
+}
+
+void Simulation::forces(int kicks) {
   // The drift's records hold unless a re-sort renumbers the particles in the build below (the
   // flag is cleared first, so an exception leaves no stale records behind).
   const bool drift_records = std::exchange(records_valid_, false);
@@ -1010,6 +1044,18 @@ void Simulation::compute_forces() {
   first_bad_pair_ = static_cast<std::size_t>(bad);
   times_.pairs += since(t0);
   t0 = Clock::now();
+  // The kicks after the forces (run()): the second half kick of a step, and within a run the next
+  // step's first half kick and drift, block by block once the block's forces are complete (its
+  // force arrays are still in the cache). None when a pair overlaps beyond the limit (the step
+  // stops with the positions of its forces).
+  if (first_bad_pair_ < pi_.size()) kicks = 0;
+  const bool drift = kicks == 2;
+  const bool track = drift && x0_.size() == n && half_skin_.size() == n;
+  const batch::KickArrays ka = kick_arrays(drift);
+  const double half_dt = 0.5 * dt_;
+  double excess = -1e300;
+  const int team = omp_get_max_threads();
+  std::vector<double> kick_s(static_cast<std::size_t>(team), 0.0);  // per thread
   const auto nn = static_cast<std::ptrdiff_t>(n);
   // Beyond this distance from the roller axis no particle reaches its surface (the facets lie
   // inside the circle).
@@ -1059,7 +1105,7 @@ void Simulation::compute_forces() {
   };
   Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()),
                        static_cast<std::size_t>(nblk));
-#pragma omp parallel reduction(min : nonfinite)
+#pragma omp parallel reduction(min : nonfinite) reduction(max : excess)
   {
     const int nth = omp_get_num_threads(), th = omp_get_thread_num();
     auto& list = wall_entries_[static_cast<std::size_t>(th)].v;
@@ -1200,17 +1246,31 @@ void Simulation::compute_forces() {
             nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
         }
       }
+      // The block's forces are complete: its kicks.
+      if (kicks > 0) {
+        const auto k0 = Clock::now();
+        batch::kick(ka, b_lo, b_hi, half_dt, dt_, kicks, drift, track, excess);
+        kick_s[static_cast<std::size_t>(th)] += since(k0);
+      }
     }
   }
   first_nonfinite_ = static_cast<std::size_t>(nonfinite);
+  double kick_mean = 0.0;  // the kicks' share of the phase: the threads' mean
+  for (const double k : kick_s)
+    kick_mean += k / team;
+  if (track) drift_excess_ = excess;
+  if (ka.pos4) records_valid_ = true;
   if (roller_) {
     Vec3 fr, tr;  // local sums (the members would be stored on every iteration)
     for (std::size_t i = 0; i < n; ++i)
       if (touch_[i] & kRollerBit) fr += roller_f_[i], tr += roller_t_[i];
     roller_force_ = fr, roller_torque_ = tr;
   }
-  times_.walls += since(t0);  // per-particle gather of pair forces + substrate + roller
-  forces_valid_ = true;
+  // Per-particle gather of pair forces + substrate + roller; the kicks to the integration.
+  const double phase = since(t0);
+  times_.walls += phase - kick_mean, times_.integration += kick_mean;
+  // After a non-finite force, the kicks may have moved some particles (the step stops).
+  forces_valid_ = kicks != 2 && first_nonfinite_ >= n;
 }
 
 void Simulation::step() {
@@ -1221,62 +1281,28 @@ void Simulation::run(std::size_t steps) {
   if (steps == 0) return;
   if (!forces_valid_) {
     force_time_ = time_;
-    compute_forces();
+    forces(0);
   }
-  const double h = 0.5 * dt_;
-  // The records for the AVX-512 lanes are written by the drift.
-  const bool rec = uses_records();
-  // Half kicks (kicks = 2: a step's second and the next step's first, with the same forces, in
-  // one pass) and the drift, in blocks of particles (the records are written from the block's
-  // fresh values); with track, the drift finds the largest skin excess for the neighbour check.
-  const auto kick = [this, h, rec](int kicks, bool drift) {
+  // The first half kick and drift, in blocks of particles (the records for the AVX-512 lanes are
+  // written from the block's fresh values; with track, the largest skin excess for the neighbour
+  // check).
+  auto t0 = Clock::now();
+  {
     const std::size_t n = p_.size();
-    const bool track = drift && x0_.size() == n && half_skin_.size() == n;
-    double* pos4 = rec && drift ? batch::aligned_records(records_, n) : nullptr;
-    const batch::KickArrays a{p_.x.data(),
-                              p_.y.data(),
-                              p_.z.data(),
-                              p_.vx.data(),
-                              p_.vy.data(),
-                              p_.vz.data(),
-                              p_.wx.data(),
-                              p_.wy.data(),
-                              p_.wz.data(),
-                              p_.fx.data(),
-                              p_.fy.data(),
-                              p_.fz.data(),
-                              p_.tx.data(),
-                              p_.ty.data(),
-                              p_.tz.data(),
-                              p_.mass.data(),
-                              p_.inertia.data(),
-                              p_.radius.data(),
-                              x0_.data(),
-                              y0_.data(),
-                              z0_.data(),
-                              half_skin_.data(),
-                              dom_.period_y_m,
-                              pos4,
-                              pos4 ? pos4 + 4 * n : nullptr};
+    const batch::KickArrays a = kick_arrays(true);
+    const bool track = x0_.size() == n && half_skin_.size() == n;
     constexpr std::size_t kKickBlock = 512;
     const auto nb = static_cast<std::ptrdiff_t>((n + kKickBlock - 1) / kKickBlock);
-    const double dt = dt_;
+    const double h = 0.5 * dt_, dt = dt_;
     double e1 = -1e300;
-    Stealing blocks(static_cast<std::size_t>(omp_get_max_threads()), static_cast<std::size_t>(nb));
-#pragma omp parallel reduction(max : e1)
-    {
-      const int nt = omp_get_num_threads(), t = omp_get_thread_num();
-      blocks.start_even(t, nt, static_cast<std::size_t>(nb));
-      for (std::ptrdiff_t blk; (blk = blocks.next(t, nt)) >= 0;) {
-        const std::size_t lo = static_cast<std::size_t>(blk) * kKickBlock;
-        batch::kick(a, lo, std::min(n, lo + kKickBlock), h, dt, kicks, drift, track, e1);
-      }
+#pragma omp parallel for schedule(static) reduction(max : e1)
+    for (std::ptrdiff_t blk = 0; blk < nb; ++blk) {
+      const std::size_t lo = static_cast<std::size_t>(blk) * kKickBlock;
+      batch::kick(a, lo, std::min(n, lo + kKickBlock), h, dt, 1, true, track, e1);
     }
     if (track) drift_excess_ = e1;
-    if (pos4) records_valid_ = true;
-  };
-  auto t0 = Clock::now();
-  kick(1, true);  // first half kick and drift
+    if (a.pos4) records_valid_ = true;
+  }
   times_.integration += since(t0);
   for (std::size_t s = 0; s < steps; ++s) {
     // Move prescribed walls (the roller's pose is a function of the time of the forces).
@@ -1285,10 +1311,10 @@ void Simulation::run(std::size_t steps) {
       w.point += dt_ * w.velocity;
     force_time_ = time_ + dt_;
     times_.integration += since(t0);
-    // Neighbour update (inside compute_forces when the skin is exceeded), forces.
-    compute_forces();
-    t0 = Clock::now();
-    // Guard (evaluated inside compute_forces): NaN or runaway overlap stops the run with step,
+    // Neighbour update (inside forces() when the skin is exceeded), forces, and block by block
+    // the second half kick; within a run fused with the next step's first half kick and drift.
+    forces(s + 1 < steps ? 2 : 1);
+    // Guard (evaluated inside forces()): NaN or runaway overlap stops the run with step,
     // particle and contact named.
     if (first_bad_pair_ < pi_.size()) {
       const PairContact pc{pi_[first_bad_pair_], pj_[first_bad_pair_], {}};
@@ -1304,15 +1330,8 @@ void Simulation::run(std::size_t steps) {
           fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position or force",
                       step_ + 1, time_ + dt_, p_.id[first_nonfinite_]));
     }
-    // Second half kick; within a run, fused with the next step's first half kick and drift.
-    if (s + 1 < steps) {
-      kick(2, true);
-    } else {
-      kick(1, false);
-    }
     time_ += dt_;
     ++step_;
-    times_.integration += since(t0);
   }
 }
 

@@ -23,6 +23,10 @@
 
 namespace layerscope::dem {
 
+namespace batch {
+struct KickArrays;  // the integrator's arrays (pair_batch.hpp)
+}
+
 /// Plane wall through `point` with unit `normal` pointing into the domain; prescribed velocity.
 struct PlaneWall {
   Vec3 point, normal{0, 0, 1};
@@ -158,6 +162,10 @@ class Simulation {
                                     const std::optional<Blade>& blade = std::nullopt);
 
  private:
+  /// compute_forces, then block by block `kicks` (0: none; 1: the second half kick of a step;
+  /// 2: that, the next step's first half kick and the drift), as in run().
+  void forces(int kicks);
+  batch::KickArrays kick_arrays(bool drift);  // the integrator's arrays (records when drift)
   void build_neighbours();
   void build_force_plan(const std::vector<std::uint32_t>* src = nullptr);
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
