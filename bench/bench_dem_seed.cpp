@@ -121,6 +121,8 @@ int main(int argc, char** argv) {
     // The counter-rotating roller flings particles at ~0.26 m/s; a wider skin than the settling
     // default keeps neighbour rebuilds from dominating.
     set.skin_m = skin;
+    if (const char* f = std::getenv("SKIN_MAX_FACTOR")) set.skin_max_factor = std::atof(f);
+    if (const char* f = std::getenv("SKIN_LOOKAHEAD")) set.skin_lookahead_steps = std::atof(f);
     Simulation sim(heap.particles(), seed_law(), seed_domain(), set);
     // The settling box stays (without its walls the 0.9 mm pile would collapse and measure a
     // falling bed); the roller, a prescribed wall, passes through the x_lo plane into the heap.

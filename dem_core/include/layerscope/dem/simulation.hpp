@@ -49,7 +49,7 @@ struct SimulationSettings {
   /// flung particles then no longer set the rebuild rate of the whole bed. skin_max_factor = 1:
   /// a uniform skin.
   double skin_lookahead_steps = 40;
-  double skin_max_factor = 4;
+  double skin_max_factor = 16;
   /// Re-sort the particles by cell every this many neighbour builds (memory locality); 0: never.
   /// Only for at least `resort_min_particles` particles (indices change when sorting).
   int resort_every_builds = 25;
