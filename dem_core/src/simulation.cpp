@@ -1,5 +1,6 @@
 #include "layerscope/dem/simulation.hpp"
 
+#include <emmintrin.h>
 #include <fmt/format.h>
 #include <omp.h>
 
@@ -21,6 +22,21 @@
 namespace layerscope::dem {
 
 namespace {
+// A pair-sum record (Simulation::Acc: fx, fy, fz, tx, ty, tz) as three pairs of doubles.
+static_assert(sizeof(double) * 6 == 48);
+template <class A>
+[[gnu::always_inline]] inline void load_acc(const A* r, __m128d& a0, __m128d& a1, __m128d& a2) {
+  static_assert(sizeof(A) == 48);
+  const auto* d = reinterpret_cast<const double*>(r);
+  a0 = _mm_loadu_pd(d), a1 = _mm_loadu_pd(d + 2), a2 = _mm_loadu_pd(d + 4);
+}
+template <class A>
+[[gnu::always_inline]] inline void store_acc(A* r, __m128d a0, __m128d a1, __m128d a2) {
+  static_assert(sizeof(A) == 48);
+  auto* d = reinterpret_cast<double*>(r);
+  _mm_storeu_pd(d, a0), _mm_storeu_pd(d + 2, a1), _mm_storeu_pd(d + 4, a2);
+}
+
 /// v.resize(n), with a quarter more capacity when it must grow: the pair list's length changes a
 /// little at every build, and an exact fit would be reallocated at most builds (fresh pages
 /// faulted in and zeroed, the old contents copied).
@@ -972,7 +988,8 @@ void Simulation::forces(int kicks) {
       const std::size_t lo = static_cast<std::size_t>(c) * chunk, hi = std::min(n, lo + chunk);
       for (std::size_t i = lo; i < hi; ++i) {
         const double m = p_.mass[i];
-        acc[i] = {m * dom_.gravity.x, m * dom_.gravity.y, m * dom_.gravity.z, 0.0, 0.0, 0.0};
+        store_acc(&acc[i], _mm_set_pd(m * dom_.gravity.y, m * dom_.gravity.x),
+                  _mm_set_pd(0.0, m * dom_.gravity.z), _mm_setzero_pd());
       }
       // Blocks of pairs evaluated in SIMD lanes (or by the scalar kernel for a law the lanes
       // lack), then added in pair order.
@@ -1014,11 +1031,15 @@ void Simulation::forces(int kicks) {
         // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
         // A slot takes one pair's share: it is written from a zero record instead of read (the
         // same 0 − f; the loop does not wait for its line, last touched in the previous walls
-        // phase, to arrive).
+        // phase, to arrive). Records are read and written as the same three pairs of doubles
+        // (load_acc, store_acc), so a read of a record just written gets the stored values
+        // forwarded (a read spanning two writes waits for them to reach the cache); the
+        // additions are those of the fields, one by one: −f is added as x + (−f) = x − f.
         const std::uint32_t* __restrict pik = pi_.data() + k0;
         const std::uint32_t* __restrict ptk = pair_target_.data() + k0;
         const auto n32 = static_cast<std::uint32_t>(n);
         static constexpr Acc zero{};
+        const __m128d neg_lo = _mm_set_pd(0.0, -0.0);  // flips the sign of the low double
         for (int q = 0; q < nb; ++q) {
           // Guard: the smallest radius first (overlaps are tiny; the radii are read only when
           // this conservative test fails).
@@ -1027,15 +1048,20 @@ void Simulation::forces(int kicks) {
             if (-o.gap[q] > lim * std::min(p_.radius[pi_[k]], p_.radius[pj_[k]]))
               bad = std::min(bad, static_cast<std::ptrdiff_t>(k));
           }
-          const double fx = o.fx[q], fy = o.fy[q], fz = o.fz[q];
-          Acc& ai = acc[pik[q]];
-          ai.fx += fx, ai.fy += fy, ai.fz += fz;
-          ai.tx += o.tix[q], ai.ty += o.tiy[q], ai.tz += o.tiz[q];
+          const __m128d f01 = _mm_set_pd(o.fy[q], o.fx[q]);
+          const __m128d f2 = _mm_set_sd(o.fz[q]);
+          Acc* ai = &acc[pik[q]];
+          __m128d a0, a1, a2;
+          load_acc(ai, a0, a1, a2);
+          store_acc(ai, _mm_add_pd(a0, f01),
+                    _mm_add_pd(a1, _mm_unpacklo_pd(f2, _mm_set_sd(o.tix[q]))),
+                    _mm_add_pd(a2, _mm_set_pd(o.tiz[q], o.tiy[q])));
           const std::uint32_t tj = ptk[q];
-          const Acc& from = tj < n32 ? acc[tj] : zero;
-          const Acc aj{from.fx - fx,       from.fy - fy,       from.fz - fz,
-                       from.tx + o.tjx[q], from.ty + o.tjy[q], from.tz + o.tjz[q]};
-          acc[tj] = aj;
+          const Acc* from = tj < n32 ? &acc[tj] : &zero;
+          load_acc(from, a0, a1, a2);
+          store_acc(&acc[tj], _mm_sub_pd(a0, f01),
+                    _mm_add_pd(a1, _mm_unpacklo_pd(_mm_xor_pd(f2, neg_lo), _mm_set_sd(o.tjx[q]))),
+                    _mm_add_pd(a2, _mm_set_pd(o.tjz[q], o.tjy[q])));
         }
         k0 += static_cast<std::uint32_t>(nb);
       }
