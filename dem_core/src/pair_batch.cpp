@@ -592,6 +592,91 @@ template <int Kicks, bool Drift, bool Track>
 }
 }  // namespace
 
+namespace {
+/// wall_candidates: the near flags in lanes (planes one at a time), then the guard and the
+/// candidates in order.
+[[gnu::always_inline]] inline int candidates_impl(const WallScan& s, std::size_t lo, std::size_t hi,
+                                                  std::uint32_t* cand, std::ptrdiff_t& nonfinite) {
+  const int n = static_cast<int>(hi - lo);
+  const double* __restrict x = s.x + lo, * __restrict y = s.y + lo, * __restrict z = s.z + lo;
+  const double* __restrict r = s.r + lo;
+  alignas(64) std::uint8_t near[512];
+  const std::uint32_t* __restrict touch = s.touch + lo;
+  const bool blade = s.blade;
+#pragma omp simd
+  for (int q = 0; q < n; ++q)
+    near[q] = touch[q] != 0 || blade;
+  const double range = s.range;
+  for (int w = 0; w < s.planes; ++w) {
+    const double* pl = s.plane + 6 * w;
+    const double p0 = pl[0], p1 = pl[1], p2 = pl[2], n0 = pl[3], n1 = pl[4], n2 = pl[5];
+#pragma omp simd
+    for (int q = 0; q < n; ++q) {
+      const double gap = ((x[q] - p0) * n0 + (y[q] - p1) * n1 + (z[q] - p2) * n2) - r[q];
+      near[q] |= !(gap >= range);
+    }
+  }
+  if (s.roller) {
+    const double cx = s.roller_x, cz = s.roller_z, reach2 = s.roller_reach2;
+#pragma omp simd
+    for (int q = 0; q < n; ++q) {
+      const double dx = x[q] - cx, dz = z[q] - cz;
+      near[q] |= dx * dx + dz * dz <= reach2;
+    }
+  }
+  // The guard for the particles without wall contacts (isfinite as |v| ≤ max: false for NaN).
+  const double* __restrict fx = s.fx + lo, * __restrict fy = s.fy + lo, * __restrict fz = s.fz + lo;
+  int bad = 0;
+#pragma omp simd reduction(| : bad)
+  for (int q = 0; q < n; ++q) {
+    const double v = x[q] + y[q] + z[q] + fx[q] + fy[q] + fz[q];
+    bad |= !near[q] && !(std::abs(v) <= std::numeric_limits<double>::max());
+  }
+  if (bad) {
+    for (int q = 0; q < n; ++q) {
+      const double v = x[q] + y[q] + z[q] + fx[q] + fy[q] + fz[q];
+      if (!near[q] && !std::isfinite(v)) {
+        nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(lo) + q);
+        break;
+      }
+    }
+  }
+  int nc = 0;
+  for (int q = 0; q < n; ++q) {
+    cand[nc] = static_cast<std::uint32_t>(lo) + static_cast<std::uint32_t>(q);
+    nc += near[q];
+  }
+  return nc;
+}
+}  // namespace
+
+__attribute__((target("arch=x86-64-v4"))) static int candidates_avx512(const WallScan& s,
+                                                                       std::size_t lo,
+                                                                       std::size_t hi,
+                                                                       std::uint32_t* cand,
+                                                                       std::ptrdiff_t& nonfinite) {
+  return candidates_impl(s, lo, hi, cand, nonfinite);
+}
+__attribute__((target("arch=x86-64-v3"))) static int candidates_avx2(const WallScan& s,
+                                                                     std::size_t lo, std::size_t hi,
+                                                                     std::uint32_t* cand,
+                                                                     std::ptrdiff_t& nonfinite) {
+  return candidates_impl(s, lo, hi, cand, nonfinite);
+}
+
+int wall_candidates(const WallScan& s, std::size_t lo, std::size_t hi, std::uint32_t* cand,
+                    std::ptrdiff_t& nonfinite, Isa isa) {
+  switch (isa) {
+    case Isa::avx512:
+      return candidates_avx512(s, lo, hi, cand, nonfinite);
+    case Isa::avx2:
+      return candidates_avx2(s, lo, hi, cand, nonfinite);
+    case Isa::baseline:
+      break;
+  }
+  return candidates_impl(s, lo, hi, cand, nonfinite);
+}
+
 __attribute__((target("arch=x86-64-v4"))) static void kick_avx512(const KickArrays& a,
                                                                   std::size_t lo, std::size_t hi,
                                                                   double h, double dt, int kicks,

@@ -1129,6 +1129,22 @@ void Simulation::forces(int kicks) {
     const double rdx = x - roller_c.x, rdz = z - roller_c.z;
     return rdx * rdx + rdz * rdz <= roller_reach2;
   };
+  const batch::WallScan scan{px,
+                             py,
+                             pz,
+                             prad,
+                             pfx,
+                             pfy,
+                             pfz,
+                             touches,
+                             plane.data(),
+                             static_cast<int>(nw),
+                             range,
+                             roller_.has_value(),
+                             blade_.has_value(),
+                             roller_c.x,
+                             roller_c.z,
+                             roller_reach2};
   Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()),
                        static_cast<std::size_t>(nblk));
 #pragma omp parallel reduction(min : nonfinite) reduction(max : excess)
@@ -1143,8 +1159,6 @@ void Simulation::forces(int kicks) {
       const std::size_t b_hi = std::min(n, b_lo + kWallBlock);
       // Every particle's pair sums into the force arrays, and the candidates: the particles near
       // a wall or with a wall history that may be in use (most have neither).
-      std::array<std::uint32_t, kWallBlock> cand;
-      std::size_t nc = 0;
       for (std::size_t i = b_lo; i < b_hi; ++i) {
         Vec3 f{acc[i].fx, acc[i].fy, acc[i].fz}, t{acc[i].tx, acc[i].ty, acc[i].tz};
         for (std::uint32_t e = cross_start_[i]; e < cross_start_[i + 1]; ++e) {
@@ -1153,17 +1167,11 @@ void Simulation::forces(int kicks) {
         }
         pfx[i] = f.x, pfy[i] = f.y, pfz[i] = f.z;
         ptx[i] = t.x, pty[i] = t.y, ptz[i] = t.z;
-        const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
-        bool near = touches[i] != 0 || blade_;
-        for (std::size_t w = 0; w < nw; ++w)
-          near |= !(plane_gap(w, xi, yi, zi, ri) >= range);  // (a NaN gap is near, as below)
-        if (roller_) near |= roller_near(xi, zi);
-        // The guard for a particle without wall contacts (the others: below).
-        if (!near && !std::isfinite(xi + yi + zi + f.x + f.y + f.z))
-          nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
-        cand[nc] = static_cast<std::uint32_t>(i);
-        nc += near;
       }
+      // (In lanes; the guard for the particles without wall contacts: the others below.)
+      std::array<std::uint32_t, kWallBlock> cand;
+      const auto nc = static_cast<std::size_t>(
+          batch::wall_candidates(scan, b_lo, b_hi, cand.data(), nonfinite));
       for (std::size_t ci = 0; ci < nc; ++ci) {
         const std::size_t i = cand[ci];
         const double xi = px[i], yi = py[i], zi = pz[i], ri = prad[i];
