@@ -6,6 +6,7 @@
 #include <immintrin.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace layerscope::dem::batch {
@@ -624,13 +625,14 @@ namespace {
       near[q] |= dx * dx + dz * dz <= reach2;
     }
   }
-  // The guard for the particles without wall contacts (isfinite as |v| ≤ max: false for NaN).
+  // The guard for the particles without wall contacts: any non-finite sum in lanes (isfinite as
+  // |v| ≤ max: false for NaN), and only then the first one not near.
   const double* __restrict fx = s.fx + lo, * __restrict fy = s.fy + lo, * __restrict fz = s.fz + lo;
   int bad = 0;
 #pragma omp simd reduction(| : bad)
   for (int q = 0; q < n; ++q) {
     const double v = x[q] + y[q] + z[q] + fx[q] + fy[q] + fz[q];
-    bad |= !near[q] && !(std::abs(v) <= std::numeric_limits<double>::max());
+    bad |= !(std::abs(v) <= std::numeric_limits<double>::max());
   }
   if (bad) {
     for (int q = 0; q < n; ++q) {
@@ -641,10 +643,18 @@ namespace {
       }
     }
   }
+  // The candidates in order, eight flags at a time (most are 0).
+  for (int q = n; q < (n + 7) / 8 * 8; ++q)
+    near[q] = 0;
   int nc = 0;
-  for (int q = 0; q < n; ++q) {
-    cand[nc] = static_cast<std::uint32_t>(lo) + static_cast<std::uint32_t>(q);
-    nc += near[q];
+  for (int q0 = 0; q0 < n; q0 += 8) {
+    std::uint64_t word;
+    std::memcpy(&word, near + q0, 8);
+    if (word == 0) continue;
+    for (int q = q0; q < q0 + 8; ++q) {
+      cand[nc] = static_cast<std::uint32_t>(lo) + static_cast<std::uint32_t>(q);
+      nc += near[q];
+    }
   }
   return nc;
 }
