@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <set>
@@ -335,6 +336,29 @@ TEST(Guard, RunawayOverlapStopsWithParticlesNamed) {
     FAIL();
   } catch (const AnalysisError& e) {
     EXPECT_NE(std::string(e.what()).find("particles 0 and 1"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Guard, NonFiniteMotionStopsWithTheParticleNamed) {
+  // 1 200 spheres apart above a substrate (several blocks of the walls phase, whose kicks run
+  // with it); one of them gets a NaN velocity after a few steps.
+  ContactLaw law = seed_law();
+  Particles p;
+  for (int k = 0; k < 1200; ++k)
+    p.add({3 * kR * (k % 40), 3 * kR * (k / 40 % 30) + kR, 4 * kR}, kR, kRho);
+  Domain dom;
+  dom.period_y_m = 0;
+  Simulation sim(p, law, dom);
+  sim.add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  sim.run(3);
+  sim.particles().vx[777] = std::numeric_limits<double>::quiet_NaN();
+  try {
+    sim.run(4);
+    FAIL();
+  } catch (const AnalysisError& e) {
+    EXPECT_NE(std::string(e.what()).find("DEM step 4 "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("particle 777 has a non-finite"), std::string::npos)
+        << e.what();
   }
 }
 

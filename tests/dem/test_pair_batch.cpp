@@ -10,6 +10,7 @@
 #include <array>
 #include <bit>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -368,5 +369,61 @@ TEST(PairBatch, KickAndDriftMatchThePlainLoopOnEveryInstructionSet) {
                   m[4] == w[7][i] && m[5] == w[8][i] && m[6] == w[15][i] && m[7] == 0.0)
           << i;
     }
+  }
+}
+
+// The walls phase's scan against the plain per-particle test: a particle is a candidate when a
+// history bit is set, a plane's gap is not ≥ range (NaN included) or it is within the roller's
+// reach; the guard names the first particle that is no candidate and has a non-finite sum.
+TEST(PairBatch, WallCandidatesMatchThePlainTestOnEveryInstructionSet) {
+  constexpr std::size_t n = 1100, lo = 300, hi = 800;  // one block of 500
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> x(n), y(n), z(n), r(n), fx(n), fy(n), fz(n);
+  std::vector<std::uint32_t> touch(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    x[i] = 4e-3 * u(rng), y[i] = 1e-3 * u(rng), z[i] = 1e-3 * u(rng), r[i] = 20e-6 * (0.5 + u(rng));
+    fx[i] = 1e-9 * u(rng), fy[i] = 1e-9 * u(rng), fz[i] = -1e-8 * u(rng);
+    touch[i] = i % 37 == 0 ? 1u : 0u;
+  }
+  z[lo + 3] = std::numeric_limits<double>::quiet_NaN();    // a NaN gap: near, guarded later
+  fy[lo + 200] = std::numeric_limits<double>::infinity();  // not near: the guard's
+  fx[lo + 400] = std::numeric_limits<double>::quiet_NaN();
+  z[lo + 200] = z[lo + 400] = 0.5e-3, x[lo + 200] = x[lo + 400] = 2e-3;
+  const std::array<double, 12> plane{0, 0, 0, 0, 0, 1, 0.1e-3, 0, 0, 1, 0, 0};  // z = 0, x = 0.1 mm
+  const double range = 2.5e-6, rcx = 3e-3, rcz = 0.6e-3, reach = 0.3e-3;
+  std::vector<std::uint32_t> want;
+  for (std::size_t i = lo; i < hi; ++i) {
+    bool near = touch[i] != 0;
+    for (int w = 0; w < 2; ++w) {
+      const double* pl = &plane[6 * static_cast<std::size_t>(w)];
+      const double gap =
+          ((x[i] - pl[0]) * pl[3] + (y[i] - pl[1]) * pl[4] + (z[i] - pl[2]) * pl[5]) - r[i];
+      near = near || !(gap >= range);
+    }
+    const double dx = x[i] - rcx, dz = z[i] - rcz;
+    near = near || dx * dx + dz * dz <= reach * reach;
+    if (near) want.push_back(static_cast<std::uint32_t>(i));
+  }
+  ASSERT_GT(want.size(), 20u);
+  ASSERT_LT(want.size(), 400u);
+  const batch::WallScan s{
+      x.data(),     y.data(), z.data(), r.data(), fx.data(), fy.data(), fz.data(), touch.data(),
+      plane.data(), 2,        range,    true,     false,     rcx,       rcz,       reach * reach};
+  for (const auto isa : kIsas) {
+    if (!batch::available(isa)) continue;
+    SCOPED_TRACE(batch::name(isa));
+    std::array<std::uint32_t, 512> cand{};
+    std::ptrdiff_t bad = 1 << 30;
+    const int nc = batch::wall_candidates(s, lo, hi, cand.data(), bad, isa);
+    EXPECT_EQ(std::vector<std::uint32_t>(cand.begin(), cand.begin() + nc), want);
+    EXPECT_EQ(bad, static_cast<std::ptrdiff_t>(lo + 200));
+    // With a blade every particle is a candidate, and none is left to the guard.
+    batch::WallScan sb = s;
+    sb.blade = true;
+    bad = 1 << 30;
+    EXPECT_EQ(batch::wall_candidates(sb, lo, hi, cand.data(), bad, isa), static_cast<int>(hi - lo));
+    EXPECT_EQ(cand[hi - lo - 1], hi - 1);
+    EXPECT_EQ(bad, 1 << 30);
   }
 }
