@@ -1080,8 +1080,8 @@ void Simulation::forces(int kicks) {
   const batch::KickArrays ka = kick_arrays(drift);
   const double half_dt = 0.5 * dt_;
   double excess = -1e300;
-  const int team = omp_get_max_threads();
-  std::vector<double> kick_s(static_cast<std::size_t>(team), 0.0);  // per thread
+  std::vector<double> kick_s(static_cast<std::size_t>(omp_get_max_threads()), 0.0);  // per thread
+  int team = 1;  // the threads that ran the phase
   const auto nn = static_cast<std::ptrdiff_t>(n);
   // Beyond this distance from the roller axis no particle reaches its surface (the facets lie
   // inside the circle).
@@ -1150,6 +1150,7 @@ void Simulation::forces(int kicks) {
 #pragma omp parallel reduction(min : nonfinite) reduction(max : excess)
   {
     const int nth = omp_get_num_threads(), th = omp_get_thread_num();
+    if (th == 0) team = nth;
     auto& list = wall_entries_[static_cast<std::size_t>(th)].v;
     static thread_local batch::WallBlock wb;
     wall_blocks.start_even(th, nth, static_cast<std::size_t>(nblk));
@@ -1292,8 +1293,11 @@ void Simulation::forces(int kicks) {
   double kick_mean = 0.0;  // the kicks' share of the phase: the threads' mean
   for (const double k : kick_s)
     kick_mean += k / team;
-  if (track) drift_excess_ = excess;
-  if (ka.pos4) records_valid_ = true;
+  // After a non-finite force the kicks went on (they run before the guard is known): the state is
+  // not a step's, and neither the records nor the skin excess describe the arrays.
+  const bool finite = first_nonfinite_ >= n;
+  if (track && finite) drift_excess_ = excess;
+  if (ka.pos4 && finite) records_valid_ = true;
   if (roller_) {
     Vec3 fr, tr;  // local sums (the members would be stored on every iteration)
     for (std::size_t i = 0; i < n; ++i)
@@ -1303,8 +1307,7 @@ void Simulation::forces(int kicks) {
   // Per-particle gather of pair forces + substrate + roller; the kicks to the integration.
   const double phase = since(t0);
   times_.walls += phase - kick_mean, times_.integration += kick_mean;
-  // After a non-finite force, the kicks may have moved some particles (the step stops).
-  forces_valid_ = kicks != 2 && first_nonfinite_ >= n;
+  forces_valid_ = kicks != 2 && finite;
 }
 
 void Simulation::step() {

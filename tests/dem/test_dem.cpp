@@ -362,6 +362,28 @@ TEST(Guard, NonFiniteMotionStopsWithTheParticleNamed) {
   }
 }
 
+TEST(Guard, NonFiniteForceAwayFromWallsStopsWithTheParticleNamed) {
+  // Two spheres 0.5 µm apart (attracting), no wall: a NaN radius gives both a NaN force while
+  // their positions are finite (the guard of the particles that are no wall candidates).
+  ContactLaw law = seed_law();
+  Particles p;
+  p.add({0, 0.5e-3, 0}, kR, kRho);
+  p.add({2 * kR + 0.5e-6, 0.5e-3, 0}, kR, kRho);
+  Domain dom;
+  dom.gravity = {};
+  Simulation sim(p, law, dom);
+  sim.run(2);
+  sim.particles().radius[1] = std::numeric_limits<double>::quiet_NaN();
+  try {
+    sim.run(2);
+    FAIL();
+  } catch (const AnalysisError& e) {
+    EXPECT_NE(std::string(e.what()).find("DEM step 3 "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("particle 0 has a non-finite"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(TimeStep, CriticalStepOfTheSeedCase) {
   // PHYSICS.md A.10: Ti-6Al-4V, R_min 10.1117 µm → 1.24 µs with tangential contact.
   EXPECT_NEAR(critical_time_step(seed_law(), sphere_mass(10.1117e-6)), 1.24e-6, 0.01e-6);
@@ -843,7 +865,8 @@ TEST(Neighbours, AdaptiveSkinsKeepEveryInteractingPairListed) {
     return sim.neighbour_builds();
   };
   const std::size_t adaptive = run(4, true), uniform = run(1, false);
-  EXPECT_LT(2 * adaptive, uniform);  // about 166 against 539: the fast spheres set it no more
+  EXPECT_LT(2 * adaptive, uniform);    // about 166 against 539: the fast spheres set it no more
+  EXPECT_LE(run(16, true), adaptive);  // the default: still exact, and no more builds
 }
 
 TEST(Resort, RenumberingKeepsTrajectoriesAndSprings) {

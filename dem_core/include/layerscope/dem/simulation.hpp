@@ -117,7 +117,9 @@ class Simulation {
   /// One velocity-Verlet step (STYLE.md's phase order).
   void step();
   /// `steps` steps; the same results as calling step() that many times, with each step's second
-  /// half kick and the next one's first half kick done in one pass over the particles.
+  /// half kick and the next one's first half kick done in one pass over the particles. Throws
+  /// AnalysisError on runaway overlap (the state is then that of the step's forces) or a
+  /// non-finite position or force (the kicks of that step may have run: not a step's state).
   void run(std::size_t steps);
 
   double time_s() const { return time_; }

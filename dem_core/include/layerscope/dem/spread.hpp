@@ -52,7 +52,7 @@ struct SpreadConfig {
   double dt_s = 0;           ///< 0: dt_fraction × the critical step (A.10)
   double dt_fraction = 0.8;  ///< Ti-6Al-4V: 0.99 µs, Al-10Si-Mg: 0.77 µs
   double skin_m = 2e-6;
-  double skin_max_factor = 16;          /// adaptive skins up to this × skin/2 (1: uniform)
+  double skin_max_factor = 16;          ///< adaptive skins up to this × skin/2 (1: uniform)
   double skin_lookahead_steps = 40;     ///< a particle's skin covers 1.5 × its speed × this × dt
   double overlap_limit_fraction = 1.0;  ///< guard: stop when an overlap exceeds this × R_min
   double rest_rms_speed_m_s = 1e-3, rest_max_time_s = 0.05;
