@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 
 namespace layerscope::dem::batch {
 
@@ -676,6 +677,7 @@ __attribute__((target("arch=x86-64-v3"))) static int candidates_avx2(const WallS
 
 int wall_candidates(const WallScan& s, std::size_t lo, std::size_t hi, std::uint32_t* cand,
                     std::ptrdiff_t& nonfinite, Isa isa) {
+  if (hi < lo || hi - lo > 512) throw std::length_error("wall_candidates: more than 512 particles");
   switch (isa) {
     case Isa::avx512:
       return candidates_avx512(s, lo, hi, cand, nonfinite);
