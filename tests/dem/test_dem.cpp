@@ -339,6 +339,19 @@ TEST(Guard, RunawayOverlapStopsWithParticlesNamed) {
   }
 }
 
+/// run(steps) stops with an AnalysisError whose message holds both texts.
+static void expect_stop(Simulation& sim, std::size_t steps, const std::string& a,
+                        const std::string& b) {
+  try {
+    sim.run(steps);
+    FAIL() << "no error";
+  } catch (const AnalysisError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(a), std::string::npos) << what;
+    EXPECT_NE(what.find(b), std::string::npos) << what;
+  }
+}
+
 TEST(Guard, NonFiniteMotionStopsWithTheParticleNamed) {
   // 1 200 spheres apart above a substrate (several blocks of the walls phase, whose kicks run
   // with it); one of them gets a NaN velocity after a few steps.
@@ -352,14 +365,7 @@ TEST(Guard, NonFiniteMotionStopsWithTheParticleNamed) {
   sim.add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
   sim.run(3);
   sim.particles().vx[777] = std::numeric_limits<double>::quiet_NaN();
-  try {
-    sim.run(4);
-    FAIL();
-  } catch (const AnalysisError& e) {
-    EXPECT_NE(std::string(e.what()).find("DEM step 4 "), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("particle 777 has a non-finite"), std::string::npos)
-        << e.what();
-  }
+  expect_stop(sim, 4, "DEM step 4 ", "particle 777 has a non-finite");
 }
 
 TEST(Guard, NonFiniteForceAwayFromWallsStopsWithTheParticleNamed) {
@@ -374,14 +380,7 @@ TEST(Guard, NonFiniteForceAwayFromWallsStopsWithTheParticleNamed) {
   Simulation sim(p, law, dom);
   sim.run(2);
   sim.particles().radius[1] = std::numeric_limits<double>::quiet_NaN();
-  try {
-    sim.run(2);
-    FAIL();
-  } catch (const AnalysisError& e) {
-    EXPECT_NE(std::string(e.what()).find("DEM step 3 "), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("particle 0 has a non-finite"), std::string::npos)
-        << e.what();
-  }
+  expect_stop(sim, 2, "DEM step 3 ", "particle 0 has a non-finite");
 }
 
 TEST(TimeStep, CriticalStepOfTheSeedCase) {
