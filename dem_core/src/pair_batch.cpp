@@ -14,6 +14,11 @@ namespace layerscope::dem::batch {
 
 namespace {
 
+/// a b / (a + b): R* from the radii and m* from the masses, as the scalar kernel computes them.
+[[gnu::always_inline]] inline double reduced(double a, double b) {
+  return a * b / (a + b);
+}
+
 /// kernel::capped_spring on one lane, branch-free (selects instead of branches), same operations.
 [[gnu::always_inline]] inline void capped_spring(double& x, double& y, double& z, double& stick,
                                                  double nx, double ny, double nz, double vx,
@@ -283,7 +288,7 @@ template <bool Shifted, bool Fresh, bool Aos>
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
     const double ri = Aos ? ari[b] : pr_[i], rj = Aos ? arj[b] : pr_[j];
-    const double r_eff = ri * rj / (ri + rj);  // R*, as the scalar kernel
+    const double r_eff = reduced(ri, rj);
     double nx, ny, nz, gap, dist, f_att;
     geometry<Shifted>(L, Aos ? axi[b] : px[i], Aos ? ayi[b] : py[i], Aos ? azi[b] : pz[i], ri,
                       Aos ? axj[b] : px[j], Aos ? ayj[b] : py[j], Aos ? azj[b] : pz[j], rj, r_eff,
@@ -366,7 +371,7 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
       const double mi = Aos ? mmi[b] : pm[i], mj = Aos ? mmj[b] : pm[j];
-      const double sqrt_m = std::sqrt(mi * mj / (mi + mj));  // sqrt(m*), as the scalar kernel
+      const double sqrt_m = std::sqrt(reduced(mi, mj));
       contact_law<Tangential, Rolling, Regularised>(
           L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], sqrt_m, Aos ? mvix[b] : pvx[i],
           Aos ? mviy[b] : pvy[i], Aos ? mviz[b] : pvz[i], Aos ? mwix[b] : pwx[i],
@@ -416,7 +421,7 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
       const double mi = Aos ? mmi[c] : pm[i], mj = Aos ? mmj[c] : pm[j];
-      const double sqrt_m = std::sqrt(mi * mj / (mi + mj));
+      const double sqrt_m = std::sqrt(reduced(mi, mj));
       contact_law<Tangential, Rolling, Regularised>(
           L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], sqrt_m,
           Aos ? mvix[c] : pvx[i], Aos ? mviy[c] : pvy[i], Aos ? mviz[c] : pvz[i],
