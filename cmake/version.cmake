@@ -1,10 +1,8 @@
-# Version from project(); git revision read at configure time (re-run cmake to refresh it).
-execute_process(COMMAND git describe --always --dirty --abbrev=12
-                WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
-                OUTPUT_VARIABLE LAYERSCOPE_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE
-                ERROR_QUIET RESULT_VARIABLE _git_rc)
-if(NOT _git_rc EQUAL 0 OR LAYERSCOPE_GIT_REVISION STREQUAL "")
-  set(LAYERSCOPE_GIT_REVISION "unknown")
-endif()
-configure_file(${CMAKE_CURRENT_SOURCE_DIR}/cmake/version.hpp.in
-               ${CMAKE_CURRENT_BINARY_DIR}/generated/layerscope/version.hpp @ONLY)
+# Version from project(); the git revision is read again at every build (target
+# layerscope_version, which the core library depends on), so outputs never name a stale revision.
+set(_version_hpp ${CMAKE_CURRENT_BINARY_DIR}/generated/layerscope/version.hpp)
+set(_version_args -DSRC=${CMAKE_CURRENT_SOURCE_DIR} -DOUT=${_version_hpp}
+                  -DVERSION=${PROJECT_VERSION} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/write_version.cmake)
+execute_process(COMMAND ${CMAKE_COMMAND} ${_version_args})
+add_custom_target(layerscope_version COMMAND ${CMAKE_COMMAND} ${_version_args}
+                  BYPRODUCTS ${_version_hpp} COMMENT "layerscope version header" VERBATIM)

@@ -14,3 +14,4 @@ target_link_libraries(layerscope_core
   PUBLIC Eigen3::Eigen
   PRIVATE layerscope_warnings fmt::fmt PkgConfig::FFTW3 hdf5::hdf5 TIFF::TIFF PkgConfig::NETTLE
           OpenMP::OpenMP_CXX)
+add_dependencies(layerscope_core layerscope_version)
