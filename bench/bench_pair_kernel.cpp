@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
   // AOS=0: the lanes read the arrays only (gathers), not the records.
   std::vector<double> rec;
   double* pos4 = batch::aligned_records(rec, p.size());
-  double* mot8 = pos4 + 4 * p.size();
+  double* mot8 = pos4 + batch::mot8_offset(p.size());
   for (std::size_t i = 0; i < p.size(); ++i)
     batch::set_record(pos4, mot8, i, p.x[i], p.y[i], p.z[i], p.radius[i], p.vx[i], p.vy[i], p.vz[i],
                       p.wx[i], p.wy[i], p.wz[i], p.mass[i]);

@@ -259,6 +259,48 @@ __attribute__((target("arch=x86-64-v4"), noinline)) void store_transposed(
     r[0] = a[i], r[1] = b[i], r[2] = c ? c[i] : 0.0, r[3] = d ? d[i] : 0.0;
   }
 }
+
+/// AVX-512: the records of 8 doubles (a..g[i], 0) at rec + 8 i for particles [lo, hi), 8 particles
+/// per step, each record written whole (one cache line when rec is 64-byte aligned: no line is
+/// written twice, in halves, as two passes of store_transposed would).
+__attribute__((target("arch=x86-64-v4"), noinline)) void store_records8(
+    double* __restrict rec, std::size_t lo, std::size_t hi, const double* __restrict a,
+    const double* __restrict b, const double* __restrict c, const double* __restrict d,
+    const double* __restrict e, const double* __restrict f, const double* __restrict g) {
+  const __m512i lo_i = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+  const __m512i hi_i = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+  std::size_t i = lo;
+  for (; i + 8 <= hi; i += 8) {
+    const __m512d z = _mm512_setzero_pd();
+    const __m512d va = _mm512_loadu_pd(a + i), vb = _mm512_loadu_pd(b + i);
+    const __m512d vc = _mm512_loadu_pd(c + i), vd = _mm512_loadu_pd(d + i);
+    const __m512d ve = _mm512_loadu_pd(e + i), vf = _mm512_loadu_pd(f + i);
+    const __m512d vg = _mm512_loadu_pd(g + i);
+    // Pairs of fields per particle (particles 0, 2, 4, 6 in lo, 1, 3, 5, 7 in hi), then quarters
+    // of records (particles k and k + 4 in the low and high halves), then whole records.
+    const __m512d ab0 = _mm512_unpacklo_pd(va, vb), ab1 = _mm512_unpackhi_pd(va, vb);
+    const __m512d cd0 = _mm512_unpacklo_pd(vc, vd), cd1 = _mm512_unpackhi_pd(vc, vd);
+    const __m512d ef0 = _mm512_unpacklo_pd(ve, vf), ef1 = _mm512_unpackhi_pd(ve, vf);
+    const __m512d g0 = _mm512_unpacklo_pd(vg, z), g1 = _mm512_unpackhi_pd(vg, z);
+    // First halves (a..d) and second halves (e..g, 0) of particles (k, k + 4), k = 0..3.
+    const __m512d h1[4] = {
+        _mm512_permutex2var_pd(ab0, lo_i, cd0), _mm512_permutex2var_pd(ab1, lo_i, cd1),
+        _mm512_permutex2var_pd(ab0, hi_i, cd0), _mm512_permutex2var_pd(ab1, hi_i, cd1)};
+    const __m512d h2[4] = {
+        _mm512_permutex2var_pd(ef0, lo_i, g0), _mm512_permutex2var_pd(ef1, lo_i, g1),
+        _mm512_permutex2var_pd(ef0, hi_i, g0), _mm512_permutex2var_pd(ef1, hi_i, g1)};
+    for (int k = 0; k < 4; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      _mm512_storeu_pd(rec + 8 * (i + kk), _mm512_shuffle_f64x2(h1[k], h2[k], 0x44));
+      _mm512_storeu_pd(rec + 8 * (i + kk + 4), _mm512_shuffle_f64x2(h1[k], h2[k], 0xEE));
+    }
+  }
+  for (; i < hi; ++i) {
+    double* r = rec + 8 * i;
+    r[0] = a[i], r[1] = b[i], r[2] = c[i], r[3] = d[i], r[4] = e[i], r[5] = f[i], r[6] = g[i];
+    r[7] = 0.0;
+  }
+}
 #pragma GCC diagnostic pop
 
 /// The first pass of lanes over every pair: geometry, kind, the attraction across a gap
@@ -725,8 +767,7 @@ void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, doub
                    double* mot8) {
   if (best_isa() == Isa::avx512) {
     store_transposed(pos4, 4, lo, hi, p.x, p.y, p.z, p.r);
-    store_transposed(mot8, 8, lo, hi, p.vx, p.vy, p.vz, p.wx);
-    store_transposed(mot8 + 4, 8, lo, hi, p.wy, p.wz, p.m, nullptr);
+    store_records8(mot8, lo, hi, p.vx, p.vy, p.vz, p.wx, p.wy, p.wz, p.m);
     return;
   }
   for (std::size_t i = lo; i < hi; ++i)

@@ -36,9 +36,13 @@ struct ParticleArrays {
 };
 
 /// The particles' copy as records for ParticleArrays::pos4 / mot8 in `buf`, 64-byte aligned:
-/// aligned_records sizes it for n particles and returns pos4; mot8 = pos4 + 4 n.
+/// aligned_records sizes it for n particles and returns pos4; mot8 = pos4 + mot8_offset(n), also
+/// 64-byte aligned (each mot8 record is one cache line).
+inline std::size_t mot8_offset(std::size_t n) {
+  return 4 * (n + (n & 1));
+}
 inline double* aligned_records(std::vector<double>& buf, std::size_t n) {
-  if (buf.size() != 12 * n + 8) buf.assign(12 * n + 8, 0.0);
+  if (buf.size() != 12 * n + 16) buf.assign(12 * n + 16, 0.0);
   const auto addr = reinterpret_cast<std::uintptr_t>(buf.data());
   return buf.data() + ((64 - addr % 64) % 64) / sizeof(double);
 }

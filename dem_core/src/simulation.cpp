@@ -664,7 +664,8 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   fill.assign(cross_start_.begin(), cross_start_.end() - 1);
   crossing(
       [&](std::size_t q) { pair_target_[q] = static_cast<std::uint32_t>(n) + fill[pj_[q]]++; });
-  grow(acc_, n + slots);  // (every record and slot is written before it is read)
+  grow(acc_, n + slots + 1);  // (every record and slot is written before it is read; the last
+                              // one is the zero record the slots' shares are taken from)
 }
 
 std::vector<std::uint32_t> Simulation::key_order() const {
@@ -839,7 +840,7 @@ void Simulation::refresh_records() {
   const batch::ParticleArrays pa{p_.x.data(),  p_.y.data(),      p_.z.data(),    p_.vx.data(),
                                  p_.vy.data(), p_.vz.data(),     p_.wx.data(),   p_.wy.data(),
                                  p_.wz.data(), p_.radius.data(), p_.mass.data(), 0.0};
-  batch::write_records(pa, 0, n, pos4, pos4 + 4 * n);
+  batch::write_records(pa, 0, n, pos4, pos4 + batch::mot8_offset(n));
   records_valid_ = true;
 }
 
@@ -874,7 +875,7 @@ batch::KickArrays Simulation::kick_arrays(bool drift) {
           half_skin_.data(),
           dom_.period_y_m,
           pos4,
-          pos4 ? pos4 + 4 * n : nullptr};
+          pos4 ? pos4 + batch::mot8_offset(n) : nullptr};
 }
 
 void Simulation::forces(int kicks) {
@@ -896,8 +897,10 @@ void Simulation::forces(int kicks) {
   // touches one or two lines, not six) or per slot; the particle loop below moves them into the
   // arrays.
   const std::size_t slots = cross_start_.empty() ? 0 : cross_start_.back();
-  if (acc_.size() != n + slots) acc_.assign(n + slots, {});
+  if (acc_.size() != n + slots + 1) acc_.assign(n + slots + 1, {});
   Acc* acc = acc_.data();
+  const auto zero_rec = static_cast<std::uint32_t>(n + slots);  // never written but here
+  acc[zero_rec] = {};
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
   const batch::PairArrays pr{pi_.data(),        pj_.data(),        ph_.tsx.data(),   ph_.tsy.data(),
                              ph_.tsz.data(),    ph_.rsx.data(),    ph_.rsy.data(),   ph_.rsz.data(),
@@ -940,7 +943,7 @@ void Simulation::forces(int kicks) {
   records_valid_ = drift_records && resorts == resorts_;
   if (records && !records_valid_) refresh_records();
   double* const pos4 = records ? batch::aligned_records(records_, n) : nullptr;
-  const double* const mot8 = records ? pos4 + 4 * n : nullptr;
+  const double* const mot8 = records ? pos4 + batch::mot8_offset(n) : nullptr;
   const batch::ParticleArrays pa{
       p_.x.data(),    p_.y.data(),     p_.z.data(),  p_.vx.data(), p_.vy.data(),
       p_.vz.data(),   p_.wx.data(),    p_.wy.data(), p_.wz.data(), p_.radius.data(),
@@ -1031,14 +1034,15 @@ void Simulation::forces(int kicks) {
         // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
         // A slot takes one pair's share: it is written from a zero record instead of read (the
         // same 0 − f; the loop does not wait for its line, last touched in the previous walls
-        // phase, to arrive). Records are read and written as the same three pairs of doubles
-        // (load_acc, store_acc), so a read of a record just written gets the stored values
-        // forwarded (a read spanning two writes waits for them to reach the cache); the
-        // additions are those of the fields, one by one: −f is added as x + (−f) = x − f.
+        // phase, to arrive; the zero record is picked by a mask, not a branch: near a chunk's end
+        // slots and records alternate unpredictably). Records are read and written as the same
+        // three pairs of doubles (load_acc, store_acc), so a read of a record just written gets
+        // the stored values forwarded (a read spanning two writes waits for them to reach the
+        // cache); the additions are those of the fields, one by one: −f is added as
+        // x + (−f) = x − f.
         const std::uint32_t* __restrict pik = pi_.data() + k0;
         const std::uint32_t* __restrict ptk = pair_target_.data() + k0;
         const auto n32 = static_cast<std::uint32_t>(n);
-        static constexpr Acc zero{};
         const __m128d neg_lo = _mm_set_pd(0.0, -0.0);  // flips the sign of the low double
         for (int q = 0; q < nb; ++q) {
           // Guard: the smallest radius first (overlaps are tiny; the radii are read only when
@@ -1057,8 +1061,8 @@ void Simulation::forces(int kicks) {
                     _mm_add_pd(a1, _mm_unpacklo_pd(f2, _mm_set_sd(o.tix[q]))),
                     _mm_add_pd(a2, _mm_set_pd(o.tiz[q], o.tiy[q])));
           const std::uint32_t tj = ptk[q];
-          const Acc* from = tj < n32 ? &acc[tj] : &zero;
-          load_acc(from, a0, a1, a2);
+          const std::uint32_t own = 0u - static_cast<std::uint32_t>(tj < n32);  // all ones: j
+          load_acc(&acc[(tj & own) | (zero_rec & ~own)], a0, a1, a2);
           store_acc(&acc[tj], _mm_sub_pd(a0, f01),
                     _mm_add_pd(a1, _mm_unpacklo_pd(_mm_xor_pd(f2, neg_lo), _mm_set_sd(o.tjx[q]))),
                     _mm_add_pd(a2, _mm_set_pd(o.tjz[q], o.tjy[q])));

@@ -108,7 +108,7 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
   // The particles' records (read by the AVX-512 lanes instead of gathers when given).
   std::vector<double> rec;
   double* pos4 = batch::aligned_records(rec, c.p.size());
-  batch::write_records(c.arrays(), 0, c.p.size(), pos4, pos4 + 4 * c.p.size());
+  batch::write_records(c.arrays(), 0, c.p.size(), pos4, pos4 + batch::mot8_offset(c.p.size()));
   // Each instruction set, sparse and dense, and AVX-512 with the records.
   for (int form = 0; form < 2 * 4; ++form) {
     const auto isa = kIsas[std::min(form / 2, 2)];
@@ -119,7 +119,7 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
     SCOPED_TRACE(dense ? "dense" : "sparse");
     SCOPED_TRACE(records ? "records" : "arrays");
     batch::ParticleArrays pa = c.arrays();
-    if (records) pa.pos4 = pos4, pa.mot8 = pos4 + 4 * c.p.size();
+    if (records) pa.pos4 = pos4, pa.mot8 = pos4 + batch::mot8_offset(c.p.size());
     PairHistories hh = c.h;
     auto live = c.live();
     batch::BlockOut o{};
@@ -350,11 +350,12 @@ TEST(PairBatch, KickAndDriftMatchThePlainLoopOnEveryInstructionSet) {
     auto w = v;
     std::vector<double> rec;
     double* pos4 = batch::aligned_records(rec, n);
-    const batch::KickArrays a{w[0].data(),  w[1].data(),  w[2].data(),  w[3].data(),  w[4].data(),
-                              w[5].data(),  w[6].data(),  w[7].data(),  w[8].data(),  w[9].data(),
-                              w[10].data(), w[11].data(), w[12].data(), w[13].data(), w[14].data(),
-                              w[15].data(), w[16].data(), w[17].data(), w[18].data(), w[19].data(),
-                              w[20].data(), w[21].data(), ly,           pos4,         pos4 + 4 * n};
+    const batch::KickArrays a{
+        w[0].data(),  w[1].data(),  w[2].data(),  w[3].data(),  w[4].data(),
+        w[5].data(),  w[6].data(),  w[7].data(),  w[8].data(),  w[9].data(),
+        w[10].data(), w[11].data(), w[12].data(), w[13].data(), w[14].data(),
+        w[15].data(), w[16].data(), w[17].data(), w[18].data(), w[19].data(),
+        w[20].data(), w[21].data(), ly,           pos4,         pos4 + batch::mot8_offset(n)};
     double e = -1e300;
     batch::kick(a, 0, 100, h, dt, 2, true, true, e, isa);  // two blocks, as the engine's
     batch::kick(a, 100, n, h, dt, 2, true, true, e, isa);
@@ -363,7 +364,7 @@ TEST(PairBatch, KickAndDriftMatchThePlainLoopOnEveryInstructionSet) {
     EXPECT_EQ(e, ref_e);
     for (std::size_t i = 0; i < n; ++i) {  // the records hold the new state
       const double* p = pos4 + 4 * i;
-      const double* m = pos4 + 4 * n + 8 * i;
+      const double* m = pos4 + batch::mot8_offset(n) + 8 * i;
       ASSERT_TRUE(p[0] == w[0][i] && p[1] == w[1][i] && p[2] == w[2][i] && p[3] == w[17][i]) << i;
       ASSERT_TRUE(m[0] == w[3][i] && m[1] == w[4][i] && m[2] == w[5][i] && m[3] == w[6][i] &&
                   m[4] == w[7][i] && m[5] == w[8][i] && m[6] == w[15][i] && m[7] == 0.0)
