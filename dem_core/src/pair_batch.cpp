@@ -228,41 +228,40 @@ __attribute__((target("arch=x86-64-v4"), noinline)) void transposed(
   }
 }
 
-/// AVX-512, the converse for particles [lo, hi): a[i], b[i], c[i], d[i] (c, d = nullptr: zeros) to
-/// the 4 doubles at rec + stride·i, 8 particles per step.
-__attribute__((target("arch=x86-64-v4"), noinline)) void store_transposed(
-    double* __restrict rec, std::size_t stride, std::size_t lo, std::size_t hi,
-    const double* __restrict a, const double* __restrict b, const double* __restrict c,
-    const double* __restrict d) {
-  const __m512i lo_i = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
-  const __m512i hi_i = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+/// AVX-512: the position records (x, y, z, r) at rec + 4 i for particles [lo, hi), 8 particles
+/// per step written as 4 whole lines of two records (rec 64-byte aligned, lo even).
+__attribute__((target("arch=x86-64-v4"), noinline)) void store_pos4(
+    double* __restrict rec, std::size_t lo, std::size_t hi, const double* __restrict x,
+    const double* __restrict y, const double* __restrict z, const double* __restrict r) {
+  const __m512i even = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
+  const __m512i odd = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
   std::size_t i = lo;
   for (; i + 8 <= hi; i += 8) {
-    const __m512d va = _mm512_loadu_pd(a + i), vb = _mm512_loadu_pd(b + i);
-    const __m512d vc = c ? _mm512_loadu_pd(c + i) : _mm512_setzero_pd();
-    const __m512d vd = d ? _mm512_loadu_pd(d + i) : _mm512_setzero_pd();
-    const __m512d t0 = _mm512_unpacklo_pd(va, vb), t1 = _mm512_unpackhi_pd(va, vb);
-    const __m512d t2 = _mm512_unpacklo_pd(vc, vd), t3 = _mm512_unpackhi_pd(vc, vd);
-    // Particles (k, k + 4) for k = 0..3 in the low and high halves.
-    const __m512d u[4] = {
-        _mm512_permutex2var_pd(t0, lo_i, t2), _mm512_permutex2var_pd(t1, lo_i, t3),
-        _mm512_permutex2var_pd(t0, hi_i, t2), _mm512_permutex2var_pd(t1, hi_i, t3)};
-    for (int k = 0; k < 4; ++k) {
-      _mm256_storeu_pd(rec + stride * (i + static_cast<std::size_t>(k)),
-                       _mm512_castpd512_pd256(u[k]));
-      _mm256_storeu_pd(rec + stride * (i + static_cast<std::size_t>(k) + 4),
-                       _mm512_extractf64x4_pd(u[k], 1));
-    }
+    const __m512d vx = _mm512_loadu_pd(x + i), vy = _mm512_loadu_pd(y + i);
+    const __m512d vz = _mm512_loadu_pd(z + i), vr = _mm512_loadu_pd(r + i);
+    // (x, y) and (z, r) of particles 0, 2, 4, 6 (t0, t2) and 1, 3, 5, 7 (t1, t3); then whole
+    // records of particles (0, 2 | 4, 6) and (1, 3 | 5, 7); then lines of consecutive particles.
+    const __m512d t0 = _mm512_unpacklo_pd(vx, vy), t1 = _mm512_unpackhi_pd(vx, vy);
+    const __m512d t2 = _mm512_unpacklo_pd(vz, vr), t3 = _mm512_unpackhi_pd(vz, vr);
+    const __m512d e02 = _mm512_permutex2var_pd(t0, even, t2);  // records 0, 2
+    const __m512d e13 = _mm512_permutex2var_pd(t1, even, t3);  // records 1, 3
+    const __m512d e46 = _mm512_permutex2var_pd(t0, odd, t2);   // records 4, 6
+    const __m512d e57 = _mm512_permutex2var_pd(t1, odd, t3);   // records 5, 7
+    double* out = rec + 4 * i;
+    _mm512_storeu_pd(out, _mm512_shuffle_f64x2(e02, e13, 0x44));
+    _mm512_storeu_pd(out + 8, _mm512_shuffle_f64x2(e02, e13, 0xEE));
+    _mm512_storeu_pd(out + 16, _mm512_shuffle_f64x2(e46, e57, 0x44));
+    _mm512_storeu_pd(out + 24, _mm512_shuffle_f64x2(e46, e57, 0xEE));
   }
   for (; i < hi; ++i) {
-    double* r = rec + stride * i;
-    r[0] = a[i], r[1] = b[i], r[2] = c ? c[i] : 0.0, r[3] = d ? d[i] : 0.0;
+    double* o = rec + 4 * i;
+    o[0] = x[i], o[1] = y[i], o[2] = z[i], o[3] = r[i];
   }
 }
 
 /// AVX-512: the records of 8 doubles (a..g[i], 0) at rec + 8 i for particles [lo, hi), 8 particles
 /// per step, each record written whole (one cache line when rec is 64-byte aligned: no line is
-/// written twice, in halves, as two passes of store_transposed would).
+/// written twice, in halves, as two passes of half records would).
 __attribute__((target("arch=x86-64-v4"), noinline)) void store_records8(
     double* __restrict rec, std::size_t lo, std::size_t hi, const double* __restrict a,
     const double* __restrict b, const double* __restrict c, const double* __restrict d,
@@ -766,7 +765,7 @@ void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double 
 void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, double* pos4,
                    double* mot8) {
   if (best_isa() == Isa::avx512) {
-    store_transposed(pos4, 4, lo, hi, p.x, p.y, p.z, p.r);
+    store_pos4(pos4, lo, hi, p.x, p.y, p.z, p.r);
     store_records8(mot8, lo, hi, p.vx, p.vy, p.vz, p.wx, p.wy, p.wz, p.m);
     return;
   }

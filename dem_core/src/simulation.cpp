@@ -37,6 +37,13 @@ template <class A>
   _mm_storeu_pd(d, a0), _mm_storeu_pd(d + 2, a1), _mm_storeu_pd(d + 4, a2);
 }
 
+/// A contact history's lines (56 bytes: one line or two), for reading and writing.
+inline void prefetch_history(const ContactHistory* h) {
+  static_assert(sizeof(ContactHistory) <= 64);
+  __builtin_prefetch(h, 1);
+  __builtin_prefetch(reinterpret_cast<const char*>(h) + sizeof(ContactHistory) - 1, 1);
+}
+
 /// v.resize(n), with a quarter more capacity when it must grow: the pair list's length changes a
 /// little at every build, and an exact fit would be reallocated at most builds (fresh pages
 /// faulted in and zeroed, the old contents copied).
@@ -1124,6 +1131,7 @@ void Simulation::forces(int kicks) {
   wall_entries_.resize(static_cast<std::size_t>(omp_get_max_threads()));
   constexpr std::size_t kWallBlock = 512;
   const auto nblk = static_cast<std::ptrdiff_t>((n + kWallBlock - 1) / kWallBlock);
+  roller_touch_.resize(static_cast<std::size_t>(nblk));
   // dot(x − point, normal) − R for plane w, as the kernel's geometry; within the roller's reach.
   const auto plane_gap = [&plane](std::size_t w, double x, double y, double z, double r) {
     const double* pl = &plane[6 * w];
@@ -1160,6 +1168,8 @@ void Simulation::forces(int kicks) {
     wall_blocks.start_even(th, nth, static_cast<std::size_t>(nblk));
     for (std::ptrdiff_t blk; (blk = wall_blocks.next(th, nth)) >= 0;) {
       list.clear();
+      auto& roller_touch = roller_touch_[static_cast<std::size_t>(blk)];
+      roller_touch.clear();
       const std::size_t b_lo = static_cast<std::size_t>(blk) * kWallBlock;
       const std::size_t b_hi = std::min(n, b_lo + kWallBlock);
       // Every particle's pair sums into the force arrays, and the candidates: the particles near
@@ -1194,6 +1204,9 @@ void Simulation::forces(int kicks) {
           }
           touch |= bit;
           const auto& wall = walls_[w];
+          // The history on its way into the cache (read and written below, after the block's
+          // list: most particles are not near a wall, so the prefetchers miss these lines).
+          prefetch_history(&wall_history_[w][i]);
           list.push_back(
               {p32, WallEntry::plane, &wall_history_[w][i], -wall.normal, gap, wall.velocity, {}});
         }
@@ -1232,6 +1245,7 @@ void Simulation::forces(int kicks) {
           }
         }
         touches[i] = touch;
+        if (touch & kRollerBit) roller_touch.push_back(static_cast<std::uint32_t>(i));
         if (list.size() == first && !std::isfinite(xi + yi + zi + pfx[i] + pfy[i] + pfz[i]))
           nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
       }
@@ -1303,9 +1317,12 @@ void Simulation::forces(int kicks) {
   if (track && finite) drift_excess_ = excess;
   if (ka.pos4 && finite) records_valid_ = true;
   if (roller_) {
+    // The particles touching the roller, block by block: in particle order, as a scan of the
+    // touch bits (after the phase only candidates have bits), but without reading them all.
     Vec3 fr, tr;  // local sums (the members would be stored on every iteration)
-    for (std::size_t i = 0; i < n; ++i)
-      if (touch_[i] & kRollerBit) fr += roller_f_[i], tr += roller_t_[i];
+    for (std::ptrdiff_t blk = 0; blk < nblk; ++blk)
+      for (const std::uint32_t i : roller_touch_[static_cast<std::size_t>(blk)])
+        fr += roller_f_[i], tr += roller_t_[i];
     roller_force_ = fr, roller_torque_ = tr;
   }
   // Per-particle gather of pair forces + substrate + roller; the kicks to the integration.

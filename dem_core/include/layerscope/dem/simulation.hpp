@@ -247,10 +247,11 @@ class Simulation {
   struct alignas(64) WallList {  // one cache line per thread's header (no false sharing)
     std::vector<WallEntry> v;
   };
-  std::vector<WallList> wall_entries_;  // per thread, kept between steps
-  std::vector<Acc> acc_;                // per particle, then per slot: pair sums (compute_forces)
-  std::vector<double> x0_, y0_, z0_;    // positions at the last build
-  std::vector<double> half_skin_;       // per particle: its half-skin s_i at the last build
+  std::vector<WallList> wall_entries_;                    // per thread, kept between steps
+  std::vector<std::vector<std::uint32_t>> roller_touch_;  // per wall block: particles on the roller
+  std::vector<Acc> acc_;              // per particle, then per slot: pair sums (compute_forces)
+  std::vector<double> x0_, y0_, z0_;  // positions at the last build
+  std::vector<double> half_skin_;     // per particle: its half-skin s_i at the last build
   double dt_ = 0, time_ = 0, r_max_ = 0;
   double r_min_ = 0;         ///< smallest radius at the last neighbour build (guard pre-test)
   double inv_period_y_ = 0;  ///< 1 / domain period in y (0: not periodic)
