@@ -198,10 +198,12 @@ int main(int argc, char** argv) {
     std::printf("skin %.1f um, ", skin * 1e6);
     std::printf(
         "%d thread(s): %ld steps in %.2f s: %.3g particle-steps/s (%.3g per core); pairs %zu; "
-        "time in pairs %.2f s, walls+gather %.2f s, neighbour builds %.2f s (%zu builds), "
+        "time in pairs %.2f s, walls+gather %.2f s, neighbour builds %.2f s (%zu builds, %zu plan "
+        "re-splits), "
         "integration+guard %.2f s; roller force (%.3g, %.3g) N\n",
         threads, run_steps, s, ps, ps / threads, sim.pair_count(), t.pairs - before.pairs,
         t.walls - before.walls, t.neighbours - before.neighbours, sim.neighbour_builds(),
-        t.integration - before.integration, sim.roller_force().x, sim.roller_force().z);
+        sim.plan_resplits(), t.integration - before.integration, sim.roller_force().x,
+        sim.roller_force().z);
   }
 }

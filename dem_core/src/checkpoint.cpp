@@ -97,6 +97,7 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     attr_d(f.id, "dt_s", dt_);
     attr_d(f.id, "force_time_s", force_time_);
     attr_d(f.id, "neighbour_builds", static_cast<double>(builds_));
+    attr_d(f.id, "plan_resplits", static_cast<double>(resplits_));
     Id g{H5Gcreate2(f.id, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     const char* names[] = {"x",  "y",  "z",  "vx", "vy", "vz", "wx",     "wy",   "wz",
                            "fx", "fy", "fz", "tx", "ty", "tz", "radius", "mass", "inertia"};
@@ -223,6 +224,8 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   sim.step_ = static_cast<std::uint64_t>(attr_d(f.id, "step", path));
   sim.force_time_ = attr_d(f.id, "force_time_s", path);
   sim.builds_ = static_cast<std::size_t>(attr_d(f.id, "neighbour_builds", path));
+  // (absent from checkpoints written before the re-splits: none counted)
+  sim.resplits_ = static_cast<std::size_t>(h5::read_double_attr(f.id, "plan_resplits").value_or(0));
   sim.forces_valid_ = true;  // forces of the saved state were restored with the particles
   return sim;
 }

@@ -643,6 +643,15 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
             negative_zero(ph_.tsx[q], ph_.tsy[q], ph_.tsz[q], ph_.rsx[q], ph_.rsy[q], ph_.rsz[q]);
     }
   }
+  plan_targets();
+}
+
+void Simulation::plan_targets() {
+  const std::size_t n = p_.size(), np = pi_.size(), chunk = chunk_;
+  const std::size_t nchunks = chunk_pair_.size() - 1;
+  dense_pairs_ = 0;
+  for (std::size_t c = 0; c < nchunks; ++c)
+    dense_pairs_ += chunk_split_[c] - chunk_pair_[c];
   // A crossing pair's slot is its place among partner j's slots, so the partner reads its slots
   // contiguously (in pair order). Pairs are sorted by i and j > i, so pair q of chunk c crosses
   // when j is at or beyond the chunk's end (no division).
@@ -673,6 +682,60 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       [&](std::size_t q) { pair_target_[q] = static_cast<std::uint32_t>(n) + fill[pj_[q]]++; });
   grow(acc_, n + slots + 1);  // (every record and slot is written before it is read; the last
                               // one is the zero record the slots' shares are taken from)
+}
+
+void Simulation::resplit() {
+  // Per chunk: the dense part merged with the sparse pairs in contact (both in (i, j) order),
+  // then the other sparse pairs in their order. Their live flags: 1 in the dense part (as a
+  // build sets them); the sparse pairs left were not in contact, so their flags stay 0.
+  const std::size_t np = pi_.size(), nchunks = chunk_pair_.size() - 1;
+  auto& ord = build_scratch_.ord;
+  grow(ord, np);
+  const auto key = [this](std::uint32_t q) {
+    return (static_cast<std::uint64_t>(pi_[q]) << 32) | pj_[q];
+  };
+  const std::uint8_t* live = pair_live_.data();
+  const auto snc = static_cast<std::ptrdiff_t>(nchunks);
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
+    const auto c = static_cast<std::size_t>(cc);
+    std::uint32_t a = chunk_pair_[c], b = chunk_split_[c], w = chunk_pair_[c];
+    const std::uint32_t a_end = chunk_split_[c], b_end = chunk_pair_[c + 1];
+    for (;;) {
+      while (b < b_end && live[b] == 0)
+        ++b;
+      if (a < a_end && (b == b_end || key(a) < key(b))) {
+        ord[w++] = a++;
+      } else if (b < b_end) {
+        ord[w++] = b++;
+      } else {
+        break;
+      }
+    }
+    chunk_split_[c] = w;
+    for (std::uint32_t q = a_end; q < b_end; ++q)
+      if (live[q] == 0) ord[w++] = q;
+  }
+  const auto snp = static_cast<std::ptrdiff_t>(np);
+  const auto into = [&](auto& v, auto& spare) {  // v in the order ord (via the spare buffer)
+    spare.resize(np);
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t q = 0; q < snp; ++q)
+      spare[static_cast<std::size_t>(q)] = v[ord[static_cast<std::size_t>(q)]];
+    v.swap(spare);
+  };
+  into(pi_, build_scratch_.ni), into(pj_, build_scratch_.nj);
+  const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
+  for (std::size_t h = 0; h < hist.size(); ++h)
+    into(*hist[h], *spare[h]);
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
+    const auto c = static_cast<std::size_t>(cc);
+    std::fill(pair_live_.begin() + chunk_pair_[c], pair_live_.begin() + chunk_split_[c], 1);
+    std::fill(pair_live_.begin() + chunk_split_[c], pair_live_.begin() + chunk_pair_[c + 1], 0);
+  }
+  plan_targets();
+  ++resplits_;
 }
 
 std::vector<std::uint32_t> Simulation::key_order() const {
@@ -900,6 +963,7 @@ void Simulation::forces(int kicks) {
   const std::size_t chunk = chunk_;
   const double lim = set_.overlap_limit_fraction, lim_min = lim * r_min_;
   std::ptrdiff_t bad = np;  // guard: first pair overlapping beyond the limit, for any thread count
+  std::size_t sparse_contacts = 0;  // pairs of the sparse parts found in contact
   // Pair sums go to one record per particle (force and torque together: a partner's update
   // touches one or two lines, not six) or per slot; the particle loop below moves them into the
   // arrays.
@@ -968,7 +1032,7 @@ void Simulation::forces(int kicks) {
   // results.
   Stealing chunks(static_cast<std::size_t>(omp_get_max_threads()),
                   static_cast<std::size_t>(nchunks));
-#pragma omp parallel reduction(min : bad)
+#pragma omp parallel reduction(min : bad) reduction(+ : sparse_contacts)
   {
     const int nt = omp_get_num_threads(), t = omp_get_thread_num();
     const auto cost = [&](std::ptrdiff_t c) {
@@ -1036,6 +1100,10 @@ void Simulation::forces(int kicks) {
           batch::pairs(pr, k0, nb, dt_, pa, lc_, o, batch::best_isa(), dense);
         } else {
           scalar_pairs(k0, nb, o);
+        }
+        if (!dense) {
+          for (int q = 0; q < nb; ++q)
+            sparse_contacts += o.kind[q] == 2.0;
         }
         // In pair order, without a branch: partner i's record (no pair of its run writes it as
         // partner j, as j > i), then partner j's record or slot. A far pair's results are zeros.
@@ -1329,6 +1397,13 @@ void Simulation::forces(int kicks) {
   const double phase = since(t0);
   times_.walls += phase - kick_mean, times_.integration += kick_mean;
   forces_valid_ = kicks != 2 && finite;
+  // Contacts made since the split run in the sparse lanes' slow path (after a build of a bed at
+  // rest, every contact: all histories were fresh). When they are many the plan is re-split now,
+  // from this evaluation's contacts: the state alone decides (not the threads), and a checkpoint
+  // (between steps) stores the new split. Not after a guard stop (it names a pair by index).
+  if (finite && first_bad_pair_ >= pi_.size() && set_.resplit_min_contacts != SIZE_MAX &&
+      sparse_contacts > dense_pairs_ / 8 + set_.resplit_min_contacts)
+    resplit();
 }
 
 void Simulation::step() {

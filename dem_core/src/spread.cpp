@@ -562,6 +562,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   res.settled = settled;
   res.at_rest = at_rest;
   res.neighbour_builds = sim->neighbour_builds();
+  res.plan_resplits = sim->plan_resplits();
   res.wall_s = std::chrono::duration<double>(Clock::now() - wall_start).count();
   const double run_s = std::chrono::duration<double>(Clock::now() - t_run).count();
   res.particle_steps_per_s = run_s > 0 ? particle_steps / run_s : 0;
@@ -623,6 +624,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
       h5::write_attr(g.id, "spread_steps", static_cast<double>(sim->steps_done()));
       h5::write_attr(g.id, "dt_s", dt);
       h5::write_attr(g.id, "neighbour_builds", static_cast<double>(res.neighbour_builds));
+      h5::write_attr(g.id, "plan_resplits", static_cast<double>(res.plan_resplits));
       const auto& pt = sim->phase_times();
       h5::write_attr(g.id, "time_pairs_s", pt.pairs);
       h5::write_attr(g.id, "time_gather_walls_s", pt.walls);

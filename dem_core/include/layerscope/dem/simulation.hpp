@@ -59,6 +59,12 @@ struct SimulationSettings {
   /// 0: from the particle count alone (about 24 chunks of 256 to 4096). Results depend on it in
   /// the last bits, never on the number of threads.
   std::size_t force_chunk_particles = 0;
+  /// Each chunk's pairs in contact at the last split run in the SIMD lanes' dense form, the rest
+  /// in the sparse form, where a contact costs more. When an evaluation finds more than
+  /// resplit_min_contacts + (dense pairs)/8 contacts in the sparse parts (after a build of a bed
+  /// at rest all of them: the histories are all fresh) they join the dense parts; SIZE_MAX:
+  /// never (only between builds). Results depend on it in the last bits, never on the threads.
+  std::size_t resplit_min_contacts = 512;
   /// Contacts evaluated in SIMD lanes (bit-identical to the scalar kernel; false: scalar).
   bool vectorised_pairs = true;
 };
@@ -132,6 +138,9 @@ class Simulation {
   std::vector<PairContact> pairs() const;
   std::size_t pair_count() const { return pi_.size(); }
   std::size_t neighbour_builds() const { return builds_; }
+  /// Force plans re-split between builds (contacts made since the last split moved to the dense
+  /// lanes; after a build of a bed at rest, all of them).
+  std::size_t plan_resplits() const { return resplits_; }
   /// Wall-clock seconds spent per phase since construction.
   struct PhaseTimes {
     double pairs = 0, walls = 0, neighbours = 0, integration = 0;
@@ -170,6 +179,10 @@ class Simulation {
   batch::KickArrays kick_arrays(bool drift);  // the integrator's arrays (records when drift)
   void build_neighbours();
   void build_force_plan(const std::vector<std::uint32_t>* src = nullptr);
+  void plan_targets();  // build_force_plan's slots and prefetch span for the current order
+  /// The sparse parts' pairs in contact at the last evaluation (live flags) moved into the dense
+  /// parts (force plan kept otherwise).
+  void resplit();
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
   void key_order(std::vector<std::uint32_t>& ord) const;  // the same into ord
   void restore_key_order();
@@ -229,6 +242,8 @@ class Simulation {
   std::size_t prefetch_ahead_ = 0;  // particles ahead of partner i whose records are prefetched
   bool split_ = false;  // the list is in the split order of chunk_split_ (else in (i, j) order)
   std::size_t split_chunk_ = 0;  // the chunk size the split refers to
+  std::size_t dense_pairs_ = 0;  // pairs in the dense parts
+  std::size_t resplits_ = 0;     // resplit() calls so far
   struct Acc {
     double fx, fy, fz, tx, ty, tz;
   };

@@ -126,7 +126,7 @@ struct SpreadResult {
   double settle_time_s = 0, spread_time_s = 0, dt_s = 0;
   double wall_s = 0, particle_steps_per_s = 0;
   bool heap_reused = false, settled = true, at_rest = true;
-  std::size_t neighbour_builds = 0;
+  std::size_t neighbour_builds = 0, plan_resplits = 0;
 };
 
 /// Runs the scenario and writes the output HDF5 atomically:
