@@ -535,7 +535,6 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
   // each part keeping its order. The histories change between builds, so checkpoints keep the
   // split (split_ on load).
   if (!split_) chunk_split_.assign(chunk_pair_.begin(), chunk_pair_.end() - 1);
-  const auto snp = static_cast<std::ptrdiff_t>(np);
   const auto held = [this](std::uint32_t q) {  // pair q's history in use
     return in_use(ph_.tsx[q], ph_.tsy[q], ph_.tsz[q], ph_.rsx[q], ph_.rsy[q], ph_.rsz[q],
                   ph_.tstick[q], ph_.rstick[q]);
@@ -611,18 +610,7 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       for (std::uint32_t q = lo; q < hi; ++q)
         if (!held(q)) ord[w++] = q;
     }
-    // Into the spare buffers (their capacity kept between builds), then swapped in.
-    const auto into = [&](auto& v, auto& spare) {
-      spare.resize(np);
-#pragma omp parallel for schedule(static)
-      for (std::ptrdiff_t q = 0; q < snp; ++q)
-        spare[static_cast<std::size_t>(q)] = v[ord[static_cast<std::size_t>(q)]];
-      v.swap(spare);
-    };
-    into(pi_, build_scratch_.ni), into(pj_, build_scratch_.nj);
-    const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
-    for (std::size_t a = 0; a < hist.size(); ++a)
-      into(*hist[a], *spare[a]);
+    permute_pairs(ord);
   } else if (src) {  // no pairs
     for (auto* v : ph_.arrays())
       v->clear();
@@ -716,18 +704,7 @@ void Simulation::resplit() {
     for (std::uint32_t q = a_end; q < b_end; ++q)
       if (live[q] == 0) ord[w++] = q;
   }
-  const auto snp = static_cast<std::ptrdiff_t>(np);
-  const auto into = [&](auto& v, auto& spare) {  // v in the order ord (via the spare buffer)
-    spare.resize(np);
-#pragma omp parallel for schedule(static)
-    for (std::ptrdiff_t q = 0; q < snp; ++q)
-      spare[static_cast<std::size_t>(q)] = v[ord[static_cast<std::size_t>(q)]];
-    v.swap(spare);
-  };
-  into(pi_, build_scratch_.ni), into(pj_, build_scratch_.nj);
-  const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
-  for (std::size_t h = 0; h < hist.size(); ++h)
-    into(*hist[h], *spare[h]);
+  permute_pairs(ord);
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
     const auto c = static_cast<std::size_t>(cc);
@@ -736,6 +713,23 @@ void Simulation::resplit() {
   }
   plan_targets();
   ++resplits_;
+}
+
+void Simulation::permute_pairs(const std::vector<std::uint32_t>& ord) {
+  // Into the spare buffers (their capacity kept between builds), then swapped in.
+  const std::size_t np = pi_.size();
+  const auto snp = static_cast<std::ptrdiff_t>(np);
+  const auto into = [&](auto& v, auto& spare) {
+    spare.resize(np);
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t q = 0; q < snp; ++q)
+      spare[static_cast<std::size_t>(q)] = v[ord[static_cast<std::size_t>(q)]];
+    v.swap(spare);
+  };
+  into(pi_, build_scratch_.ni), into(pj_, build_scratch_.nj);
+  const auto hist = ph_.arrays(), spare = ph_spare_.arrays();
+  for (std::size_t a = 0; a < hist.size(); ++a)
+    into(*hist[a], *spare[a]);
 }
 
 std::vector<std::uint32_t> Simulation::key_order() const {

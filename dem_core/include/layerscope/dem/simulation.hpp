@@ -63,7 +63,8 @@ struct SimulationSettings {
   /// in the sparse form, where a contact costs more. When an evaluation finds more than
   /// resplit_min_contacts + (dense pairs)/8 contacts in the sparse parts (after a build of a bed
   /// at rest all of them: the histories are all fresh) they join the dense parts; SIZE_MAX:
-  /// never (only between builds). Results depend on it in the last bits, never on the threads.
+  /// never (the split is then made at builds only). Results depend on it in the last bits, never
+  /// on the threads.
   std::size_t resplit_min_contacts = 512;
   /// Contacts evaluated in SIMD lanes (bit-identical to the scalar kernel; false: scalar).
   bool vectorised_pairs = true;
@@ -183,6 +184,8 @@ class Simulation {
   /// The sparse parts' pairs in contact at the last evaluation (live flags) moved into the dense
   /// parts (force plan kept otherwise).
   void resplit();
+  /// The pair list and its histories in the order ord (pair k takes pair ord[k]'s place).
+  void permute_pairs(const std::vector<std::uint32_t>& ord);
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
   void key_order(std::vector<std::uint32_t>& ord) const;  // the same into ord
   void restore_key_order();
