@@ -679,9 +679,6 @@ void Simulation::resplit() {
   const std::size_t np = pi_.size(), nchunks = chunk_pair_.size() - 1;
   auto& ord = build_scratch_.ord;
   grow(ord, np);
-  const auto key = [this](std::uint32_t q) {
-    return (static_cast<std::uint64_t>(pi_[q]) << 32) | pj_[q];
-  };
   const std::uint8_t* live = pair_live_.data();
   const auto snc = static_cast<std::ptrdiff_t>(nchunks);
 #pragma omp parallel for schedule(static)
@@ -692,7 +689,7 @@ void Simulation::resplit() {
     for (;;) {
       while (b < b_end && live[b] == 0)
         ++b;
-      if (a < a_end && (b == b_end || key(a) < key(b))) {
+      if (a < a_end && (b == b_end || pair_key(a) < pair_key(b))) {
         ord[w++] = a++;
       } else if (b < b_end) {
         ord[w++] = b++;
@@ -746,9 +743,6 @@ void Simulation::key_order(std::vector<std::uint32_t>& ord) const {
       ord[k] = static_cast<std::uint32_t>(k);
     return;
   }
-  const auto key = [this](std::uint32_t q) {
-    return (static_cast<std::uint64_t>(pi_[q]) << 32) | pj_[q];
-  };
   const auto snc = static_cast<std::ptrdiff_t>(chunk_pair_.size()) - 1;
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t cc = 0; cc < snc; ++cc) {
@@ -757,7 +751,7 @@ void Simulation::key_order(std::vector<std::uint32_t>& ord) const {
     std::uint32_t a = chunk_pair_[c], b = chunk_split_[c], w = chunk_pair_[c];
     const std::uint32_t a_end = chunk_split_[c], b_end = chunk_pair_[c + 1];
     while (a < a_end && b < b_end)
-      ord[w++] = key(a) < key(b) ? a++ : b++;
+      ord[w++] = pair_key(a) < pair_key(b) ? a++ : b++;
     while (a < a_end)
       ord[w++] = a++;
     while (b < b_end)

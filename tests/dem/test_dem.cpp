@@ -630,10 +630,21 @@ TEST(Checkpoint, ResumeIsBitIdenticalWhileContactsChange) {
 /// listed neighbours: x, periodic y and z, and the bottom layer on the substrate; most of them in
 /// contact, the rest across small gaps), with small random velocities: a bed at rest whose
 /// contacts all have fresh histories at the first build.
+constexpr double kBedSpacing = 1.98 * kR;
+const std::vector<PlaneWall> kBedWalls = {{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}};
+Domain bed_domain() {
+  Domain dom;
+  dom.period_y_m = 10 * kBedSpacing;
+  return dom;
+}
+SimulationSettings bed_settings(SimulationSettings set = {}) {
+  set.force_chunk_particles = 16;  // 50 chunks
+  return set;
+}
 Simulation bed_at_rest(SimulationSettings set) {
   ContactLaw law = seed_law();
   law.adhesion = AdhesionVdWDMT{};
-  const double a = 1.98 * kR;
+  const double a = kBedSpacing;
   Particles p;
   std::mt19937 rng(23);
   std::uniform_real_distribution<double> u(-1e-3, 1e-3), size(0.97 * kR, 1.03 * kR);
@@ -642,11 +653,9 @@ Simulation bed_at_rest(SimulationSettings set) {
     p.add({(i % 10) * a, ((i / 10) % 10 + 0.5) * a, 0.99 * r + (i / 100) * a}, r, kRho,
           {u(rng), u(rng), u(rng)});
   }
-  Domain dom;
-  dom.period_y_m = 10 * a;
-  set.force_chunk_particles = 16;  // 50 chunks
-  Simulation sim(p, law, dom, set);
-  sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  Simulation sim(p, law, bed_domain(), bed_settings(set));
+  for (const auto& w : kBedWalls)
+    sim.add_wall(w);
   return sim;
 }
 
@@ -723,15 +732,8 @@ TEST(Plan, ReSplitIsTheSameForAnyThreadCountAndAcrossACheckpoint) {
   std::filesystem::remove(file);
   sim.save_checkpoint(file, "# test config", false);
   sim.run(149);
-  const double a = 1.98 * kR;
-  Simulation b = Simulation::load_checkpoint(
-      file, sim.law(), Domain{10 * a, {0, 0, -9.81}},
-      [] {
-        SimulationSettings s;
-        s.force_chunk_particles = 16;
-        return s;
-      }(),
-      {{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}}, std::nullopt);
+  Simulation b = Simulation::load_checkpoint(file, sim.law(), bed_domain(), bed_settings(),
+                                             kBedWalls, std::nullopt);
   EXPECT_EQ(b.plan_resplits(), 1u);
   b.run(149);
   EXPECT_EQ(sim.particles().x, b.particles().x);

@@ -186,6 +186,9 @@ class Simulation {
   void resplit();
   /// The pair list and its histories in the order ord (pair k takes pair ord[k]'s place).
   void permute_pairs(const std::vector<std::uint32_t>& ord);
+  std::uint64_t pair_key(std::uint32_t q) const {  // pair q's place in (i, j) order
+    return (static_cast<std::uint64_t>(pi_[q]) << 32) | pj_[q];
+  }
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
   void key_order(std::vector<std::uint32_t>& ord) const;  // the same into ord
   void restore_key_order();
