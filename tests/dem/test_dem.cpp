@@ -626,10 +626,8 @@ TEST(Checkpoint, ResumeIsBitIdenticalWhileContactsChange) {
   std::filesystem::remove(file);
 }
 
-/// 800 cohesive spheres of radii kR ± 3 % on a simple cubic lattice of spacing 1.98 kR (2 220
-/// listed neighbours: x, periodic y and z, and the bottom layer on the substrate; most of them in
-/// contact, the rest across small gaps), with small random velocities: a bed at rest whose
-/// contacts all have fresh histories at the first build.
+// The bed at rest's lattice spacing, walls, domain and settings (also for loading its
+// checkpoints).
 constexpr double kBedSpacing = 1.98 * kR;
 const std::vector<PlaneWall> kBedWalls = {{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}};
 Domain bed_domain() {
@@ -641,6 +639,11 @@ SimulationSettings bed_settings(SimulationSettings set = {}) {
   set.force_chunk_particles = 16;  // 50 chunks
   return set;
 }
+
+/// 800 cohesive spheres of radii kR ± 3 % on a simple cubic lattice of spacing 1.98 kR (2 220
+/// listed neighbours: x, periodic y and z, and the bottom layer on the substrate; most of them in
+/// contact, the rest across small gaps), with small random velocities: a bed at rest whose
+/// contacts all have fresh histories at the first build.
 Simulation bed_at_rest(SimulationSettings set) {
   ContactLaw law = seed_law();
   law.adhesion = AdhesionVdWDMT{};
