@@ -2,8 +2,9 @@
 /// The neighbour build's candidate test between two cells of the packed, cell-ordered copy of
 /// the particles: every (a, b) whose spheres, grown by their half-skins, come within the
 /// interaction range is appended as the key (min(id) << 32) | max(id). The AVX-512 form tests
-/// eight candidates per instruction and packs the hits with a compress; it performs the same
-/// operations as the scalar form (no fused multiply–adds), so both find the same pairs
+/// eight candidates per instruction and packs the hits with a compress, the AVX2 form four with a
+/// permutation from a table; they perform the same operations as the scalar form (no fused
+/// multiply–adds), so all find the same pairs
 /// (tests/dem: PairBatch.ScalarAndVectorisedSimulationsAreBitIdentical compares the lists).
 #include <cstddef>
 #include <cstdint>
@@ -13,7 +14,8 @@
 namespace layerscope::dem::batch {
 
 /// The packed particles (structure of arrays): position with y wrapped into the period when the
-/// period is divided into cells, radius plus half-skin, and the particle's index.
+/// period is divided into cells, radius plus half-skin, and the particle's index; each array
+/// with 4 elements of padding after the last particle (read, never counted, by the AVX2 form).
 struct PackedCells {
   const double *x, *y, *z, *r;
   const std::uint32_t* id;

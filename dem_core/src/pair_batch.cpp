@@ -228,6 +228,47 @@ __attribute__((target("arch=x86-64-v4"), noinline)) void transposed(
   }
 }
 
+/// AVX2: as transposed, 4 records per step (loaded whole, transposed in two shuffles per pair of
+/// outputs; Zen 3's 4-lane gathers take several times longer than the loads).
+__attribute__((target("arch=x86-64-v3"), noinline)) void transposed_avx2(
+    const double* __restrict rec, std::size_t stride, const std::uint32_t* __restrict idx, int n,
+    double* __restrict a, double* __restrict b, double* __restrict c, double* __restrict d) {
+  int q = 0;
+  for (; q + 4 <= n; q += 4) {
+    const __m256d r0 = _mm256_loadu_pd(rec + stride * idx[q]);
+    const __m256d r1 = _mm256_loadu_pd(rec + stride * idx[q + 1]);
+    const __m256d r2 = _mm256_loadu_pd(rec + stride * idx[q + 2]);
+    const __m256d r3 = _mm256_loadu_pd(rec + stride * idx[q + 3]);
+    // (r0[0], r1[0], r0[2], r1[2]), (r0[1], r1[1], r0[3], r1[3]), the same of r2 and r3; then
+    // their 128-bit halves put together.
+    const __m256d t0 = _mm256_unpacklo_pd(r0, r1), t1 = _mm256_unpackhi_pd(r0, r1);
+    const __m256d t2 = _mm256_unpacklo_pd(r2, r3), t3 = _mm256_unpackhi_pd(r2, r3);
+    _mm256_storeu_pd(a + q, _mm256_permute2f128_pd(t0, t2, 0x20));
+    _mm256_storeu_pd(b + q, _mm256_permute2f128_pd(t1, t3, 0x20));
+    _mm256_storeu_pd(c + q, _mm256_permute2f128_pd(t0, t2, 0x31));
+    _mm256_storeu_pd(d + q, _mm256_permute2f128_pd(t1, t3, 0x31));
+  }
+  for (; q < n; ++q) {
+    const double* r = rec + stride * idx[q];
+    a[q] = r[0], b[q] = r[1], c[q] = r[2], d[q] = r[3];
+  }
+}
+
+/// How the lanes read the partners' data: gathers from the arrays, or the records transposed by
+/// AVX-512 or AVX2 (the same values).
+enum Aos : int { kArrays = 0, kRecords512 = 1, kRecords256 = 2 };
+template <int A>
+[[gnu::always_inline]] inline void records(const double* __restrict rec, std::size_t stride,
+                                           const std::uint32_t* __restrict idx, int n,
+                                           double* __restrict a, double* __restrict b,
+                                           double* __restrict c, double* __restrict d) {
+  if constexpr (A == kRecords512) {
+    transposed(rec, stride, idx, n, a, b, c, d);
+  } else {
+    transposed_avx2(rec, stride, idx, n, a, b, c, d);
+  }
+}
+
 /// AVX-512: the position records (x, y, z, r) at rec + 4 i for particles [lo, hi), 8 particles
 /// per step written as 4 whole lines of two records (rec 64-byte aligned, lo even).
 __attribute__((target("arch=x86-64-v4"), noinline)) void store_pos4(
@@ -306,7 +347,7 @@ __attribute__((target("arch=x86-64-v4"), noinline)) void store_records8(
 /// (results of the pairs not in contact), fresh histories for those of them whose history may be
 /// in use (Fresh; the dense form writes them itself), the live flags (Fresh); the normals and R*
 /// kept.
-template <bool Shifted, bool Fresh, bool Aos>
+template <bool Shifted, bool Fresh, int Aos>
 [[gnu::always_inline]] inline void first_pass(const Locals& L, const PairArrays& pr,
                                               std::uint32_t k0, int n, const ParticleArrays& p,
                                               BlockOut& o, double* __restrict snx,
@@ -321,8 +362,8 @@ template <bool Shifted, bool Fresh, bool Aos>
   alignas(64) double ari[Aos ? kBlock : 1], axj[Aos ? kBlock : 1], ayj[Aos ? kBlock : 1];
   alignas(64) double azj[Aos ? kBlock : 1], arj[Aos ? kBlock : 1];
   if constexpr (Aos) {
-    transposed(p.pos4, 4, pi, n, axi, ayi, azi, ari);
-    transposed(p.pos4, 4, pj, n, axj, ayj, azj, arj);
+    records<Aos>(p.pos4, 4, pi, n, axi, ayi, azi, ari);
+    records<Aos>(p.pos4, 4, pj, n, axj, ayj, azj, arj);
   }
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
@@ -370,7 +411,7 @@ template <bool Shifted, bool Fresh, bool Aos>
 ///   law on every lane, keeping per lane the contact's results or the attraction's and a fresh
 ///   history (no packing; the pair's own data read contiguously).
 template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regularised,
-          bool Aos = false>
+          int Aos = kArrays>
 [[gnu::always_inline]] inline void form(const PairArrays& pr, std::uint32_t k0, int n, double dt,
                                         const ParticleArrays& p, const LawConstants& lc,
                                         BlockOut& o) {
@@ -388,10 +429,10 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA], mmj[kA];
   const auto motion = [&](const std::uint32_t* ii, const std::uint32_t* jj, int m) {
     if constexpr (Aos) {
-      transposed(p.mot8, 8, ii, m, mvix, mviy, mviz, mwix);
-      transposed(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mmi, mpad);
-      transposed(p.mot8, 8, jj, m, mvjx, mvjy, mvjz, mwjx);
-      transposed(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mmj, mpad);
+      records<Aos>(p.mot8, 8, ii, m, mvix, mviy, mviz, mwix);
+      records<Aos>(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mmi, mpad);
+      records<Aos>(p.mot8, 8, jj, m, mvjx, mvjy, mvjz, mwjx);
+      records<Aos>(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mmj, mpad);
     } else {
       (void)ii, (void)jj, (void)m;
     }
@@ -554,13 +595,13 @@ template <bool Tangential, bool Rolling, bool Shifted>
   }
 }
 
-template <bool Dense, bool Aos = false>
+template <bool Dense, int Aos = kArrays>
 [[gnu::always_inline]] inline void pairs_impl(const PairArrays& pr, std::uint32_t k0, int n,
                                               double dt, const ParticleArrays& p,
                                               const LawConstants& lc, BlockOut& o) {
   const bool t = lc.mu_t > 0.0, r = lc.rolling == 1, sh = lc.shifted;
   // Without damping regularisation (the default) the full law skips a division; the other
-  // combinations keep the general form (fewer instantiations). Aos (AVX-512 with the records):
+  // combinations keep the general form (fewer instantiations). Aos (the records, AVX-512 or AVX2):
   // the default law only.
   if (t && r && sh && lc.damping_reg_factor == 0.0) {
     form<Dense, true, true, true, false, Aos>(pr, k0, n, dt, p, lc, o);
@@ -785,8 +826,8 @@ __attribute__((target("arch=x86-64-v4"))) static void pairs_avx512(
     const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
     const LawConstants& lc, BlockOut& o, bool dense) {
   if (p.pos4 != nullptr && p.mot8 != nullptr) {
-    dense ? pairs_impl<true, true>(pr, k0, n, dt, p, lc, o)
-          : pairs_impl<false, true>(pr, k0, n, dt, p, lc, o);
+    dense ? pairs_impl<true, kRecords512>(pr, k0, n, dt, p, lc, o)
+          : pairs_impl<false, kRecords512>(pr, k0, n, dt, p, lc, o);
   } else {
     dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
   }
@@ -796,7 +837,12 @@ __attribute__((target("arch=x86-64-v3"))) static void pairs_avx2(const PairArray
                                                                  const ParticleArrays& p,
                                                                  const LawConstants& lc,
                                                                  BlockOut& o, bool dense) {
-  dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
+  if (p.pos4 != nullptr && p.mot8 != nullptr) {
+    dense ? pairs_impl<true, kRecords256>(pr, k0, n, dt, p, lc, o)
+          : pairs_impl<false, kRecords256>(pr, k0, n, dt, p, lc, o);
+  } else {
+    dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
+  }
 }
 static void pairs_baseline(const PairArrays& pr, std::uint32_t k0, int n, double dt,
                            const ParticleArrays& p, const LawConstants& lc, BlockOut& o,

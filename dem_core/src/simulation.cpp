@@ -354,7 +354,7 @@ void Simulation::build_neighbours() {
   // Scratch kept between builds (no fresh pages to fault in and zero at every build).
   auto& sc = build_scratch_;
   auto &head = sc.head, &order = sc.order, &cid = sc.cid;
-  head.assign(ncell + 1, 0), order.resize(n), cid.resize(n);
+  head.assign(ncell + 1, 0), order.resize(n + 4), cid.resize(n);  // (+4: PackedCells)
   const auto nn_c = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t ii = 0; ii < nn_c; ++ii) {
@@ -372,7 +372,7 @@ void Simulation::build_neighbours() {
     for (std::size_t i = 0; i < n; ++i)
       order[fill[cid[i]]++] = static_cast<std::uint32_t>(i);
   }
-  sc.px.resize(n), sc.py.resize(n), sc.pz.resize(n), sc.pr.resize(n);
+  sc.px.resize(n + 4), sc.py.resize(n + 4), sc.pz.resize(n + 4), sc.pr.resize(n + 4);
   const bool wrap_cells = ny > 1;
   for (std::size_t k = 0; k < n; ++k) {
     const std::uint32_t i = order[k];
@@ -381,10 +381,8 @@ void Simulation::build_neighbours() {
     sc.pr[k] = p_.radius[i] + half_skin_[i];  // r + s: the pair's cut-off
   }
   const batch::PackedCells pk{sc.px.data(), sc.py.data(), sc.pz.data(), sc.pr.data(), order.data()};
-  // The candidate test in AVX-512 lanes where the processor has them (the same pairs).
-  const batch::Isa isa = set_.vectorised_pairs && batch::best_isa() == batch::Isa::avx512
-                             ? batch::Isa::avx512
-                             : batch::Isa::baseline;
+  // The candidate test in AVX-512 or AVX2 lanes where the processor has them (the same pairs).
+  const batch::Isa isa = set_.vectorised_pairs ? batch::best_isa() : batch::Isa::baseline;
   // Half stencil: each cell against itself (b after a) and the 13 neighbour cells whose offset
   // (dx, dz, dy) is lexicographically positive; with ny ≥ 3 the ±1 neighbours in y are distinct
   // cells, so every pair of neighbouring cells is visited once.
@@ -889,7 +887,7 @@ class Stealing {
 }  // namespace
 
 bool Simulation::uses_records() const {
-  return set_.vectorised_pairs && batch::supports(lc_) && batch::best_isa() == batch::Isa::avx512;
+  return set_.vectorised_pairs && batch::supports(lc_) && batch::best_isa() != batch::Isa::baseline;
 }
 
 void Simulation::refresh_records() {

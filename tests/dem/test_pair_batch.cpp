@@ -105,14 +105,14 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
   dom.period_y_m = kLy;
   const Simulation sim(c.p, law, dom);
   std::array<int, 4> count{};
-  // The particles' records (read by the AVX-512 lanes instead of gathers when given).
+  // The particles' records (read by the AVX2 and AVX-512 lanes instead of gathers when given).
   std::vector<double> rec;
   double* pos4 = batch::aligned_records(rec, c.p.size());
   batch::write_records(c.arrays(), 0, c.p.size(), pos4, pos4 + batch::mot8_offset(c.p.size()));
-  // Each instruction set, sparse and dense, and AVX-512 with the records.
-  for (int form = 0; form < 2 * 4; ++form) {
-    const auto isa = kIsas[std::min(form / 2, 2)];
-    const bool records = form / 2 == 3;
+  // Each instruction set, sparse and dense, and AVX2 and AVX-512 with the records.
+  for (int form = 0; form < 2 * 5; ++form) {
+    const auto isa = kIsas[form / 2 < 3 ? form / 2 : form / 2 - 2];
+    const bool records = form / 2 >= 3;
     const bool dense = form % 2 == 1;
     if (!batch::available(isa)) continue;
     SCOPED_TRACE(batch::name(isa));
