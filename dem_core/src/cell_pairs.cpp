@@ -97,7 +97,7 @@ constexpr Pack4 make_pack4() {
 }
 constexpr Pack4 kPack4 = make_pack4();
 
-/// The AVX-512 form with four candidates per instruction.
+/// AVX2: the AVX-512 form with four candidates per instruction and a table for the packing.
 __attribute__((target("arch=x86-64-v3"))) std::size_t cell_pairs_avx2(
     const PackedCells& pk, std::uint32_t a0, std::uint32_t a1, std::uint32_t b0, std::uint32_t b1,
     bool self, double shift, double range, bool min_image, double ly, std::uint64_t* out) {

@@ -26,8 +26,9 @@ namespace layerscope::dem::batch {
 inline constexpr int kBlock = 64;
 
 /// The particle arrays the lanes read (structure of arrays, SI units). Optionally a copy as
-/// records, 64-byte aligned, read by the AVX-512 lanes with whole loads instead of gathers:
-/// pos4 = (x, y, z, r) and mot8 = (vx, vy, vz, wx, wy, wz, m, 0) per particle; the same values.
+/// records, 64-byte aligned, read by the AVX2 and AVX-512 lanes with whole loads instead of
+/// gathers: pos4 = (x, y, z, r) and mot8 = (vx, vy, vz, wx, wy, wz, m, 0) per particle; the same
+/// values.
 struct ParticleArrays {
   const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *r, *m;
   double period_y = 0;  ///< 0: not periodic

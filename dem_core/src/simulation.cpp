@@ -995,7 +995,7 @@ void Simulation::forces(int kicks) {
       o.tjx[q] = cc.torque_j.x, o.tjy[q] = cc.torque_j.y, o.tjz[q] = cc.torque_j.z;
     }
   };
-  // The lanes read the records on AVX-512 (the same values as the arrays).
+  // The lanes read the records on AVX2 and AVX-512 (the same values as the arrays).
   const bool records = uses_records();
   records_valid_ = drift_records && resorts == resorts_;
   if (records && !records_valid_) refresh_records();
@@ -1402,9 +1402,9 @@ void Simulation::run(std::size_t steps) {
     force_time_ = time_;
     forces(0);
   }
-  // The first half kick and drift, in blocks of particles (the records for the AVX-512 lanes are
-  // written from the block's fresh values; with track, the largest skin excess for the neighbour
-  // check).
+  // The first half kick and drift, in blocks of particles (the records for the AVX2 and AVX-512
+  // lanes are written from the block's fresh values; with track, the largest skin excess for the
+  // neighbour check).
   auto t0 = Clock::now();
   {
     const std::size_t n = p_.size();

@@ -246,8 +246,8 @@ TEST(PairBatch, ScalarAndVectorisedSimulationsAreBitIdentical) {
     sim.run(3000);
     return std::make_pair(sim.particles(), sim.pairs());
   };
-  // Vectorised: the lanes, and the neighbour build's candidate test in AVX-512 lanes where the
-  // processor has them; scalar: both scalar.
+  // Vectorised: the lanes, and the neighbour build's candidate test in AVX-512 or AVX2 lanes where
+  // the processor has them; scalar: both scalar.
   const auto [a, la] = run(true);
   const auto [b, lb] = run(false);
   EXPECT_EQ(a.x, b.x);

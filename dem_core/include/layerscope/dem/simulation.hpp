@@ -223,12 +223,12 @@ class Simulation {
   // Per pair: 0 when its history is fresh for certain (reset and not in contact since), so the
   // sparse lanes neither read nor rewrite it; 1 when it may be in use.
   std::vector<std::uint8_t> pair_live_;
-  // The particles' copy as records for the AVX-512 lanes (batch::aligned_records), written by
-  // the drift (or by compute_forces when not valid: first evaluation, after a re-sort).
+  // The particles' copy as records for the AVX2 and AVX-512 lanes (batch::aligned_records), written
+  // by the drift (or by compute_forces when not valid: first evaluation, after a re-sort).
   std::vector<double> records_;
   bool records_valid_ = false;
   std::size_t resorts_ = 0;   // re-sorts by cell so far (they invalidate the records)
-  bool uses_records() const;  // the AVX-512 pair lanes read the records
+  bool uses_records() const;  // the AVX2 and AVX-512 pair lanes read the records
   void refresh_records();
   struct BuildScratch {  // build_neighbours' buffers, kept between builds
     std::vector<std::uint32_t> head, order, cid, start, js, ni, nj, src, ord, fill;
