@@ -97,6 +97,9 @@ constexpr Pack4 make_pack4() {
 }
 constexpr Pack4 kPack4 = make_pack4();
 
+// A step of the AVX2 form from b < b1 reads up to b + 3: at most 3 elements past the last particle.
+static_assert(kPackedPadding >= 3);
+
 /// AVX2: the AVX-512 form with four candidates per instruction and a table for the packing.
 __attribute__((target("arch=x86-64-v3"))) std::size_t cell_pairs_avx2(
     const PackedCells& pk, std::uint32_t a0, std::uint32_t a1, std::uint32_t b0, std::uint32_t b1,
@@ -111,8 +114,8 @@ __attribute__((target("arch=x86-64-v3"))) std::size_t cell_pairs_avx2(
     const __m128i ia = _mm_set1_epi32(static_cast<int>(pk.id[a]));
     for (std::uint32_t b = self ? a + 1 : b0; b < b1; b += 4) {
       const std::uint32_t left = b1 - b;
-      // Lanes below `left` count (the arrays have 4 elements of padding: plain loads, which are
-      // faster than masked ones on AMD's processors).
+      // Lanes below `left` count (the arrays' kPackedPadding: plain loads, which are faster than
+      // masked ones on AMD's processors).
       const __m256i m = _mm256_cmpgt_epi64(_mm256_set1_epi64x(left), lane);
       const __m256d bx = _mm256_loadu_pd(pk.x + b), by = _mm256_loadu_pd(pk.y + b);
       const __m256d bz = _mm256_loadu_pd(pk.z + b), br = _mm256_loadu_pd(pk.r + b);

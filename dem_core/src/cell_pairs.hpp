@@ -15,7 +15,8 @@ namespace layerscope::dem::batch {
 
 /// The packed particles (structure of arrays): position with y wrapped into the period when the
 /// period is divided into cells, radius plus half-skin, and the particle's index; each array
-/// with 4 elements of padding after the last particle (read, never counted, by the AVX2 form).
+/// with kPackedPadding elements after the last particle (read, never counted, by the AVX2 form).
+inline constexpr std::size_t kPackedPadding = 4;
 struct PackedCells {
   const double *x, *y, *z, *r;
   const std::uint32_t* id;

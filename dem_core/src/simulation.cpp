@@ -354,7 +354,7 @@ void Simulation::build_neighbours() {
   // Scratch kept between builds (no fresh pages to fault in and zero at every build).
   auto& sc = build_scratch_;
   auto &head = sc.head, &order = sc.order, &cid = sc.cid;
-  head.assign(ncell + 1, 0), order.resize(n + 4), cid.resize(n);  // (+4: PackedCells)
+  head.assign(ncell + 1, 0), order.resize(n + batch::kPackedPadding), cid.resize(n);
   const auto nn_c = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t ii = 0; ii < nn_c; ++ii) {
@@ -372,7 +372,8 @@ void Simulation::build_neighbours() {
     for (std::size_t i = 0; i < n; ++i)
       order[fill[cid[i]]++] = static_cast<std::uint32_t>(i);
   }
-  sc.px.resize(n + 4), sc.py.resize(n + 4), sc.pz.resize(n + 4), sc.pr.resize(n + 4);
+  const std::size_t padded = n + batch::kPackedPadding;
+  sc.px.resize(padded), sc.py.resize(padded), sc.pz.resize(padded), sc.pr.resize(padded);
   const bool wrap_cells = ny > 1;
   for (std::size_t k = 0; k < n; ++k) {
     const std::uint32_t i = order[k];
