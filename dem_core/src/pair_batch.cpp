@@ -837,7 +837,7 @@ __attribute__((target("arch=x86-64-v4"))) static void pairs_avx512(
 // for this function only; instruction order only, the same bits). On first-generation Zen one
 // iteration of the law, about 500 instructions of 256 bits in two halves each, is more than the
 // reorder buffer holds, so its chains of divisions and square roots run one after another unless
-// independent work is moved in between: 8–9 % less CPU time in all (same-core A/B of
+// independent work is moved in between: 7–9 % less CPU time in all (same-core A/B of
 // bench_dem_seed). The AVX-512 form is left as it was measured (on machines with AVX-512).
 __attribute__((target("arch=x86-64-v3"), optimize("schedule-insns", "sched-pressure"))) static void
 pairs_avx2(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
