@@ -366,6 +366,10 @@ template <bool Shifted, bool Fresh, int Aos>
     records<Aos>(p.pos4, 4, pi, n, axi, ayi, azi, ari);
     records<Aos>(p.pos4, 4, pj, n, axj, ayj, azj, arj);
   }
+  // The attraction's forces: the results (Fresh: the sparse form), or for the dense form, which
+  // writes every result itself, kept in the contact arrays.
+  double* __restrict afx = Fresh ? o.fx : o.cfx, * __restrict afy = Fresh ? o.fy : o.cfy;
+  double* __restrict afz = Fresh ? o.fz : o.cfz;
 #pragma omp simd
   for (int b = 0; b < n; ++b) {
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
@@ -382,11 +386,13 @@ template <bool Shifted, bool Fresh, int Aos>
     snx[b] = nx, sny[b] = ny, snz[b] = nz, sreff[b] = r_eff;
     o.kind[b] = far ? 0.0 : touch ? 2.0 : 1.0;
     o.gap[b] = gap;
-    o.fx[b] = far ? 0.0 : 0.0 + nx * f_att;
-    o.fy[b] = far ? 0.0 : 0.0 + ny * f_att;
-    o.fz[b] = far ? 0.0 : 0.0 + nz * f_att;
-    o.tix[b] = 0.0, o.tiy[b] = 0.0, o.tiz[b] = 0.0;
-    o.tjx[b] = 0.0, o.tjy[b] = 0.0, o.tjz[b] = 0.0;
+    afx[b] = far ? 0.0 : 0.0 + nx * f_att;
+    afy[b] = far ? 0.0 : 0.0 + ny * f_att;
+    afz[b] = far ? 0.0 : 0.0 + nz * f_att;
+    if constexpr (Fresh) {
+      o.tix[b] = 0.0, o.tiy[b] = 0.0, o.tiz[b] = 0.0;
+      o.tjx[b] = 0.0, o.tjy[b] = 0.0, o.tjz[b] = 0.0;
+    }
   }
   // Fresh histories where one may be in use and the pair is not in contact (rare: a history
   // known to be fresh is neither read nor written); the live flags (a loop of its own: bytes in
@@ -444,6 +450,12 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   const double* __restrict gri = sri, * __restrict grj = srj;
   if constexpr (Dense) {
     const double* __restrict gkind = o.kind;
+    // Every result written whole, the attraction's kept by the first pass or the contact's (a
+    // select, not a store of the contacts only: AVX2's masked stores are slow on AMD processors).
+    const double* __restrict afx = o.cfx, * __restrict afy = o.cfy, * __restrict afz = o.cfz;
+    double* __restrict ofx = o.fx, * __restrict ofy = o.fy, * __restrict ofz = o.fz;
+    double* __restrict otix = o.tix, * __restrict otiy = o.tiy, * __restrict otiz = o.tiz;
+    double* __restrict otjx = o.tjx, * __restrict otjy = o.tjy, * __restrict otjz = o.tjz;
     motion(pi, pj, n);
 #pragma omp simd
     for (int b = 0; b < n; ++b) {
@@ -467,11 +479,9 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       htsz[b] = touch ? tsz : 0.0, htst[b] = touch ? tst : 1.0;
       hrsx[b] = touch ? rsx : 0.0, hrsy[b] = touch ? rsy : 0.0;
       hrsz[b] = touch ? rsz : 0.0, hrst[b] = touch ? rst : 1.0;
-      o.fx[b] = touch ? fx : o.fx[b], o.fy[b] = touch ? fy : o.fy[b],
-      o.fz[b] = touch ? fz : o.fz[b];
-      o.tix[b] = touch ? tix : o.tix[b], o.tiy[b] = touch ? tiy : o.tiy[b];
-      o.tiz[b] = touch ? tiz : o.tiz[b], o.tjx[b] = touch ? tjx : o.tjx[b];
-      o.tjy[b] = touch ? tjy : o.tjy[b], o.tjz[b] = touch ? tjz : o.tjz[b];
+      ofx[b] = touch ? fx : afx[b], ofy[b] = touch ? fy : afy[b], ofz[b] = touch ? fz : afz[b];
+      otix[b] = touch ? tix : 0.0, otiy[b] = touch ? tiy : 0.0, otiz[b] = touch ? tiz : 0.0;
+      otjx[b] = touch ? tjx : 0.0, otjy[b] = touch ? tjy : 0.0, otjz[b] = touch ? tjz : 0.0;
     }
   } else {
     // Pass 2: the contacts, packed into lanes (branch-free: in contact or not is a coin toss for
