@@ -358,13 +358,13 @@ template <bool Shifted, bool Fresh, int Aos>
   LS_POSITIONS;
   LS_PAIRS;
   std::uint8_t* __restrict plive = pr.live + k0;
-  // Aos: the partners' positions and radii from the records, transposed into the block.
+  // Aos: the partners' positions from the records, transposed into the block, and their radii
+  // straight into the radii kept for the law.
   alignas(64) double axi[Aos ? kBlock : 1], ayi[Aos ? kBlock : 1], azi[Aos ? kBlock : 1];
-  alignas(64) double ari[Aos ? kBlock : 1], axj[Aos ? kBlock : 1], ayj[Aos ? kBlock : 1];
-  alignas(64) double azj[Aos ? kBlock : 1], arj[Aos ? kBlock : 1];
+  alignas(64) double axj[Aos ? kBlock : 1], ayj[Aos ? kBlock : 1], azj[Aos ? kBlock : 1];
   if constexpr (Aos) {
-    records<Aos>(p.pos4, 4, pi, n, axi, ayi, azi, ari);
-    records<Aos>(p.pos4, 4, pj, n, axj, ayj, azj, arj);
+    records<Aos>(p.pos4, 4, pi, n, axi, ayi, azi, sri);
+    records<Aos>(p.pos4, 4, pj, n, axj, ayj, azj, srj);
   }
   // The attraction's forces: the results (Fresh: the sparse form), or for the dense form, which
   // writes every result itself, kept in the contact arrays.
@@ -374,13 +374,13 @@ template <bool Shifted, bool Fresh, int Aos>
   for (int b = 0; b < n; ++b) {
     // Signed indices: the gathers sign-extend (fewer than 2³¹ particles).
     const auto i = static_cast<std::int32_t>(pi[b]), j = static_cast<std::int32_t>(pj[b]);
-    const double ri = Aos ? ari[b] : pr_[i], rj = Aos ? arj[b] : pr_[j];
+    const double ri = Aos ? sri[b] : pr_[i], rj = Aos ? srj[b] : pr_[j];
     const double r_eff = reduced(ri, rj);
     double nx, ny, nz, gap, dist, f_att;
     geometry<Shifted>(L, Aos ? axi[b] : px[i], Aos ? ayi[b] : py[i], Aos ? azi[b] : pz[i], ri,
                       Aos ? axj[b] : px[j], Aos ? ayj[b] : py[j], Aos ? azj[b] : pz[j], rj, r_eff,
                       nx, ny, nz, gap, dist, f_att);
-    sri[b] = ri, srj[b] = rj;
+    if constexpr (!Aos) sri[b] = ri, srj[b] = rj;
     const bool far = gap >= L.range || !(dist > 0);
     const bool touch = !far && gap < 0.0;
     snx[b] = nx, sny[b] = ny, snz[b] = nz, sreff[b] = r_eff;
