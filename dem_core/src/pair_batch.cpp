@@ -345,9 +345,9 @@ __attribute__((target("arch=x86-64-v4"), noinline)) void store_records8(
 #pragma GCC diagnostic pop
 
 /// The first pass of lanes over every pair: geometry, kind, the attraction across a gap
-/// (results of the pairs not in contact), fresh histories for those of them whose history may be
-/// in use (Fresh; the dense form writes them itself), the live flags (Fresh); the normals and R*
-/// kept.
+/// (results of the pairs not in contact; the dense form keeps them in the contact arrays), fresh
+/// histories for those of them whose history may be in use (Fresh; the dense form writes them
+/// itself), the live flags (Fresh); the normals and R* kept.
 template <bool Shifted, bool Fresh, int Aos>
 [[gnu::always_inline]] inline void first_pass(const Locals& L, const PairArrays& pr,
                                               std::uint32_t k0, int n, const ParticleArrays& p,
@@ -451,7 +451,8 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   if constexpr (Dense) {
     const double* __restrict gkind = o.kind;
     // Every result written whole, the attraction's kept by the first pass or the contact's (a
-    // select, not a store of the contacts only: AVX2's masked stores are slow on AMD processors).
+    // select, not a store of the contacts only: GCC makes that an AVX2 masked store, which costs
+    // more on first-generation Zen, 1-2 % of the CPU time in all).
     const double* __restrict afx = o.cfx, * __restrict afy = o.cfy, * __restrict afz = o.cfz;
     double* __restrict ofx = o.fx, * __restrict ofy = o.fy, * __restrict ofz = o.fz;
     double* __restrict otix = o.tix, * __restrict otiy = o.tiy, * __restrict otiz = o.tiz;
