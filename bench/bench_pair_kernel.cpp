@@ -65,9 +65,11 @@ int main(int argc, char** argv) {
     h.set(q, pc.history);
   }
   std::vector<std::uint8_t> live(list.size(), 1);  // (the sparse form keeps them up to date)
+  std::vector<double> sqrt_m(pi.size());
+  batch::pair_sqrt_masses(pi.data(), pj.data(), pi.size(), p.mass.data(), sqrt_m.data());
   const batch::PairArrays pr{pi.data(),       pj.data(),       h.tsx.data(), h.tsy.data(),
                              h.tsz.data(),    h.rsx.data(),    h.rsy.data(), h.rsz.data(),
-                             h.tstick.data(), h.rstick.data(), live.data()};
+                             h.tstick.data(), h.rstick.data(), live.data(),  sqrt_m.data()};
   // AOS=0: the lanes read the arrays only (gathers), not the records.
   std::vector<double> rec;
   double* pos4 = batch::aligned_records(rec, p.size());

@@ -425,21 +425,22 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   const Locals L = locals(lc, p.period_y, dt);
   LS_MOTION;
   LS_PAIRS;
-  const double* __restrict pm = p.m;
+  const double* __restrict psqm = pr.sqrt_m + k0;
   // Pass 1, every pair.
   alignas(64) double snx[kBlock], sny[kBlock], snz[kBlock], sreff[kBlock], sri[kBlock], srj[kBlock];
   first_pass<Shifted, !Dense, Aos>(L, pr, k0, n, p, o, snx, sny, snz, sreff, sri, srj);
   // Aos: the velocities and spins of the partners of the lanes (every pair in the dense form, the
   // packed contacts in the sparse one) from the records, transposed into the block.
   constexpr int kA = Aos ? kBlock : 1;
-  alignas(64) double mvix[kA], mviy[kA], mviz[kA], mwix[kA], mwiy[kA], mwiz[kA], mmi[kA], mpad[kA];
-  alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA], mmj[kA];
+  // (The masses are not read: sqrt(m*) comes per pair.)
+  alignas(64) double mvix[kA], mviy[kA], mviz[kA], mwix[kA], mwiy[kA], mwiz[kA], mm[kA], mpad[kA];
+  alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA];
   const auto motion = [&](const std::uint32_t* ii, const std::uint32_t* jj, int m) {
     if constexpr (Aos) {
       records<Aos>(p.mot8, 8, ii, m, mvix, mviy, mviz, mwix);
-      records<Aos>(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mmi, mpad);
+      records<Aos>(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mm, mpad);
       records<Aos>(p.mot8, 8, jj, m, mvjx, mvjy, mvjz, mwjx);
-      records<Aos>(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mmj, mpad);
+      records<Aos>(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mm, mpad);
     } else {
       (void)ii, (void)jj, (void)m;
     }
@@ -466,10 +467,8 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
-      const double mi = Aos ? mmi[b] : pm[i], mj = Aos ? mmj[b] : pm[j];
-      const double sqrt_m = std::sqrt(reduced(mi, mj));
       contact_law<Tangential, Rolling, Regularised>(
-          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], sqrt_m, Aos ? mvix[b] : pvx[i],
+          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psqm[b], Aos ? mvix[b] : pvx[i],
           Aos ? mviy[b] : pvy[i], Aos ? mviz[b] : pvz[i], Aos ? mwix[b] : pwx[i],
           Aos ? mwiy[b] : pwy[i], Aos ? mwiz[b] : pwz[i], Aos ? mvjx[b] : pvx[j],
           Aos ? mvjy[b] : pvy[j], Aos ? mvjz[b] : pvz[j], Aos ? mwjx[b] : pwx[j],
@@ -514,10 +513,8 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double tsx = htsx[b], tsy = htsy[b], tsz = htsz[b], tst = htst[b];
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
-      const double mi = Aos ? mmi[c] : pm[i], mj = Aos ? mmj[c] : pm[j];
-      const double sqrt_m = std::sqrt(reduced(mi, mj));
       contact_law<Tangential, Rolling, Regularised>(
-          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], sqrt_m,
+          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psqm[b],
           Aos ? mvix[c] : pvx[i], Aos ? mviy[c] : pvy[i], Aos ? mviz[c] : pvz[i],
           Aos ? mwix[c] : pwx[i], Aos ? mwiy[c] : pwy[i], Aos ? mwiz[c] : pwz[i],
           Aos ? mvjx[c] : pvx[j], Aos ? mvjy[c] : pvy[j], Aos ? mvjz[c] : pvz[j],

@@ -80,7 +80,20 @@ struct PairArrays {
   const std::uint32_t *i, *j;
   double *tsx, *tsy, *tsz, *rsx, *rsy, *rsz, *tstick, *rstick;
   std::uint8_t* live;
+  const double* sqrt_m;  ///< per pair sqrt(m*) (pair_sqrt_masses: fixed for the pair's life)
 };
+
+/// sqrt(m*) of a pair, m* = m_i m_j / (m_i + m_j), with the scalar kernel's operations (so the
+/// lanes reading it once per pair instead of per step give the same bits).
+inline double pair_sqrt_mass(double mi, double mj) {
+  return std::sqrt(mi * mj / (mi + mj));
+}
+/// out[k] = pair_sqrt_mass(m[i[k]], m[j[k]]) for the n pairs.
+inline void pair_sqrt_masses(const std::uint32_t* i, const std::uint32_t* j, std::size_t n,
+                             const double* m, double* out) {
+  for (std::size_t k = 0; k < n; ++k)
+    out[k] = pair_sqrt_mass(m[i[k]], m[j[k]]);
+}
 
 /// Per pair b of a block: kind (0 far, 1 attracting across a gap, 2 in contact), gap, force on i
 /// and torques on i and j (zero when far); cf*, ct*: the contacts' results by packed lane

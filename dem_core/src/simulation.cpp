@@ -644,6 +644,8 @@ void Simulation::plan_targets() {
   // when j is at or beyond the chunk's end (no division).
   grow(pair_target_, np);
   std::copy(pj_.begin(), pj_.end(), pair_target_.begin());
+  grow(pair_sqrt_m_, np);
+  batch::pair_sqrt_masses(pi_.data(), pj_.data(), np, p_.mass.data(), pair_sqrt_m_.data());
   cross_start_.assign(n + 1, 0);
   const auto crossing = [&](auto&& f) {
     for (std::size_t c = 0; c < nchunks; ++c) {
@@ -960,9 +962,10 @@ void Simulation::forces(int kicks) {
   const auto zero_rec = static_cast<std::uint32_t>(n + slots);  // never written but here
   acc[zero_rec] = {};
   const bool use_batch = set_.vectorised_pairs && batch::supports(lc_);
-  const batch::PairArrays pr{pi_.data(),        pj_.data(),        ph_.tsx.data(),   ph_.tsy.data(),
-                             ph_.tsz.data(),    ph_.rsx.data(),    ph_.rsy.data(),   ph_.rsz.data(),
-                             ph_.tstick.data(), ph_.rstick.data(), pair_live_.data()};
+  const batch::PairArrays pr{pi_.data(),        pj_.data(),        ph_.tsx.data(),
+                             ph_.tsy.data(),    ph_.tsz.data(),    ph_.rsx.data(),
+                             ph_.rsy.data(),    ph_.rsz.data(),    ph_.tstick.data(),
+                             ph_.rstick.data(), pair_live_.data(), pair_sqrt_m_.data()};
   // The scalar kernel on a block (laws the lanes lack, and vectorised_pairs = false).
   const auto scalar_pairs = [&](std::uint32_t k0, int nb, batch::BlockOut& o) {
     for (int q = 0; q < nb; ++q) {

@@ -47,10 +47,11 @@ struct Case {
     return {p.x.data(),  p.y.data(),  p.z.data(),  p.vx.data(),     p.vy.data(),   p.vz.data(),
             p.wx.data(), p.wy.data(), p.wz.data(), p.radius.data(), p.mass.data(), kLy};
   }
+  std::vector<double> sqrt_m;  // per pair, batch::pair_sqrt_masses
   batch::PairArrays pairs(PairHistories& hh, std::vector<std::uint8_t>& live) const {
     return {i.data(),         j.data(),         hh.tsx.data(), hh.tsy.data(),
             hh.tsz.data(),    hh.rsx.data(),    hh.rsy.data(), hh.rsz.data(),
-            hh.tstick.data(), hh.rstick.data(), live.data()};
+            hh.tstick.data(), hh.rstick.data(), live.data(),   sqrt_m.data()};
   }
   /// The engine's live flags: 0 exactly for the fresh histories.
   std::vector<std::uint8_t> live() const {
@@ -93,6 +94,8 @@ Case make_case(unsigned seed, double gap_lo, double gap_hi, double v) {
     hb.rolling_stick = b % 5 != 0;
     c.h.set(static_cast<std::size_t>(b), hb);
   }
+  c.sqrt_m.resize(c.i.size());
+  batch::pair_sqrt_masses(c.i.data(), c.j.data(), c.i.size(), c.p.mass.data(), c.sqrt_m.data());
   return c;
 }
 

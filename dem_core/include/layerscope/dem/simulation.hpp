@@ -245,7 +245,8 @@ class Simulation {
   // [chunk_pair_[c], chunk_split_[c]), then the others, each part in (i, j) order: the lanes
   // take the first part in their dense form and the rest in their sparse form.
   std::vector<std::uint32_t> chunk_pair_, chunk_split_, pair_target_, cross_start_;
-  std::size_t prefetch_ahead_ = 0;  // particles ahead of partner i whose records are prefetched
+  std::vector<double> pair_sqrt_m_;  // per pair sqrt(m*) for the lanes (plan_targets)
+  std::size_t prefetch_ahead_ = 0;   // particles ahead of partner i whose records are prefetched
   bool split_ = false;  // the list is in the split order of chunk_split_ (else in (i, j) order)
   std::size_t split_chunk_ = 0;  // the chunk size the split refers to
   std::size_t dense_pairs_ = 0;  // pairs in the dense parts
