@@ -73,7 +73,7 @@ void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, doub
                    double* mot8);
 
 /// The pair list: partners (i < j) and histories (springs, stick flags as 1.0 / 0.0; the lanes
-/// compute R* and sqrt(m*) from the partners' radii and masses, as the scalar kernel). live:
+/// compute R* from the partners' radii, as the scalar kernel, and read sqrt(m*)). live:
 /// per pair, 0 only if its history is fresh (the sparse form then leaves it untouched instead of
 /// writing a fresh one), updated by the sparse form (1 when in contact, else 0).
 struct PairArrays {
