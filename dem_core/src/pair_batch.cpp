@@ -14,11 +14,6 @@ namespace layerscope::dem::batch {
 
 namespace {
 
-/// a b / (a + b): R* from the radii and m* from the masses, as the scalar kernel computes them.
-[[gnu::always_inline]] inline double reduced(double a, double b) {
-  return a * b / (a + b);
-}
-
 /// kernel::capped_spring on one lane, branch-free (selects instead of branches), same operations.
 [[gnu::always_inline]] inline void capped_spring(double& x, double& y, double& z, double& stick,
                                                  double nx, double ny, double nz, double vx,

@@ -83,10 +83,14 @@ struct PairArrays {
   const double* sqrt_m;  ///< per pair sqrt(m*) (pair_sqrt_masses: fixed for the pair's life)
 };
 
-/// sqrt(m*) of a pair, m* = m_i m_j / (m_i + m_j), with the scalar kernel's operations (so the
-/// lanes reading it once per pair instead of per step give the same bits).
+/// a b / (a + b): R* from the radii and m* from the masses, as the scalar kernel computes them.
+[[gnu::always_inline]] inline double reduced(double a, double b) {
+  return a * b / (a + b);
+}
+/// sqrt(m*) of a pair, with the scalar kernel's operations (so the lanes reading it once per pair
+/// instead of computing it per step give the same bits).
 inline double pair_sqrt_mass(double mi, double mj) {
-  return std::sqrt(mi * mj / (mi + mj));
+  return std::sqrt(reduced(mi, mj));
 }
 /// out[k] = pair_sqrt_mass(m[i[k]], m[j[k]]) for the n pairs.
 inline void pair_sqrt_masses(const std::uint32_t* i, const std::uint32_t* j, std::size_t n,
