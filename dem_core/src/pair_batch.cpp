@@ -825,10 +825,14 @@ bool supports(const LawConstants& lc) {
 }
 
 // One function per instruction set (the same inline code; the attribute lets the compiler use
-// that set's vectors), and a dispatch on what the processor has.
-__attribute__((target("arch=x86-64-v4"))) static void pairs_avx512(
-    const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
-    const LawConstants& lc, BlockOut& o, bool dense) {
+// that set's vectors), and a dispatch on what the processor has. Both vector forms are scheduled
+// before register allocation (GCC's -fschedule-insns with -fsched-pressure, for these functions
+// only; instruction order only, the same bits).
+// AVX-512: 3.2–3.3 % less CPU time in all on an AMD EPYC of family 25 model 17, with AVX-512
+// (same-core A/B of bench_dem_seed).
+__attribute__((target("arch=x86-64-v4"), optimize("schedule-insns", "sched-pressure"))) static void
+pairs_avx512(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
+             const LawConstants& lc, BlockOut& o, bool dense) {
   if (p.pos4 != nullptr && p.mot8 != nullptr) {
     dense ? pairs_impl<true, kRecords512>(pr, k0, n, dt, p, lc, o)
           : pairs_impl<false, kRecords512>(pr, k0, n, dt, p, lc, o);
@@ -836,12 +840,10 @@ __attribute__((target("arch=x86-64-v4"))) static void pairs_avx512(
     dense ? pairs_impl<true>(pr, k0, n, dt, p, lc, o) : pairs_impl<false>(pr, k0, n, dt, p, lc, o);
   }
 }
-// AVX2 is also scheduled before register allocation (GCC's -fschedule-insns with -fsched-pressure,
-// for this function only; instruction order only, the same bits). On first-generation Zen one
-// iteration of the law, about 500 instructions of 256 bits in two halves each, is more than the
-// reorder buffer holds, so its chains of divisions and square roots run one after another unless
-// independent work is moved in between: 7–9 % less CPU time in all (same-core A/B of
-// bench_dem_seed). The AVX-512 form is left as it was measured (on machines with AVX-512).
+// AVX2: on first-generation Zen one iteration of the law, about 500 instructions of 256 bits in
+// two halves each, is more than the reorder buffer holds, so its chains of divisions and square
+// roots run one after another unless independent work is moved in between: 7–9 % less CPU time in
+// all (same-core A/B of bench_dem_seed).
 __attribute__((target("arch=x86-64-v3"), optimize("schedule-insns", "sched-pressure"))) static void
 pairs_avx2(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
            const LawConstants& lc, BlockOut& o, bool dense) {
