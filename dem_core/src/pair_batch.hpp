@@ -23,7 +23,7 @@
 
 namespace layerscope::dem::batch {
 
-inline constexpr int kBlock = 128;
+inline constexpr int kBlock = 256;
 
 /// The particle arrays the lanes read (structure of arrays, SI units). Optionally a copy as
 /// records, 64-byte aligned, read by the AVX2 and AVX-512 lanes with whole loads instead of
