@@ -23,6 +23,9 @@
 
 namespace layerscope::dem::batch {
 
+/// Pairs per block of lanes (BlockOut and the lanes' block arrays): 256 used 0.5–0.9 % less CPU
+/// time than 128 on the seed bench (same-core A/B, AVX-512 and first-generation Zen); smaller
+/// blocks used more.
 inline constexpr int kBlock = 256;
 
 /// The particle arrays the lanes read (structure of arrays, SI units). Optionally a copy as
