@@ -825,11 +825,11 @@ bool supports(const LawConstants& lc) {
 }
 
 // One function per instruction set (the same inline code; the attribute lets the compiler use
-// that set's vectors), and a dispatch on what the processor has. Both vector forms are scheduled
-// before register allocation (GCC's -fschedule-insns with -fsched-pressure, for these functions
-// only; instruction order only, the same bits).
-// AVX-512: 3.2–3.3 % less CPU time in all on an AMD EPYC of family 25 model 17, with AVX-512
-// (same-core A/B of bench_dem_seed).
+// that set's vectors), and a dispatch on what the processor has. The AVX-512 and AVX2 forms are
+// scheduled before register allocation (GCC's -fschedule-insns with -fsched-pressure, for these
+// two functions only; instruction order only, the same bits).
+// AVX-512: 3.2–3.3 % less CPU time in all on an AMD EPYC of family 25 model 17 (same-core A/B of
+// bench_dem_seed).
 __attribute__((target("arch=x86-64-v4"), optimize("schedule-insns", "sched-pressure"))) static void
 pairs_avx512(const PairArrays& pr, std::uint32_t k0, int n, double dt, const ParticleArrays& p,
              const LawConstants& lc, BlockOut& o, bool dense) {
