@@ -8,12 +8,14 @@
 //   DENSE=1: every pair in the dense form; SPLIT=1: the pairs in contact in the dense form, the
 //   rest in the sparse form (as the engine); default: every pair in the sparse form.
 //   COLD=1: a simulation step between passes (caches as a step leaves them).
+//   ISA=baseline|avx2|avx512: that form of the lanes instead of the best the processor has.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "layerscope/dem/simulation.hpp"
@@ -99,6 +101,20 @@ int main(int argc, char** argv) {
   double best = 1e300, sink = 0;
   std::size_t contacts = 0;
   const bool cold = std::getenv("COLD") != nullptr;
+  batch::Isa isa = batch::best_isa();
+  if (const char* want = std::getenv("ISA")) {
+    bool found = false;
+    const std::pair<const char*, batch::Isa> forms[] = {{"baseline", batch::Isa::baseline},
+                                                        {"avx2", batch::Isa::avx2},
+                                                        {"avx512", batch::Isa::avx512}};
+    for (const auto& [key, form] : forms)
+      if (std::string(want) == key) isa = form, found = true;
+    if (!found || !batch::available(isa)) {
+      std::fprintf(stderr, "ISA=%s: not a form this processor runs (baseline, avx2, avx512)\n",
+                   want);
+      return 2;
+    }
+  }
   for (int r = 0; r < reps; ++r) {
     if (cold) sim.run(1);  // caches as a step leaves them (the list's data is not updated)
     const auto t0 = std::chrono::steady_clock::now();
@@ -108,8 +124,7 @@ int main(int argc, char** argv) {
       const bool d = split ? k0 < n_dense : dense;
       const std::size_t end = split && k0 < n_dense ? n_dense : list.size();
       const int nb = static_cast<int>(std::min<std::size_t>(batch::kBlock, end - k0));
-      batch::pairs(pr, static_cast<std::uint32_t>(k0), nb, set.dt_s, pa, lc, o, batch::best_isa(),
-                   d);
+      batch::pairs(pr, static_cast<std::uint32_t>(k0), nb, set.dt_s, pa, lc, o, isa, d);
       for (int b = 0; b < nb; ++b)
         nc += o.kind[b] == 2.0;
       sink += o.fx[0];
@@ -122,7 +137,7 @@ int main(int argc, char** argv) {
   std::printf(
       "%zu pairs, %zu contacts (%s): fastest pass %.3f ms, %.2f ns per pair, %.2f ns per "
       "contact (checksum %g)\n",
-      list.size(), contacts, batch::name(batch::best_isa()), best * 1e3,
+      list.size(), contacts, batch::name(isa), best * 1e3,
       best * 1e9 / static_cast<double>(list.size()), best * 1e9 / static_cast<double>(contacts),
       sink);
 }
