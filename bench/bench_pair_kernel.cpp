@@ -25,6 +25,20 @@ using namespace layerscope::dem;
 
 int main(int argc, char** argv) {
   const int reps = argc > 1 ? std::atoi(argv[1]) : 40;
+  batch::Isa isa = batch::best_isa();
+  if (const char* want = std::getenv("ISA")) {
+    bool found = false;
+    const std::pair<const char*, batch::Isa> forms[] = {{"baseline", batch::Isa::baseline},
+                                                        {"avx2", batch::Isa::avx2},
+                                                        {"avx512", batch::Isa::avx512}};
+    for (const auto& [key, form] : forms)
+      if (std::string(want) == key) isa = form, found = true;
+    if (!found || !batch::available(isa)) {
+      std::fprintf(stderr, "ISA=%s: not a form this processor runs (baseline, avx2, avx512)\n",
+                   want);
+      return 2;
+    }
+  }
   const char* env = std::getenv("BENCH_DIR");
   const std::string cache = std::string(env ? env : "/tmp/layerscope-dem-bench") + "/heap.h5";
   if (!std::filesystem::exists(cache)) {
@@ -101,20 +115,6 @@ int main(int argc, char** argv) {
   double best = 1e300, sink = 0;
   std::size_t contacts = 0;
   const bool cold = std::getenv("COLD") != nullptr;
-  batch::Isa isa = batch::best_isa();
-  if (const char* want = std::getenv("ISA")) {
-    bool found = false;
-    const std::pair<const char*, batch::Isa> forms[] = {{"baseline", batch::Isa::baseline},
-                                                        {"avx2", batch::Isa::avx2},
-                                                        {"avx512", batch::Isa::avx512}};
-    for (const auto& [key, form] : forms)
-      if (std::string(want) == key) isa = form, found = true;
-    if (!found || !batch::available(isa)) {
-      std::fprintf(stderr, "ISA=%s: not a form this processor runs (baseline, avx2, avx512)\n",
-                   want);
-      return 2;
-    }
-  }
   for (int r = 0; r < reps; ++r) {
     if (cold) sim.run(1);  // caches as a step leaves them (the list's data is not updated)
     const auto t0 = std::chrono::steady_clock::now();
