@@ -386,6 +386,15 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
       last_ckpt = Clock::now();
     }
     if (stop_steps || stop_wall || stop_signal) {
+      // What this invocation did, for batch jobs that stop and resume (the whole run's figures
+      // go to /run at the end).
+      const double s = std::chrono::duration<double>(Clock::now() - t_run).count();
+      const auto& pt = sim->phase_times();
+      spdlog::info(
+          "this invocation: {} steps in {:.1f} s, {:.3g} particle-steps/s; pairs {:.1f} s, "
+          "gather + walls {:.1f} s, neighbour builds {:.1f} s, integration {:.1f} s",
+          steps_this_run, s, s > 0 ? particle_steps / s : 0.0, pt.pairs, pt.walls, pt.neighbours,
+          pt.integration);
       throw Interrupted(fmt::format(
           "stopped at t = {:.6g} s (step {}) after writing the checkpoint {}; continue with the "
           "same command and --resume",

@@ -374,6 +374,8 @@ PY
   expect_rc 6 "${ls_[@]}" dem spread -c "$cfg" -o part.h5
   err_has "--resume"
   expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --stop-after-steps 12000
+  err_has "this invocation: 12"
+  err_has "particle-steps/s; pairs "
   expect_rc 4 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --surface-energy-mj-m2 0.5
   err_has "another configuration"
   OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume
