@@ -345,6 +345,12 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   std::uint64_t steps_this_run = 0;
   const auto t_run = Clock::now();
   double particle_steps = 0;
+  // This invocation's wall time and throughput so far.
+  auto run_seconds = [&]() { return std::chrono::duration<double>(Clock::now() - t_run).count(); };
+  auto throughput = [&]() {
+    const double s = run_seconds();
+    return s > 0 ? particle_steps / s : 0.0;
+  };
 
   auto extra_state = [&]() {
     CheckpointExtra e;
@@ -388,12 +394,11 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
     if (stop_steps || stop_wall || stop_signal) {
       // What this invocation did, for batch jobs that stop and resume (the whole run's figures
       // go to /run at the end).
-      const double s = std::chrono::duration<double>(Clock::now() - t_run).count();
       const auto& pt = sim->phase_times();
       spdlog::info(
           "this invocation: {} steps in {:.1f} s, {:.3g} particle-steps/s; pairs {:.1f} s, "
           "gather + walls {:.1f} s, neighbour builds {:.1f} s, integration {:.1f} s",
-          steps_this_run, s, s > 0 ? particle_steps / s : 0.0, pt.pairs, pt.walls, pt.neighbours,
+          steps_this_run, run_seconds(), throughput(), pt.pairs, pt.walls, pt.neighbours,
           pt.integration);
       throw Interrupted(fmt::format(
           "stopped at t = {:.6g} s (step {}) after writing the checkpoint {}; continue with the "
@@ -409,8 +414,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
     pr.end_estimate_s = end_estimate;
     pr.steps = sim->steps_done();
     pr.particles = sim->particles().size();
-    const double s = std::chrono::duration<double>(Clock::now() - t_run).count();
-    pr.particle_steps_per_s = s > 0 ? particle_steps / s : 0;
+    pr.particle_steps_per_s = throughput();
     cb.progress(pr);
   };
   auto run_batch = [&](std::uint64_t steps) {
@@ -573,8 +577,7 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
   res.neighbour_builds = sim->neighbour_builds();
   res.plan_resplits = sim->plan_resplits();
   res.wall_s = std::chrono::duration<double>(Clock::now() - wall_start).count();
-  const double run_s = std::chrono::duration<double>(Clock::now() - t_run).count();
-  res.particle_steps_per_s = run_s > 0 ? particle_steps / run_s : 0;
+  res.particle_steps_per_s = throughput();
   auto& prov = layer.info.provenance;
   for (const auto& [k, v] : opt.provenance)
     prov[k] = v;
