@@ -133,7 +133,14 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     for (std::size_t w = 0; w < walls_.size(); ++w) {
       put_d(wg.id, fmt::format("history_{}", w).c_str(), pack(wall_history_[w]), 8);
     }
-    if (roller_) put_d(wg.id, "roller_history", pack(roller_history_), 8);
+    if (roller_) {
+      put_d(wg.id, "roller_history", pack(roller_history_), 8);
+      // The roller's force and torque of the saved state (N, N m; read before the next step).
+      put_d(wg.id, "roller_force_torque",
+            {roller_force_.x, roller_force_.y, roller_force_.z, roller_torque_.x, roller_torque_.y,
+             roller_torque_.z},
+            6);
+    }
     if (blade_) put_d(wg.id, "blade_history", pack(blade_history_), 8);
     Id sg{H5Gcreate2(f.id, "scenario", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     for (const auto& [k, v] : extra.numbers)
@@ -213,6 +220,12 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     std::vector<double> rh;
     get(wg.id, "roller_history", H5T_NATIVE_DOUBLE, rh, n, 8, path);
     sim.roller_history_ = unpack(rh);
+    if (H5Lexists(wg.id, "roller_force_torque", H5P_DEFAULT) > 0 &&
+        length(wg.id, "roller_force_torque") == 1) {  // (older checkpoints lack it)
+      std::vector<double> ft;
+      get(wg.id, "roller_force_torque", H5T_NATIVE_DOUBLE, ft, 1, 6, path);
+      sim.roller_force_ = {ft[0], ft[1], ft[2]}, sim.roller_torque_ = {ft[3], ft[4], ft[5]};
+    }
   }
   if (blade) {
     std::vector<double> bh;

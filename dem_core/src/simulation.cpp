@@ -323,6 +323,23 @@ void Simulation::sort_pairs_by_key() {
 }
 
 void Simulation::build_neighbours() {
+  // A non-finite position has no cell: stop with the particle named (the guard after the forces
+  // catches what a step makes; this, what a state was given or a caller kept after a guard stop).
+  {
+    const auto sn = static_cast<std::ptrdiff_t>(p_.size());
+    std::ptrdiff_t bad = sn;
+#pragma omp parallel for schedule(static) reduction(min : bad)
+    for (std::ptrdiff_t ii = 0; ii < sn; ++ii) {
+      const auto i = static_cast<std::size_t>(ii);
+      if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i])) bad = std::min(bad, ii);
+    }
+    if (bad < sn) {
+      throw AnalysisError(fmt::format(
+          "DEM step {} (t = {:.6g} s): particle {} has a non-finite position at the neighbour "
+          "build",
+          step_, time_, p_.id[static_cast<std::size_t>(bad)]));
+    }
+  }
   const double reach = 2.0 * r_max_ + lc_.range + set_.skin_m;
   if (set_.resort_every_builds > 0 && p_.size() >= set_.resort_min_particles && builds_ > 0 &&
       builds_ % static_cast<std::size_t>(set_.resort_every_builds) == 0) {
@@ -1161,6 +1178,10 @@ void Simulation::forces(int kicks) {
   const std::optional<RollerPose> roller_pose =
       roller_ ? std::optional<RollerPose>(std::in_place, *roller_, force_time_) : std::nullopt;
   std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position or force
+  std::ptrdiff_t wall_bad = nn;   // guard: first particle overlapping a wall beyond the limit
+  // A centre inside the roller's inscribed circle has no facet contact (it is past the surface).
+  const double roller_inside = roller_pose ? roller_pose->radius - roller_pose->sag : 0.0;
+  const double roller_inside2 = roller_inside > 0 ? roller_inside * roller_inside : -1.0;
   // The walls' planes and the arrays in locals: the force stores could otherwise alias them, and
   // every wall test would reload them.
   const std::size_t nw = walls_.size();
@@ -1195,9 +1216,9 @@ void Simulation::forces(int kicks) {
     const double* pl = &plane[6 * w];
     return ((x - pl[0]) * pl[3] + (y - pl[1]) * pl[4] + (z - pl[2]) * pl[5]) - r;
   };
-  const auto roller_near = [&](double x, double z) {
+  const auto roller_d2 = [&](double x, double z) {
     const double rdx = x - roller_c.x, rdz = z - roller_c.z;
-    return rdx * rdx + rdz * rdz <= roller_reach2;
+    return rdx * rdx + rdz * rdz;
   };
   const batch::WallScan scan{px,
                              py,
@@ -1217,7 +1238,7 @@ void Simulation::forces(int kicks) {
                              roller_reach2};
   Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()),
                        static_cast<std::size_t>(nblk));
-#pragma omp parallel reduction(min : nonfinite) reduction(max : excess)
+#pragma omp parallel reduction(min : nonfinite, wall_bad) reduction(max : excess)
   {
     const int nth = omp_get_num_threads(), th = omp_get_thread_num();
     if (th == 0) team = nth;
@@ -1261,6 +1282,7 @@ void Simulation::forces(int kicks) {
             continue;
           }
           touch |= bit;
+          if (gap < -lim * ri) wall_bad = std::min(wall_bad, static_cast<std::ptrdiff_t>(i));
           const auto& wall = walls_[w];
           // The history on its way into the cache (read and written below, after the block's
           // list: most particles are not near a wall, so the prefetchers miss these lines).
@@ -1272,8 +1294,11 @@ void Simulation::forces(int kicks) {
           // Most particles are far from the roller: one distance test before the facet search.
           static thread_local RollerContactSet contacts;  // (not zeroed for every particle)
           contacts.n = 0;
-          if (roller_near(xi, zi))
+          if (const double d2 = roller_d2(xi, zi); d2 <= roller_reach2) {
             roller_contacts(*roller_pose, p_.position(i), ri, range, contacts);
+            if (d2 < roller_inside2 || (contacts.n > 0 && contacts.c[0].gap < -lim * ri))
+              wall_bad = std::min(wall_bad, static_cast<std::ptrdiff_t>(i));
+          }
           if (contacts.n == 0 && (touch & kRollerBit)) {
             roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
             touch &= ~kRollerBit;
@@ -1289,6 +1314,9 @@ void Simulation::forces(int kicks) {
         }
         if (blade_) {
           const auto bc = blade_->contact(p_.position(i), ri, force_time_);
+          // (Empty: the centre is inside the blade's inner box, or not finite.)
+          if ((!bc && std::isfinite(xi + zi)) || (bc && bc->gap < -lim * ri))
+            wall_bad = std::min(wall_bad, static_cast<std::ptrdiff_t>(i));
           if (!bc || bc->gap >= range) {
             if (touch & kBladeBit) blade_history_[i] = {}, touch &= ~kBladeBit;
           } else {
@@ -1366,12 +1394,13 @@ void Simulation::forces(int kicks) {
     }
   }
   first_nonfinite_ = static_cast<std::size_t>(nonfinite);
+  first_bad_wall_ = static_cast<std::size_t>(wall_bad);
   double kick_mean = 0.0;  // the kicks' share of the phase: the threads' mean
   for (const double k : kick_s)
     kick_mean += k / team;
   // After a non-finite force the kicks went on (they run before the guard is known): the state is
   // not a step's, and neither the records nor the skin excess describe the arrays.
-  const bool finite = first_nonfinite_ >= n;
+  const bool finite = first_nonfinite_ >= n && first_bad_wall_ >= n;
   if (track && finite) drift_excess_ = excess;
   if (ka.pos4 && finite) records_valid_ = true;
   if (roller_) {
@@ -1448,6 +1477,7 @@ void Simulation::run(std::size_t steps) {
           p_.radius[pc.i] + p_.radius[pc.j] - norm(separation(pc.i, pc.j)),
           set_.overlap_limit_fraction));
     }
+    if (first_bad_wall_ < p_.size()) throw AnalysisError(wall_overlap_message(first_bad_wall_));
     if (first_nonfinite_ < p_.size()) {
       throw AnalysisError(
           fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position or force",
@@ -1456,6 +1486,40 @@ void Simulation::run(std::size_t steps) {
     time_ += dt_;
     ++step_;
   }
+}
+
+std::string Simulation::wall_overlap_message(std::size_t i) const {
+  // The deepest of the particle's wall overlaps at the time of the forces (as the guard saw it).
+  const Vec3 x = p_.position(i);
+  const double r = p_.radius[i];
+  std::string what;
+  double overlap = -std::numeric_limits<double>::infinity();
+  for (const auto& w : walls_) {
+    const double o = r - dot(x - w.point, w.normal);
+    if (o > overlap) overlap = o, what = fmt::format("wall '{}'", w.name);
+  }
+  if (roller_) {
+    const RollerPose pose(*roller_, force_time_);
+    const double d = std::hypot(x.x - pose.c.x, x.z - pose.c.z);
+    if (d < pose.radius - pose.sag) {
+      overlap = r + (pose.radius - pose.sag - d), what = "roller (its centre is inside the roller)";
+    } else {
+      RollerContactSet set;
+      roller_contacts(pose, x, r, lc_.range, set);
+      if (set.n > 0 && -set.c[0].gap > overlap) overlap = -set.c[0].gap, what = "roller";
+    }
+  }
+  if (blade_) {
+    if (const auto bc = blade_->contact(x, r, force_time_); !bc) {
+      overlap = r, what = "blade (its centre is inside the blade)";
+    } else if (-bc->gap > overlap) {
+      overlap = -bc->gap, what = "blade";
+    }
+  }
+  return fmt::format(
+      "DEM step {} (t = {:.6g} s): particle {} overlaps the {} by {:.3g} m, more than {} of its "
+      "radius; reduce the time step or check the stiffness and the walls' motion",
+      step_ + 1, time_ + dt_, p_.id[i], what, overlap, set_.overlap_limit_fraction);
 }
 
 double Simulation::kinetic_energy() const {

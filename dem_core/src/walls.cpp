@@ -19,7 +19,6 @@ void Blade::validate() const {
 }
 
 std::optional<Blade::Contact> Blade::contact(const Vec3& x, double r, double t) const {
-  (void)r;
   const double dx = shift(t);
   const double x0 = x_min_m + edge_radius_m + dx, x1 = x_max_m - edge_radius_m + dx;
   const double z0 = z_min_m + edge_radius_m, z1 = z_max_m - edge_radius_m;

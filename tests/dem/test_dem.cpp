@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <random>
@@ -78,8 +80,12 @@ TEST(Restitution, ContactDurationIsPiOverTheDampedFrequency) {
   ContactLaw law = seed_law();
   law.normal.tension_cutoff = false;
   const double m_eff = 0.5 * sphere_mass(kR);
-  const double k = law.normal.stiffness_n_m, d = law.normal.damping(m_eff);
-  const double w_d = std::sqrt(k / m_eff - d * d / (4 * m_eff * m_eff));  // independent closed form
+  // The damped oscillator from e alone (PHYSICS.md A.3): ζ = |ln e| / √(ln²e + π²) = 0.280 for
+  // e = 0.4, t_c = π / (ω_0 √(1 − ζ²)).
+  const double le = std::log(law.normal.restitution);
+  const double zeta = std::abs(le) / std::sqrt(le * le + kPi * kPi);
+  EXPECT_NEAR(zeta, 0.280, 0.0005);
+  const double w_d = std::sqrt(law.normal.stiffness_n_m / m_eff) * std::sqrt(1 - zeta * zeta);
   EXPECT_NEAR(head_on(law, 0.05).duration_s, kPi / w_d, 0.01 * kPi / w_d);
   // Seed-paper scale: ~27 µs for two median Ti particles (PHYSICS.md A.10).
   EXPECT_NEAR(kPi / w_d, 27e-6, 1.5e-6);
@@ -95,7 +101,10 @@ TEST(Tangential, SticksBelowAndSlidesAtMuTimesTheNormalForce) {
   const double dt = 1e-6, fn = std::abs(law.normal.stiffness_n_m * gap);
   const double cap = law.tangential.friction * fn;
   const double k_t = law.tangential.kappa() * law.normal.stiffness_n_m;
-  const double d_t = law.normal.damping(sphere_mass(kR));
+  // d_T = d_N = 2 ζ √(k_N m*) with ζ from e (PHYSICS.md A.3, A.4); on a wall m* = m.
+  const double le = std::log(law.normal.restitution);
+  const double d_t = 2 * std::abs(le) / std::sqrt(le * le + kPi * kPi) *
+                     std::sqrt(law.normal.stiffness_n_m * sphere_mass(kR));
   int first_slip = -1;
   for (int s = 0; s < 2000; ++s) {
     const auto c = law.compute(g, kin, h, dt);
@@ -335,7 +344,16 @@ TEST(Guard, RunawayOverlapStopsWithParticlesNamed) {
     sim.step();
     FAIL();
   } catch (const AnalysisError& e) {
-    EXPECT_NE(std::string(e.what()).find("particles 0 and 1"), std::string::npos) << e.what();
+    const std::string what = e.what();
+    EXPECT_NE(what.find("DEM step 1 "), std::string::npos) << what;
+    EXPECT_NE(what.find("particles 0 and 1"), std::string::npos) << what;
+    const auto at = what.find("overlap by ");
+    ASSERT_NE(at, std::string::npos) << what;
+    // The overlap where the step stopped (about 1.5 R: the first drift moved them a little).
+    const auto& q = sim.particles();
+    const double d = std::hypot(q.x[1] - q.x[0], q.y[1] - q.y[0], q.z[1] - q.z[0]);
+    EXPECT_NEAR(2 * kR - d, 1.5 * kR, 0.05 * kR);
+    EXPECT_NEAR(std::stod(what.substr(at + 11)), 2 * kR - d, 0.001 * (2 * kR - d)) << what;
   }
 }
 
@@ -381,6 +399,65 @@ TEST(Guard, NonFiniteForceAwayFromWallsStopsWithTheParticleNamed) {
   sim.run(2);
   sim.particles().radius[1] = std::numeric_limits<double>::quiet_NaN();
   expect_stop(sim, 2, "DEM step 3 ", "particle 0 has a non-finite");
+}
+
+/// The overlap the guard's message gives ("... by X m").
+double stated_overlap(const std::string& what) {
+  const auto at = what.find(" by ");
+  return at == std::string::npos ? -1.0 : std::stod(what.substr(at + 4));
+}
+
+TEST(Guard, WallOverlapBeyondTheLimitStopsWithParticleAndWallNamed) {
+  ContactLaw law = seed_law();
+  // The stated overlap against the stopped state's, from its position (the first drift moved
+  // the particle by a few per cent of R): `overlap(x, z)`.
+  const auto run_one = [&](const std::function<void(Simulation&)>& add, const std::string& wall,
+                           const std::function<double(double, double)>& overlap) {
+    Particles p;
+    p.add({0.1e-3, 0.5e-3, 0.3 * kR}, kR, kRho);  // 0.7 R into the substrate z = 0
+    Simulation sim(p, law, Domain{});
+    add(sim);
+    try {
+      sim.run(5);
+      FAIL() << "no error: " << wall;
+    } catch (const AnalysisError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("DEM step 1 "), std::string::npos) << what;
+      EXPECT_NE(what.find("particle 0 overlaps the " + wall), std::string::npos) << what;
+      const double x = sim.particles().x[0], z = sim.particles().z[0];
+      EXPECT_NEAR(z, 0.3 * kR, 0.1 * kR);
+      // (Stated to 3 digits.)
+      const double want = overlap(x, z);
+      EXPECT_NEAR(stated_overlap(what), want, std::max(0.001 * kR, 0.002 * want)) << what;
+    }
+  };
+  // The plane's signed gap: 0.7 R deep, beyond 0.5 R.
+  run_one(
+      [](Simulation& s) {
+        s.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+      },
+      "wall 'substrate'", [](double, double z) { return kR - z; });
+  // A centre inside the roller has no facet contact at all (it is past the surface): the
+  // particle is 0.5 mm inside a 5 mm roller.
+  run_one(
+      [](Simulation& s) {
+        Roller ro;
+        ro.traverse_m_s = 0.0, ro.centre_x0_m = 0.1e-3, ro.centre_z_m = 4.5e-3;
+        s.set_roller(ro);
+      },
+      "roller (its centre is inside the roller)",
+      [](double x, double z) {
+        // R + the depth below the facets' inscribed circle (radius 5 mm · cos(π/125))
+        return kR + (5e-3 * std::cos(kPi / 125) - std::hypot(x - 0.1e-3, z - 4.5e-3));
+      });
+  // A centre inside the blade's box.
+  run_one(
+      [](Simulation& s) {
+        Blade b;
+        b.z_min_m = 0.0, b.traverse_m_s = 0.0;
+        s.set_blade(b);
+      },
+      "blade (its centre is inside the blade)", [](double, double) { return kR; });
 }
 
 TEST(TimeStep, CriticalStepOfTheSeedCase) {
@@ -480,6 +557,7 @@ TEST(Roller, FacetEdgeCrossingKeepsTheTangentialHistory) {
   dom.gravity = {0, 0, 0};
   SimulationSettings set;
   set.dt_s = 1e-6;
+  set.overlap_limit_fraction = 1.0;  // (the held overlap, 74 % of R, is beyond the default 0.5)
   Simulation sim(p, law, dom, set);
   Roller ro;
   ro.traverse_m_s = 0.0;
@@ -565,6 +643,28 @@ TEST(Checkpoint, ResumedRunIsBitIdenticalToTheUninterruptedRun) {
   std::filesystem::remove(file);
 }
 
+TEST(Checkpoint, KeepsTheRollerLoadOfTheSavedState) {
+  std::vector<PlaneWall> walls;
+  std::optional<Roller> roller;
+  Simulation a = small_heap(3, walls, roller);
+  roller->centre_x0_m = -1.3e-3;  // its front 15 µm before the heap at the heap's top
+  a.set_roller(*roller);
+  for (int k = 0; k < 40 && norm(a.roller_force()) == 0.0; ++k)
+    a.run(1000);
+  ASSERT_GT(norm(a.roller_force()), 0.0);  // the roller is in the heap
+  const auto file =
+      (std::filesystem::temp_directory_path() / "layerscope-dem-ckpt-roller.h5").string();
+  std::filesystem::remove(file);
+  a.save_checkpoint(file, "# test config", false);
+  Simulation b =
+      Simulation::load_checkpoint(file, a.law(), Domain{0.2e-3, {0, 0, -9.81}}, {}, walls, roller);
+  // Before any step, the loaded state reports the saved state's load.
+  EXPECT_EQ(b.roller_force().x, a.roller_force().x);
+  EXPECT_EQ(b.roller_force().z, a.roller_force().z);
+  EXPECT_EQ(b.roller_torque().y, a.roller_torque().y);
+  std::filesystem::remove(file);
+}
+
 TEST(Checkpoint, ResumeIsBitIdenticalWhileContactsChange) {
   // Cohesive spheres on a tight lattice with random velocities, chunks of 16: contacts form and
   // break between the last neighbour build and the checkpoint, so the saved pair order (each
@@ -622,7 +722,13 @@ TEST(Checkpoint, ResumeIsBitIdenticalWhileContactsChange) {
     ASSERT_EQ(loaded[k].history.tangential_spring.x, saved_pairs[k].history.tangential_spring.x);
     ASSERT_EQ(loaded[k].history.rolling_stick, saved_pairs[k].history.rolling_stick);
   }
-  c.run(100);
+  // Split anew, the sums run in another order: the same motion to rounding.
+  Simulation d = Simulation::load_checkpoint(file, law, dom, set, walls, std::nullopt);
+  c.run(100), d.run(100);
+  for (std::size_t i = 0; i < c.particles().size(); ++i) {
+    ASSERT_NEAR(c.particles().x[i], d.particles().x[i], 1e-12) << i;
+    ASSERT_NEAR(c.particles().z[i], d.particles().z[i], 1e-12) << i;
+  }
   std::filesystem::remove(file);
 }
 
@@ -746,10 +852,36 @@ TEST(Plan, ReSplitIsTheSameForAnyThreadCountAndAcrossACheckpoint) {
   std::filesystem::remove(file);
 }
 
+/// The Float32 values of the base64 DataArray `name` of a VTK XML file with UInt32 headers
+/// (RFC 4648 decoded here, independently of the writer); empty when absent or malformed.
+std::vector<float> vtk_floats(const std::string& xml, const std::string& name) {
+  const auto at = xml.find("Name=\"" + name + "\"");
+  if (at == std::string::npos) return {};
+  const auto b = xml.find('>', at) + 1, e = xml.find("</DataArray>", at);
+  const std::string alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::vector<unsigned char> bytes;
+  unsigned acc = 0;
+  int bits = 0;
+  for (std::size_t k = b; k < e && xml[k] != '='; ++k) {
+    const auto v = alphabet.find(xml[k]);
+    if (v == std::string::npos) return {};
+    acc = (acc << 6) | static_cast<unsigned>(v), bits += 6;
+    if (bits >= 8) bits -= 8, bytes.push_back(static_cast<unsigned char>((acc >> bits) & 0xffu));
+  }
+  if (bytes.size() < 4) return {};
+  std::uint32_t count = 0;
+  std::memcpy(&count, bytes.data(), 4);
+  if (count != bytes.size() - 4 || count % 4 != 0) return {};
+  std::vector<float> out(count / 4);
+  std::memcpy(out.data(), bytes.data() + 4, count);
+  return out;
+}
+
 TEST(Vtk, SnapshotIsWellFormedAndDecodes) {
   Particles p;
   p.add({1e-3, 2e-3, 3e-3}, 10e-6, kRho, {0.1, 0, 0});
   p.add({4e-3, 5e-3, 6e-3}, 20e-6, kRho);
+  p.fz[1] = -2.5e-9;
   const auto dir = std::filesystem::temp_directory_path();
   const auto f = (dir / "layerscope-snap.vtp").string();
   std::filesystem::remove(f);
@@ -759,6 +891,12 @@ TEST(Vtk, SnapshotIsWellFormedAndDecodes) {
   const std::string s = ss.str();
   EXPECT_NE(s.find("NumberOfPoints=\"2\""), std::string::npos);
   EXPECT_NE(s.find("Name=\"radius\""), std::string::npos);
+  // The arrays decode to the particles' values (float32).
+  EXPECT_EQ(vtk_floats(s, "Points"),
+            (std::vector<float>{1e-3f, 2e-3f, 3e-3f, 4e-3f, 5e-3f, 6e-3f}));
+  EXPECT_EQ(vtk_floats(s, "radius"), (std::vector<float>{10e-6f, 20e-6f}));
+  EXPECT_EQ(vtk_floats(s, "velocity"), (std::vector<float>{0.1f, 0, 0, 0, 0, 0}));
+  EXPECT_EQ(vtk_floats(s, "force"), (std::vector<float>{0, 0, 0, 0, 0, -2.5e-9f}));
   EXPECT_EQ(base64(reinterpret_cast<const unsigned char*>("Man"), 3), "TWFu");  // RFC 4648
   EXPECT_EQ(base64(reinterpret_cast<const unsigned char*>("Ma"), 2), "TWE=");
   PvdSeries series{{{0.0, "a.vtp"}, {0.5, "layerscope-snap.vtp"}}};

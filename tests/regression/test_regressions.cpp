@@ -93,7 +93,11 @@ TEST(Regression, RollerPoseFollowsTheSimulatedTime) {
   const double r = 13.5e-6;
   p.add({0.5e-3, 0.5e-3, r}, r, 4430.0);
   Domain dom;
-  Simulation sim(p, law, dom);
+  SimulationSettings set;
+  // Under the roller's 10 µm gap the 27 µm particle is squeezed between it and the substrate:
+  // overlaps up to 17 µm (1.26 R), beyond the guard's default 0.5 R.
+  set.overlap_limit_fraction = 1.5;
+  Simulation sim(p, law, dom, set);
   sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
   Roller ro;
   // Lowest point 10 µm above the substrate; at the particle's top (27 µm) the roller surface lies

@@ -282,6 +282,8 @@ class Simulation {
   bool forces_valid_ = false;
   std::optional<double> drift_excess_;  // the last drift's largest skin excess (compute_forces)
   std::size_t first_bad_pair_ = SIZE_MAX, first_nonfinite_ = SIZE_MAX;  // guard findings
+  std::size_t first_bad_wall_ = SIZE_MAX;
+  std::string wall_overlap_message(std::size_t i) const;  // the guard's words on a wall overlap
   PhaseTimes times_;
 };
 
