@@ -156,6 +156,37 @@ TEST(Adhesion, PullOffAndRegularisationGap) {
   EXPECT_NEAR(a.force_n(a.g0_m(r_eff), r_eff), a.pull_off_n(r_eff), 1e-9 * a.pull_off_n(r_eff));
 }
 
+TEST(Adhesion, TheContactLawFollowsTheCurveAcrossTheGap) {
+  // The engine's law (the scalar kernel; the lanes are checked against it in PairBatch.*) between
+  // two median spheres, R* = R/2, against PHYSICS.md A.6: pull-off 4πγR* in contact, shifted
+  // A R* / (6 (g + g0)²) across a gap with g0 = √(A / (24πγ)), unshifted A R* / (6 g²) beyond g0
+  // and 4πγR* below it, nothing from the cut-off (2.5 µm) on.
+  ContactLaw law = seed_law();
+  law.adhesion = AdhesionVdWDMT{};  // γ 0.1 mJ/m², A 4e-19 J, cut-off 2.5 µm, shifted
+  const double gamma = 0.1e-3, hamaker = 4e-19, r_eff = 0.5 * kR;
+  const double f_po = 4 * kPi * gamma * r_eff, g0 = std::sqrt(hamaker / (24 * kPi * gamma));
+  const auto at = [&](double gap) {
+    const ContactGeometry g{{1, 0, 0}, gap, kR, kR, 0.5 * sphere_mass(kR), false};
+    ContactHistory h;
+    return law.compute(g, ContactKinematics{}, h, 1e-7);
+  };
+  EXPECT_NEAR(at(-1e-8).adhesion_force, f_po, 1e-12 * f_po);
+  for (const double gap : {0.0, 0.5 * g0, g0, 10 * g0, 1e-6, 2.4e-6}) {
+    const double want = hamaker * r_eff / (6 * (gap + g0) * (gap + g0));
+    const auto c = at(gap);
+    EXPECT_NEAR(c.adhesion_force, want, 1e-9 * want) << gap;
+    EXPECT_NEAR(c.force_i.x, want, 1e-9 * want) << gap;  // towards the partner, nothing else
+    EXPECT_EQ(c.force_i.y, 0.0);
+  }
+  EXPECT_NEAR(at(0.0).adhesion_force, f_po, 1e-9 * f_po);  // continuous at contact
+  EXPECT_EQ(at(2.5e-6).adhesion_force, 0.0);
+  EXPECT_EQ(at(2.5e-6).force_i.x, 0.0);
+  std::get<AdhesionVdWDMT>(law.adhesion).shifted = false;
+  EXPECT_NEAR(at(0.5 * g0).adhesion_force, f_po, 1e-12 * f_po);
+  EXPECT_NEAR(at(2 * g0).adhesion_force, 0.25 * f_po, 1e-9 * f_po);
+  EXPECT_NEAR(at(1e-6).adhesion_force, hamaker * r_eff / (6 * 1e-12), 1e-9 * f_po);
+}
+
 /// A sphere resting on a plane wall under adhesion, pulled up by a body force F (as gravity).
 double gap_after_pull(double fraction_of_pull_off) {
   ContactLaw law = seed_law();
@@ -465,6 +496,19 @@ TEST(TimeStep, CriticalStepOfTheSeedCase) {
   EXPECT_NEAR(critical_time_step(seed_law(), sphere_mass(10.1117e-6)), 1.24e-6, 0.01e-6);
 }
 
+TEST(TimeStep, SimulationTakesTheCriticalStepOfItsLightestParticleUnlessGiven) {
+  // PHYSICS.md A.10: 0.75 · 0.22 · √(m_min / k_N) with tangential contact.
+  Particles p;
+  p.add({0, 0.5e-3, 0}, 10.1117e-6, kRho);
+  p.add({1e-3, 0.5e-3, 0}, kR, kRho);
+  const Simulation sim(p, seed_law(), Domain{});
+  EXPECT_NEAR(sim.dt_s(), 0.75 * 0.22 * std::sqrt(sphere_mass(10.1117e-6) / 0.34), 1e-15);
+  EXPECT_NEAR(sim.dt_s(), 1.24e-6, 0.01e-6);
+  SimulationSettings set;
+  set.dt_s = 0.8e-6;
+  EXPECT_EQ(Simulation(p, seed_law(), Domain{}, set).dt_s(), 0.8e-6);
+}
+
 TEST(LawValidation, MessagesNameSlotModelAndKey) {
   ContactLaw law;
   law.normal.restitution = 1.5;
@@ -541,6 +585,42 @@ TEST(Roller, ContactVelocityIncludesOmegaCrossR) {
   EXPECT_NEAR(v.z, 0.0, 1e-15);
   EXPECT_NEAR(ro.velocity_at({5e-3, 0, 0}, 0.0).z, 52.35987755982988 * 5e-3,
               1e-12);  // front point moves up
+}
+
+TEST(Roller, TurningRollerDragsATouchingParticleAlongItsSurfaceVelocity) {
+  // A particle at rest touching the bottom of a roller that turns in place (0.1 µm overlap, no
+  // gravity): the contact's sliding velocity is the roller's ω × r alone, −ω R x̂ at the bottom
+  // (ω about +y). Sticking, the first evaluation's tangential force is (d_T + k_T dt) |ω R| along
+  // the surface velocity, d_T = 2ζ√(k_N m) (A.3, A.4; well below μ|F_n|).
+  ContactLaw law = seed_law();
+  law.rolling = std::monostate{};
+  const auto fx_after_step = [&](double omega) {
+    Roller ro;
+    ro.traverse_m_s = 0.0, ro.omega_rad_s = omega, ro.centre_z_m = 5e-3;
+    const double gap = roller_contacts(ro, {0, 0.5e-3, -kR}, kR, 5e-6, 0.0).at(0).gap;
+    Particles p;
+    p.add({0, 0.5e-3, -kR + gap + 0.1e-6}, kR, kRho);  // (its gap to the facet: −0.1 µm)
+    Domain dom;
+    dom.gravity = {};
+    SimulationSettings set;
+    set.dt_s = 1e-6;
+    Simulation sim(p, law, dom, set);
+    sim.set_roller(ro);
+    sim.compute_forces();
+    return sim.particles().fx[0];
+  };
+  const double le = std::log(law.normal.restitution);
+  const double d_t = 2 * std::abs(le) / std::sqrt(le * le + kPi * kPi) *
+                     std::sqrt(law.normal.stiffness_n_m * sphere_mass(kR));
+  const double k_t = law.tangential.kappa() * law.normal.stiffness_n_m;
+  const double want = (d_t + k_t * 1e-6) * 0.2 * 5e-3;  // |ω| = 0.2 rad/s, R = 5 mm
+  ASSERT_LT(want, 0.5 * law.tangential.friction * 0.34 * 0.1e-6);
+  // The facet under the particle is tilted by a quarter of a facet's angle (the normal force has
+  // an x part, the same for any ω): the drag is the part that changes sign with ω.
+  const double still = fx_after_step(0.0), ahead = fx_after_step(-0.2), back = fx_after_step(0.2);
+  EXPECT_LT(std::abs(still), 0.02 * 0.34 * 0.1e-6);      // ~ |F_n| sin(0.25 · 2π / 125)
+  EXPECT_NEAR(0.5 * (ahead - back), want, 0.01 * want);  // the bottom moves in +x for ω < 0
+  EXPECT_NEAR(ahead + back, 2 * still, 0.02 * want);
 }
 
 TEST(Roller, FacetEdgeCrossingKeepsTheTangentialHistory) {
