@@ -31,6 +31,15 @@ void get(hid_t loc, const char* name, hid_t mem, std::vector<T>& v, std::size_t 
   v.assign(n * width, T{});
   Id ds{H5Dopen2(loc, name, H5P_DEFAULT), H5Dclose};
   if (ds.id < 0) throw InputError(fmt::format("{}: checkpoint lacks dataset '{}'", file, name));
+  // The whole dataset is read into n × width values: it must hold exactly that many.
+  Id sp{H5Dget_space(ds.id), H5Sclose};
+  const hssize_t have = sp.id < 0 ? -1 : H5Sget_simple_extent_npoints(sp.id);
+  if (have < 0 || static_cast<std::size_t>(have) != n * width) {
+    throw InputError(fmt::format(
+        "{}: checkpoint dataset '{}' holds {} values; expected {} ({} × {}): a damaged or "
+        "mismatched checkpoint",
+        file, name, have, n * width, n, width));
+  }
   if (n > 0 && H5Dread(ds.id, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0) {
     throw InputError(fmt::format("{}: checkpoint dataset '{}' unreadable", file, name));
   }
@@ -194,6 +203,13 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   std::vector<double> hist;
   get(pg.id, "ij", H5T_NATIVE_UINT32, ij, np, 2, path);
   get(pg.id, "history", H5T_NATIVE_DOUBLE, hist, np, 8, path);
+  for (std::size_t k = 0; k < np; ++k) {
+    if (!(ij[2 * k] < ij[2 * k + 1] && ij[2 * k + 1] < n)) {
+      throw InputError(fmt::format(
+          "{}: checkpoint pair {} joins particles {} and {}; expected i < j < {} (the particles)",
+          path, k, ij[2 * k], ij[2 * k + 1], n));
+    }
+  }
   const auto h = unpack(hist);
   sim.pi_.resize(np), sim.pj_.resize(np);
   sim.ph_.assign_fresh(np);
