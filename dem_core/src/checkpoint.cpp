@@ -107,6 +107,8 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     attr_d(f.id, "force_time_s", force_time_);
     attr_d(f.id, "neighbour_builds", static_cast<double>(builds_));
     attr_d(f.id, "plan_resplits", static_cast<double>(resplits_));
+    // Whether the saved forces are the state's (not before the first evaluation).
+    attr_d(f.id, "forces_valid", forces_valid_ ? 1.0 : 0.0);
     Id g{H5Gcreate2(f.id, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     const char* names[] = {"x",  "y",  "z",  "vx", "vy", "vz", "wx",     "wy",   "wz",
                            "fx", "fy", "fz", "tx", "ty", "tz", "radius", "mass", "inertia"};
@@ -189,11 +191,13 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     sim.add_wall(w);
   if (roller) sim.set_roller(*roller);
   if (blade) sim.set_blade(*blade);
-  get(g.id, "x_ref", H5T_NATIVE_DOUBLE, sim.x0_, n, 1, path);
-  get(g.id, "y_ref", H5T_NATIVE_DOUBLE, sim.y0_, n, 1, path);
-  get(g.id, "z_ref", H5T_NATIVE_DOUBLE, sim.z0_, n, 1, path);
+  // (Saved before the first neighbour build, the reference positions and skins are empty.)
+  const std::size_t n_ref = length(g.id, "x_ref") == 0 ? 0 : n;
+  get(g.id, "x_ref", H5T_NATIVE_DOUBLE, sim.x0_, n_ref, 1, path);
+  get(g.id, "y_ref", H5T_NATIVE_DOUBLE, sim.y0_, n_ref, 1, path);
+  get(g.id, "z_ref", H5T_NATIVE_DOUBLE, sim.z0_, n_ref, 1, path);
   if (H5Lexists(g.id, "half_skin", H5P_DEFAULT) > 0) {
-    get(g.id, "half_skin", H5T_NATIVE_DOUBLE, sim.half_skin_, n, 1, path);
+    get(g.id, "half_skin", H5T_NATIVE_DOUBLE, sim.half_skin_, n_ref, 1, path);
   } else if (sim.x0_.size() == n) {  // written before adaptive skins: a uniform skin
     sim.half_skin_.assign(n, 0.5 * settings.skin_m);
   }
@@ -218,11 +222,22 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   if (H5Lexists(pg.id, "chunk_split", H5P_DEFAULT) > 0) {  // the saved evaluation order
     const std::size_t nc = length(pg.id, "chunk_split");
     get(pg.id, "chunk_split", H5T_NATIVE_UINT32, sim.chunk_split_, nc, 1, path);
+    for (std::size_t c = 0; c < nc; ++c) {  // positions in the pair list, in order
+      if (sim.chunk_split_[c] > np || (c > 0 && sim.chunk_split_[c] < sim.chunk_split_[c - 1])) {
+        throw InputError(fmt::format(
+            "{}: checkpoint chunk_split[{}] = {} is out of order or beyond the {} pairs", path, c,
+            sim.chunk_split_[c], np));
+      }
+    }
     sim.split_ = true;
     sim.split_chunk_ =
         static_cast<std::size_t>(h5::read_double_attr(pg.id, "chunk_particles").value_or(0));
   }
-  sim.build_force_plan();
+  try {
+    sim.build_force_plan();
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{}: {}", path, e.what()));
+  }
   Id wg{H5Gopen2(f.id, "walls", H5P_DEFAULT), H5Gclose};
   std::vector<double> poses;
   get(wg.id, "points", H5T_NATIVE_DOUBLE, poses, sim.walls_.size(), 3, path);
@@ -236,8 +251,7 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     std::vector<double> rh;
     get(wg.id, "roller_history", H5T_NATIVE_DOUBLE, rh, n, 8, path);
     sim.roller_history_ = unpack(rh);
-    if (H5Lexists(wg.id, "roller_force_torque", H5P_DEFAULT) > 0 &&
-        length(wg.id, "roller_force_torque") == 1) {  // (older checkpoints lack it)
+    if (H5Lexists(wg.id, "roller_force_torque", H5P_DEFAULT) > 0) {  // (older ones lack it)
       std::vector<double> ft;
       get(wg.id, "roller_force_torque", H5T_NATIVE_DOUBLE, ft, 1, 6, path);
       sim.roller_force_ = {ft[0], ft[1], ft[2]}, sim.roller_torque_ = {ft[3], ft[4], ft[5]};
@@ -255,7 +269,9 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   sim.builds_ = static_cast<std::size_t>(attr_d(f.id, "neighbour_builds", path));
   // (absent from checkpoints written before the re-splits: none counted)
   sim.resplits_ = static_cast<std::size_t>(h5::read_double_attr(f.id, "plan_resplits").value_or(0));
-  sim.forces_valid_ = true;  // forces of the saved state were restored with the particles
+  // The forces of the saved state were restored with the particles (older checkpoints were all
+  // written between steps).
+  sim.forces_valid_ = h5::read_double_attr(f.id, "forces_valid").value_or(1.0) != 0.0;
   return sim;
 }
 

@@ -335,9 +335,8 @@ void Simulation::build_neighbours() {
     }
     if (bad < sn) {
       throw AnalysisError(fmt::format(
-          "DEM step {} (t = {:.6g} s): particle {} has a non-finite position at the neighbour "
-          "build",
-          step_, time_, p_.id[static_cast<std::size_t>(bad)]));
+          "DEM neighbour build at t = {:.6g} s (step {}): particle {} has a non-finite position",
+          time_, step_, p_.id[static_cast<std::size_t>(bad)]));
     }
   }
   const double reach = 2.0 * r_max_ + lc_.range + set_.skin_m;
@@ -545,6 +544,16 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
     while (k < np && pi_[k] < c * chunk)
       ++k;
     chunk_pair_[c] = static_cast<std::uint32_t>(c == nchunks ? np : k);
+  }
+  if (split_) {  // a checkpoint's split must lie within each chunk's pairs
+    for (std::size_t c = 0; c < nchunks; ++c) {
+      if (chunk_split_[c] < chunk_pair_[c] || chunk_split_[c] > chunk_pair_[c + 1]) {
+        throw InputError(
+            fmt::format("checkpoint chunk_split[{}] = {} lies outside the chunk's "
+                        "pairs [{}, {}]",
+                        c, chunk_split_[c], chunk_pair_[c], chunk_pair_[c + 1]));
+      }
+    }
   }
   // Split each chunk's pairs (in (i, j) order here): those whose history is in use (in contact
   // at the last force evaluation: a fresh history means not in contact) first, then the rest,
@@ -1178,7 +1187,10 @@ void Simulation::forces(int kicks) {
   const std::optional<RollerPose> roller_pose =
       roller_ ? std::optional<RollerPose>(std::in_place, *roller_, force_time_) : std::nullopt;
   std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position or force
-  std::ptrdiff_t wall_bad = nn;   // guard: first particle overlapping a wall beyond the limit
+  // Guard: per thread, the first particle overlapping a wall beyond the limit, with its deepest
+  // such overlap as found (the kicks that follow move it).
+  std::vector<WallOverlap> wall_bad(static_cast<std::size_t>(omp_get_max_threads()),
+                                    WallOverlap{n, 0.0, WallOverlap::none, 0});
   // A centre inside the roller's inscribed circle has no facet contact (it is past the surface).
   const double roller_inside = roller_pose ? roller_pose->radius - roller_pose->sag : 0.0;
   const double roller_inside2 = roller_inside > 0 ? roller_inside * roller_inside : -1.0;
@@ -1238,9 +1250,14 @@ void Simulation::forces(int kicks) {
                              roller_reach2};
   Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()),
                        static_cast<std::size_t>(nblk));
-#pragma omp parallel reduction(min : nonfinite, wall_bad) reduction(max : excess)
+#pragma omp parallel reduction(min : nonfinite) reduction(max : excess)
   {
     const int nth = omp_get_num_threads(), th = omp_get_thread_num();
+    WallOverlap& bad_wall = wall_bad[static_cast<std::size_t>(th)];
+    const auto note = [&bad_wall](std::size_t i, double overlap, WallOverlap::Kind kind, int w) {
+      if (i < bad_wall.i || (i == bad_wall.i && overlap > bad_wall.overlap))
+        bad_wall = {i, overlap, kind, w};
+    };
     if (th == 0) team = nth;
     auto& list = wall_entries_[static_cast<std::size_t>(th)].v;
     static thread_local batch::WallBlock wb;
@@ -1282,7 +1299,7 @@ void Simulation::forces(int kicks) {
             continue;
           }
           touch |= bit;
-          if (gap < -lim * ri) wall_bad = std::min(wall_bad, static_cast<std::ptrdiff_t>(i));
+          if (gap < -lim * ri) note(i, -gap, WallOverlap::plane, static_cast<int>(w));
           const auto& wall = walls_[w];
           // The history on its way into the cache (read and written below, after the block's
           // list: most particles are not near a wall, so the prefetchers miss these lines).
@@ -1296,8 +1313,11 @@ void Simulation::forces(int kicks) {
           contacts.n = 0;
           if (const double d2 = roller_d2(xi, zi); d2 <= roller_reach2) {
             roller_contacts(*roller_pose, p_.position(i), ri, range, contacts);
-            if (d2 < roller_inside2 || (contacts.n > 0 && contacts.c[0].gap < -lim * ri))
-              wall_bad = std::min(wall_bad, static_cast<std::ptrdiff_t>(i));
+            if (d2 < roller_inside2) {
+              note(i, ri + (roller_inside - std::sqrt(d2)), WallOverlap::roller_inside, 0);
+            } else if (contacts.n > 0 && contacts.c[0].gap < -lim * ri) {
+              note(i, -contacts.c[0].gap, WallOverlap::roller, 0);
+            }
           }
           if (contacts.n == 0 && (touch & kRollerBit)) {
             roller_history_[i] = {}, roller_f_[i] = {}, roller_t_[i] = {};
@@ -1315,8 +1335,12 @@ void Simulation::forces(int kicks) {
         if (blade_) {
           const auto bc = blade_->contact(p_.position(i), ri, force_time_);
           // (Empty: the centre is inside the blade's inner box, or not finite.)
-          if ((!bc && std::isfinite(xi + zi)) || (bc && bc->gap < -lim * ri))
-            wall_bad = std::min(wall_bad, static_cast<std::ptrdiff_t>(i));
+          if (!bc && std::isfinite(xi + yi + zi)) {
+            note(i, ri + blade_->edge_radius_m + blade_->depth_inside(p_.position(i), force_time_),
+                 WallOverlap::blade_inside, 0);
+          } else if (bc && bc->gap < -lim * ri) {
+            note(i, -bc->gap, WallOverlap::blade, 0);
+          }
           if (!bc || bc->gap >= range) {
             if (touch & kBladeBit) blade_history_[i] = {}, touch &= ~kBladeBit;
           } else {
@@ -1394,7 +1418,10 @@ void Simulation::forces(int kicks) {
     }
   }
   first_nonfinite_ = static_cast<std::size_t>(nonfinite);
-  first_bad_wall_ = static_cast<std::size_t>(wall_bad);
+  bad_wall_ = WallOverlap{n, 0.0, WallOverlap::none, 0};
+  for (const auto& b : wall_bad)  // (a particle's block is one thread's)
+    if (b.i < bad_wall_.i) bad_wall_ = b;
+  first_bad_wall_ = bad_wall_.i;
   double kick_mean = 0.0;  // the kicks' share of the phase: the threads' mean
   for (const double k : kick_s)
     kick_mean += k / team;
@@ -1477,7 +1504,7 @@ void Simulation::run(std::size_t steps) {
           p_.radius[pc.i] + p_.radius[pc.j] - norm(separation(pc.i, pc.j)),
           set_.overlap_limit_fraction));
     }
-    if (first_bad_wall_ < p_.size()) throw AnalysisError(wall_overlap_message(first_bad_wall_));
+    if (first_bad_wall_ < p_.size()) throw AnalysisError(wall_overlap_message());
     if (first_nonfinite_ < p_.size()) {
       throw AnalysisError(
           fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position or force",
@@ -1488,38 +1515,33 @@ void Simulation::run(std::size_t steps) {
   }
 }
 
-std::string Simulation::wall_overlap_message(std::size_t i) const {
-  // The deepest of the particle's wall overlaps at the time of the forces (as the guard saw it).
-  const Vec3 x = p_.position(i);
-  const double r = p_.radius[i];
+std::string Simulation::wall_overlap_message() const {
+  const WallOverlap& b = bad_wall_;
   std::string what;
-  double overlap = -std::numeric_limits<double>::infinity();
-  for (const auto& w : walls_) {
-    const double o = r - dot(x - w.point, w.normal);
-    if (o > overlap) overlap = o, what = fmt::format("wall '{}'", w.name);
+  switch (b.kind) {
+    case WallOverlap::plane:
+      what = fmt::format("wall '{}'", walls_[static_cast<std::size_t>(b.wall)].name);
+      break;
+    case WallOverlap::roller:
+      what = "roller";
+      break;
+    case WallOverlap::roller_inside:
+      what = "roller (its centre is inside the roller)";
+      break;
+    case WallOverlap::blade:
+      what = "blade";
+      break;
+    case WallOverlap::blade_inside:
+      what = "blade (its centre is inside the blade)";
+      break;
+    case WallOverlap::none:
+      break;
   }
-  if (roller_) {
-    const RollerPose pose(*roller_, force_time_);
-    const double d = std::hypot(x.x - pose.c.x, x.z - pose.c.z);
-    if (d < pose.radius - pose.sag) {
-      overlap = r + (pose.radius - pose.sag - d), what = "roller (its centre is inside the roller)";
-    } else {
-      RollerContactSet set;
-      roller_contacts(pose, x, r, lc_.range, set);
-      if (set.n > 0 && -set.c[0].gap > overlap) overlap = -set.c[0].gap, what = "roller";
-    }
-  }
-  if (blade_) {
-    if (const auto bc = blade_->contact(x, r, force_time_); !bc) {
-      overlap = r, what = "blade (its centre is inside the blade)";
-    } else if (-bc->gap > overlap) {
-      overlap = -bc->gap, what = "blade";
-    }
-  }
+  // (As found with the forces of the step: the kicks after them moved the particle.)
   return fmt::format(
       "DEM step {} (t = {:.6g} s): particle {} overlaps the {} by {:.3g} m, more than {} of its "
       "radius; reduce the time step or check the stiffness and the walls' motion",
-      step_ + 1, time_ + dt_, p_.id[i], what, overlap, set_.overlap_limit_fraction);
+      step_ + 1, force_time_, p_.id[b.i], what, b.overlap, set_.overlap_limit_fraction);
 }
 
 double Simulation::kinetic_energy() const {

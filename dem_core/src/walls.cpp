@@ -33,4 +33,11 @@ std::optional<Blade::Contact> Blade::contact(const Vec3& x, double r, double t) 
   return c;
 }
 
+double Blade::depth_inside(const Vec3& x, double t) const {
+  const double dx = shift(t);
+  const double x0 = x_min_m + edge_radius_m + dx, x1 = x_max_m - edge_radius_m + dx;
+  const double z0 = z_min_m + edge_radius_m, z1 = z_max_m - edge_radius_m;
+  return std::max(0.0, std::min({x.x - x0, x1 - x.x, x.z - z0, z1 - x.z}));
+}
+
 }  // namespace layerscope::dem

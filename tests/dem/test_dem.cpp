@@ -440,12 +440,14 @@ double stated_overlap(const std::string& what) {
 
 TEST(Guard, WallOverlapBeyondTheLimitStopsWithParticleAndWallNamed) {
   ContactLaw law = seed_law();
-  // The stated overlap against the stopped state's, from its position (the first drift moved
-  // the particle by a few per cent of R): `overlap(x, z)`.
-  const auto run_one = [&](const std::function<void(Simulation&)>& add, const std::string& wall,
+  // One particle at `start`, the wall added by `add`; the stated overlap is the one found with
+  // the forces of step 1, between the start's (`overlap(x, z)` there) and the stopped state's
+  // (the kicks after the forces moved the particle on).
+  const auto run_one = [&](Vec3 start, const std::function<void(Simulation&)>& add,
+                           const std::string& wall,
                            const std::function<double(double, double)>& overlap) {
     Particles p;
-    p.add({0.1e-3, 0.5e-3, 0.3 * kR}, kR, kRho);  // 0.7 R into the substrate z = 0
+    p.add(start, kR, kRho);
     Simulation sim(p, law, Domain{});
     add(sim);
     try {
@@ -454,16 +456,19 @@ TEST(Guard, WallOverlapBeyondTheLimitStopsWithParticleAndWallNamed) {
     } catch (const AnalysisError& e) {
       const std::string what = e.what();
       EXPECT_NE(what.find("DEM step 1 "), std::string::npos) << what;
-      EXPECT_NE(what.find("particle 0 overlaps the " + wall), std::string::npos) << what;
-      const double x = sim.particles().x[0], z = sim.particles().z[0];
-      EXPECT_NEAR(z, 0.3 * kR, 0.1 * kR);
-      // (Stated to 3 digits.)
-      const double want = overlap(x, z);
-      EXPECT_NEAR(stated_overlap(what), want, std::max(0.001 * kR, 0.002 * want)) << what;
+      EXPECT_NE(what.find("particle 0 overlaps the " + wall + " by"), std::string::npos) << what;
+      const double o0 = overlap(start.x, start.z);
+      const double o2 = overlap(sim.particles().x[0], sim.particles().z[0]);
+      const double stated = stated_overlap(what), tol = 0.005 * o0;  // (stated to 3 digits)
+      EXPECT_GE(stated, std::min(o0, o2) - tol) << what << " " << o0 << " " << o2;
+      EXPECT_LE(stated, std::max(o0, o2) + tol) << what << " " << o0 << " " << o2;
+      EXPECT_GT(stated, 0.5 * kR) << what;
     }
   };
+  const Vec3 low{0.1e-3, 0.5e-3, 0.3 * kR};  // 0.7 R into the substrate z = 0
   // The plane's signed gap: 0.7 R deep, beyond 0.5 R.
   run_one(
+      low,
       [](Simulation& s) {
         s.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
       },
@@ -471,6 +476,7 @@ TEST(Guard, WallOverlapBeyondTheLimitStopsWithParticleAndWallNamed) {
   // A centre inside the roller has no facet contact at all (it is past the surface): the
   // particle is 0.5 mm inside a 5 mm roller.
   run_one(
+      low,
       [](Simulation& s) {
         Roller ro;
         ro.traverse_m_s = 0.0, ro.centre_x0_m = 0.1e-3, ro.centre_z_m = 4.5e-3;
@@ -481,14 +487,55 @@ TEST(Guard, WallOverlapBeyondTheLimitStopsWithParticleAndWallNamed) {
         // R + the depth below the facets' inscribed circle (radius 5 mm · cos(π/125))
         return kR + (5e-3 * std::cos(kPi / 125) - std::hypot(x - 0.1e-3, z - 4.5e-3));
       });
-  // A centre inside the blade's box.
+  // From outside, 0.7 R into the roller's facet below the centre.
+  Roller ro;
+  ro.traverse_m_s = 0.0, ro.centre_x0_m = 0.1e-3, ro.centre_z_m = 5e-3;
+  const double below = roller_contacts(ro, {0.1e-3, 0.5e-3, -kR}, kR, 5e-6, 0.0).at(0).gap;
   run_one(
-      [](Simulation& s) {
-        Blade b;
-        b.z_min_m = 0.0, b.traverse_m_s = 0.0;
-        s.set_blade(b);
-      },
-      "blade (its centre is inside the blade)", [](double, double) { return kR; });
+      {0.1e-3, 0.5e-3, -kR + below + 0.7 * kR}, [&](Simulation& s) { s.set_roller(ro); }, "roller",
+      [&](double x, double z) {
+        return -roller_contacts(ro, {x, 0.5e-3, z}, kR, 5e-6, 0.0).at(0).gap;
+      });
+  // A centre inside the blade's box (x ∈ [0, 0.2] mm, z ∈ [0, 5] mm): R + its depth.
+  Blade b;
+  b.z_min_m = 0.0, b.traverse_m_s = 0.0;
+  run_one(
+      low, [&](Simulation& s) { s.set_blade(b); }, "blade (its centre is inside the blade)",
+      [](double x, double z) {
+        return kR + std::min({x, 0.2e-3 - x, z});
+      });
+  // From outside, 0.7 R into the blade's front face x = 0.2 mm.
+  run_one(
+      {0.2e-3 + 0.3 * kR, 0.5e-3, 1e-3}, [&](Simulation& s) { s.set_blade(b); }, "blade",
+      [](double x, double) { return kR - (x - 0.2e-3); });
+}
+
+TEST(Guard, WallOverlapNamesTheFirstParticleForAnyThreadCount) {
+  // 1 200 spheres apart above the substrate (three blocks of the walls phase); particles 100 and
+  // 900 start 0.7 R into it.
+  const int threads = omp_get_max_threads();
+  for (const int t : {1, 2}) {
+    omp_set_num_threads(t);
+    Particles p;
+    for (int k = 0; k < 1200; ++k) {
+      const double z = k == 100 || k == 900 ? 0.3 * kR : 4 * kR;
+      p.add({3 * kR * (k % 40), 3 * kR * (k / 40 % 30) + kR, z}, kR, kRho);
+    }
+    Domain dom;
+    dom.period_y_m = 0;
+    Simulation sim(p, seed_law(), dom);
+    sim.add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+    expect_stop(sim, 3, "DEM step 1 ", "particle 100 overlaps the wall 'substrate'");
+  }
+  omp_set_num_threads(threads);
+}
+
+TEST(Guard, NonFinitePositionStopsTheNeighbourBuild) {
+  Particles p;
+  p.add({0, 0.5e-3, 0}, kR, kRho);
+  p.add({std::numeric_limits<double>::quiet_NaN(), 0.5e-3, 0}, kR, kRho);
+  Simulation sim(p, seed_law(), Domain{});
+  expect_stop(sim, 1, "neighbour build at t = 0 s", "particle 1 has a non-finite position");
 }
 
 TEST(TimeStep, CriticalStepOfTheSeedCase) {
@@ -742,6 +789,23 @@ TEST(Checkpoint, KeepsTheRollerLoadOfTheSavedState) {
   EXPECT_EQ(b.roller_force().x, a.roller_force().x);
   EXPECT_EQ(b.roller_force().z, a.roller_force().z);
   EXPECT_EQ(b.roller_torque().y, a.roller_torque().y);
+  std::filesystem::remove(file);
+}
+
+TEST(Checkpoint, SavedBeforeTheFirstStepLoads) {
+  // No neighbour list yet: the reference positions and skins are saved empty.
+  std::vector<PlaneWall> walls;
+  std::optional<Roller> roller;
+  Simulation a = small_heap(3, walls, roller);
+  const auto file =
+      (std::filesystem::temp_directory_path() / "layerscope-dem-ckpt-first.h5").string();
+  std::filesystem::remove(file);
+  a.save_checkpoint(file, "# test config", false);
+  Simulation b =
+      Simulation::load_checkpoint(file, a.law(), Domain{0.2e-3, {0, 0, -9.81}}, {}, walls, roller);
+  a.run(200), b.run(200);
+  EXPECT_EQ(a.particles().x, b.particles().x);
+  EXPECT_EQ(a.particles().z, b.particles().z);
   std::filesystem::remove(file);
 }
 

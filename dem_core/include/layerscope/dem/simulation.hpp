@@ -283,7 +283,16 @@ class Simulation {
   std::optional<double> drift_excess_;  // the last drift's largest skin excess (compute_forces)
   std::size_t first_bad_pair_ = SIZE_MAX, first_nonfinite_ = SIZE_MAX;  // guard findings
   std::size_t first_bad_wall_ = SIZE_MAX;
-  std::string wall_overlap_message(std::size_t i) const;  // the guard's words on a wall overlap
+  /// The guard's finding on a wall: particle, overlap (m), wall kind and plane index.
+  struct WallOverlap {
+    enum Kind : std::uint8_t { none, plane, roller, roller_inside, blade, blade_inside };
+    std::size_t i;
+    double overlap;
+    Kind kind;
+    int wall;
+  };
+  WallOverlap bad_wall_{SIZE_MAX, 0.0, WallOverlap::none, 0};
+  std::string wall_overlap_message() const;  // the guard's words on bad_wall_
   PhaseTimes times_;
 };
 

@@ -28,6 +28,8 @@ struct Blade {
     double gap = 0;
   };
   std::optional<Contact> contact(const Vec3& x, double r, double t) const;
+  /// How deep the centre x lies inside the inner box at time t (m; 0 on or outside it).
+  double depth_inside(const Vec3& x, double t) const;
   Vec3 velocity(double t) const {
     return {traverse_m_s * t < stop_shift_m ? traverse_m_s : 0.0, 0, 0};
   }
