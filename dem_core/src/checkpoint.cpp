@@ -222,13 +222,6 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   if (H5Lexists(pg.id, "chunk_split", H5P_DEFAULT) > 0) {  // the saved evaluation order
     const std::size_t nc = length(pg.id, "chunk_split");
     get(pg.id, "chunk_split", H5T_NATIVE_UINT32, sim.chunk_split_, nc, 1, path);
-    for (std::size_t c = 0; c < nc; ++c) {  // positions in the pair list, in order
-      if (sim.chunk_split_[c] > np || (c > 0 && sim.chunk_split_[c] < sim.chunk_split_[c - 1])) {
-        throw InputError(fmt::format(
-            "{}: checkpoint chunk_split[{}] = {} is out of order or beyond the {} pairs", path, c,
-            sim.chunk_split_[c], np));
-      }
-    }
     sim.split_ = true;
     sim.split_chunk_ =
         static_cast<std::size_t>(h5::read_double_attr(pg.id, "chunk_particles").value_or(0));

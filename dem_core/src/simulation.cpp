@@ -545,7 +545,7 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       ++k;
     chunk_pair_[c] = static_cast<std::uint32_t>(c == nchunks ? np : k);
   }
-  if (split_) {  // a checkpoint's split must lie within each chunk's pairs
+  if (split_) {  // a checkpoint's split must lie within each chunk's pairs (load_checkpoint)
     for (std::size_t c = 0; c < nchunks; ++c) {
       if (chunk_split_[c] < chunk_pair_[c] || chunk_split_[c] > chunk_pair_[c + 1]) {
         throw InputError(
@@ -1517,26 +1517,14 @@ void Simulation::run(std::size_t steps) {
 
 std::string Simulation::wall_overlap_message() const {
   const WallOverlap& b = bad_wall_;
-  std::string what;
-  switch (b.kind) {
-    case WallOverlap::plane:
-      what = fmt::format("wall '{}'", walls_[static_cast<std::size_t>(b.wall)].name);
-      break;
-    case WallOverlap::roller:
-      what = "roller";
-      break;
-    case WallOverlap::roller_inside:
-      what = "roller (its centre is inside the roller)";
-      break;
-    case WallOverlap::blade:
-      what = "blade";
-      break;
-    case WallOverlap::blade_inside:
-      what = "blade (its centre is inside the blade)";
-      break;
-    case WallOverlap::none:
-      break;
-  }
+  static constexpr const char* kWhat[] = {"",       "",
+                                          "roller", "roller (its centre is inside the roller)",
+                                          "blade",  "blade (its centre is inside the blade)"};
+  static_assert(WallOverlap::blade_inside == 5);  // (kWhat follows the kinds' order)
+  const std::string what =
+      b.kind == WallOverlap::plane
+          ? fmt::format("wall '{}'", walls_[static_cast<std::size_t>(b.wall)].name)
+          : kWhat[b.kind];
   // (As found with the forces of the step: the kicks after them moved the particle.)
   return fmt::format(
       "DEM step {} (t = {:.6g} s): particle {} overlaps the {} by {:.3g} m, more than {} of its "

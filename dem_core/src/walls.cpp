@@ -18,10 +18,14 @@ void Blade::validate() const {
   }
 }
 
-std::optional<Blade::Contact> Blade::contact(const Vec3& x, double r, double t) const {
+std::array<double, 4> Blade::inner_box(double t) const {
   const double dx = shift(t);
-  const double x0 = x_min_m + edge_radius_m + dx, x1 = x_max_m - edge_radius_m + dx;
-  const double z0 = z_min_m + edge_radius_m, z1 = z_max_m - edge_radius_m;
+  return {x_min_m + edge_radius_m + dx, x_max_m - edge_radius_m + dx, z_min_m + edge_radius_m,
+          z_max_m - edge_radius_m};
+}
+
+std::optional<Blade::Contact> Blade::contact(const Vec3& x, double r, double t) const {
+  const auto [x0, x1, z0, z1] = inner_box(t);
   const Vec3 q{std::clamp(x.x, x0, x1), x.y, std::clamp(x.z, z0, z1)};  // on the inner box
   const Vec3 d = q - x;
   const double len = norm(d);
@@ -34,9 +38,7 @@ std::optional<Blade::Contact> Blade::contact(const Vec3& x, double r, double t) 
 }
 
 double Blade::depth_inside(const Vec3& x, double t) const {
-  const double dx = shift(t);
-  const double x0 = x_min_m + edge_radius_m + dx, x1 = x_max_m - edge_radius_m + dx;
-  const double z0 = z_min_m + edge_radius_m, z1 = z_max_m - edge_radius_m;
+  const auto [x0, x1, z0, z1] = inner_box(t);
   return std::max(0.0, std::min({x.x - x0, x1 - x.x, x.z - z0, z1 - x.z}));
 }
 

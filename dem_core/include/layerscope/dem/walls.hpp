@@ -4,6 +4,7 @@
 /// sharp box and a thin box with a large radius gives a rounded-edge blade). Prescribed
 /// translation; no rotation. Contact: closest point of the rounded box to the sphere centre.
 #include <algorithm>
+#include <array>
 #include <limits>
 #include <optional>
 
@@ -30,6 +31,8 @@ struct Blade {
   std::optional<Contact> contact(const Vec3& x, double r, double t) const;
   /// How deep the centre x lies inside the inner box at time t (m; 0 on or outside it).
   double depth_inside(const Vec3& x, double t) const;
+  /// The inner box (the box shrunk by the edge radius) at time t: x0, x1, z0, z1.
+  std::array<double, 4> inner_box(double t) const;
   Vec3 velocity(double t) const {
     return {traverse_m_s * t < stop_shift_m ? traverse_m_s : 0.0, 0, 0};
   }
