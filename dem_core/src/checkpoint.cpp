@@ -2,6 +2,10 @@
 #include <fmt/format.h>
 #include <hdf5.h>
 
+#include <algorithm>
+#include <cstdint>
+#include <vector>
+
 #include "h5_util.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
@@ -212,6 +216,25 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
       throw InputError(fmt::format(
           "{}: checkpoint pair {} joins particles {} and {}; expected i < j < {} (the particles)",
           path, k, ij[2 * k], ij[2 * k + 1], n));
+    }
+  }
+  {  // each pair once (a pair listed twice would add its force twice)
+    std::vector<std::uint64_t> key(np);
+    for (std::size_t k = 0; k < np; ++k)
+      key[k] = (std::uint64_t{ij[2 * k]} << 32 | ij[2 * k + 1]);
+    std::vector<std::uint32_t> ord(np);
+    for (std::size_t k = 0; k < np; ++k)
+      ord[k] = static_cast<std::uint32_t>(k);
+    std::sort(ord.begin(), ord.end(), [&key](std::uint32_t a, std::uint32_t b) {
+      return key[a] != key[b] ? key[a] < key[b] : a < b;
+    });
+    for (std::size_t q = 1; q < np; ++q) {
+      if (key[ord[q]] == key[ord[q - 1]]) {
+        throw InputError(fmt::format(
+            "{}: checkpoint pair {} joins particles {} and {}, as pair {} does; each pair is "
+            "listed once",
+            path, ord[q], ij[2 * ord[q]], ij[2 * ord[q] + 1], ord[q - 1]));
+      }
     }
   }
   const auto h = unpack(hist);

@@ -378,10 +378,11 @@ PY
   err_has "particle-steps/s; pairs "
   expect_rc 4 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --surface-energy-mj-m2 0.5
   err_has "another configuration"
-  # Damaged copies: a short particle array, a pair naming a particle that is not there, a split
-  # beyond the pair list.
+  # Damaged copies: a short particle array, a pair naming a particle that is not there, a pair
+  # listed twice, a split beyond the pair list.
   cp part.h5.checkpoint.h5 short.h5.checkpoint.h5
   cp part.h5.checkpoint.h5 badpair.h5.checkpoint.h5
+  cp part.h5.checkpoint.h5 duppair.h5.checkpoint.h5
   cp part.h5.checkpoint.h5 badsplit.h5.checkpoint.h5
   "$PY" - <<'PY' || fail "damaging the checkpoints"
 import h5py
@@ -392,6 +393,10 @@ with h5py.File("short.h5.checkpoint.h5", "r+") as f:
 with h5py.File("badpair.h5.checkpoint.h5", "r+") as f:
     ij = f["pairs/ij"]
     ij[0, 1] = f["particles/x"].shape[0] + 5
+with h5py.File("duppair.h5.checkpoint.h5", "r+") as f:
+    ij = f["pairs/ij"]
+    assert ij.shape[0] > 3
+    ij[3] = ij[1]
 with h5py.File("badsplit.h5.checkpoint.h5", "r+") as f:
     f["pairs/chunk_split"][0] = f["pairs/ij"].shape[0] + 100
 PY
@@ -399,6 +404,9 @@ PY
   err_has "short.h5.checkpoint.h5"; err_has "dataset 'y'"; no_file short.h5
   expect_rc 3 "${ls_[@]}" dem spread -c "$cfg" -o badpair.h5 --resume
   err_has "badpair.h5.checkpoint.h5"; err_has "checkpoint pair 0 joins"; no_file badpair.h5
+  expect_rc 3 "${ls_[@]}" dem spread -c "$cfg" -o duppair.h5 --resume
+  err_has "duppair.h5.checkpoint.h5"; err_has "checkpoint pair 3 joins"; err_has "as pair 1 does"
+  no_file duppair.h5
   expect_rc 3 "${ls_[@]}" dem spread -c "$cfg" -o badsplit.h5 --resume
   err_has "badsplit.h5.checkpoint.h5"; err_has "chunk_split[0]"; no_file badsplit.h5
   OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume

@@ -599,6 +599,27 @@ TEST(SizeDistribution, FitReproducesTable1Ti64CoarseWithin1Percent) {
               1e-12);
 }
 
+TEST(SizeDistribution, FitOfTheOtherTable1PowdersIsTheLeastSquaresOptimum) {
+  // Seed paper Table 1, Ti-6Al-4V 0–20 µm (9.3 / 14.0 / 19.1) and Al-10Si-Mg 20–63 µm
+  // (32.7 / 44.7 / 64.9). Their D50² is 10 % and 6 % off D10·D90, so no log-normal meets all three
+  // to 1 %: the least-squares optimum in log space misses them by +1.65 / −3.23 / +1.65 % and
+  // −1.00 / +2.03 / −1.00 %. References: scipy.optimize.least_squares on ln D(z) − ln D_measured
+  // (Debian's python3-scipy, z from scipy.stats.norm.ppf), not this code.
+  struct Ref {
+    double d10, d50, d90, sigma, median, f10, f50, f90;
+  };
+  for (const Ref& r :
+       {Ref{9.3, 14.0, 19.1, 0.2807822776, 13.5481953634, 9.4538, 13.5482, 19.4159},
+        Ref{32.7, 44.7, 64.9, 0.2674385347, 45.6071909821, 32.3731, 45.6072, 64.2513}}) {
+    const auto f = fit_lognormal_d10_d50_d90(r.d10, r.d50, r.d90);
+    EXPECT_NEAR(f.sigma, r.sigma, 1e-9);
+    EXPECT_NEAR(f.median_diameter, r.median, 1e-8);
+    EXPECT_NEAR(f.d10, r.f10, 1e-4);
+    EXPECT_NEAR(f.d50, r.f50, 1e-4);
+    EXPECT_NEAR(f.d90, r.f90, 1e-4);
+  }
+}
+
 }  // namespace
 }  // namespace layerscope::dem
 
