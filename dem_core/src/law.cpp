@@ -77,7 +77,10 @@ void ContactLaw::validate() const {
 }
 
 double ContactLaw::interaction_range_m() const {
-  if (const auto* a = std::get_if<AdhesionVdWDMT>(&adhesion)) return a->cutoff_m;
+  // (γ = 0: no force at any gap, so no range; the pairs across a gap would be listed for nothing,
+  // and the lanes would give way to the scalar kernel.)
+  if (const auto* a = std::get_if<AdhesionVdWDMT>(&adhesion); a && a->surface_energy_j_m2 > 0)
+    return a->cutoff_m;
   return 0.0;
 }
 

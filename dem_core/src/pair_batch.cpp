@@ -820,7 +820,8 @@ void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, doub
 }
 
 bool supports(const LawConstants& lc) {
-  // Not viscous rolling, and no adhesion model with zero surface energy (a range without force).
+  // Not viscous rolling, and no range without adhesion (the law never gives one: an adhesion
+  // model with zero surface energy has no range).
   return lc.rolling != 2 && (lc.adhesion || lc.range == 0.0);
 }
 

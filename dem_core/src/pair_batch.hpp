@@ -114,8 +114,8 @@ struct BlockOut {
   alignas(64) double ctjx[kBlock], ctjy[kBlock], ctjz[kBlock];
 };
 
-/// True when the lanes implement the law's options (all but viscous rolling and an adhesion
-/// model with zero surface energy; those run the scalar kernel).
+/// True when the lanes implement the law's options (all but viscous rolling, which runs the
+/// scalar kernel).
 bool supports(const LawConstants& lc);
 
 /// Instruction sets the lanes are compiled for (x86-64 levels); the results are the same.

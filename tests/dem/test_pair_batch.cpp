@@ -217,6 +217,13 @@ TEST(PairBatch, LawsWithoutCutoffWithRegularisedDampingUnshiftedAndSlotsOff) {
   // Unshifted: gaps below g0 (0.33 nm) sit on the plateau F_po.
   const auto n = check(d, make_case(7, -1e-5, 0.2, 0.05));
   EXPECT_GT(n[1], 5);
+  // Adhesion with γ = 0 acts at no gap: no range, so the lanes take it (they used to give way to
+  // the scalar kernel for a range without force).
+  ContactLaw e = seed_law();
+  std::get<AdhesionVdWDMT>(e.adhesion).surface_energy_j_m2 = 0.0;
+  EXPECT_EQ(e.interaction_range_m(), 0.0);
+  EXPECT_TRUE(batch::supports(e.constants()));
+  check(e, make_case(8, -0.3, 0.3, 0.05));
 }
 
 namespace {

@@ -116,7 +116,7 @@ struct ContactLaw {
 
   /// Throws ConfigError naming slot, model and key for out-of-range parameters.
   void validate() const;
-  /// Largest gap at which the law acts (adhesion cut-off, else 0).
+  /// Largest gap at which the law acts (the adhesion cut-off; 0 without adhesion or with γ = 0).
   double interaction_range_m() const;
   /// Evaluates one contact (g < range). Updates `history` with time step dt.
   ContactContribution compute(const ContactGeometry& g, const ContactKinematics& k,
