@@ -159,11 +159,13 @@ struct WallScan {
   double range = 0;  ///< a plane is near when the gap x·n − R is not ≥ range (NaN: near)
   bool roller = false, blade = false;  ///< a blade makes every particle a candidate
   double roller_x = 0, roller_z = 0, roller_reach2 = 0;  ///< near: (dx² + dz²) ≤ reach²
+  const double *wx = nullptr, *wy = nullptr,
+               *wz = nullptr;  ///< angular velocities (guarded if set)
 };
 
 /// Particles [lo, hi) (hi − lo ≤ 512): the candidates' indices into `cand` in order (returns
-/// their count); `nonfinite` = min(nonfinite, the first other particle whose x + y + z + f is not
-/// finite).
+/// their count); `nonfinite` = min(nonfinite, the first other particle whose x + y + z + f (+ ω
+/// when given) is not finite).
 int wall_candidates(const WallScan& s, std::size_t lo, std::size_t hi, std::uint32_t* cand,
                     std::ptrdiff_t& nonfinite, Isa isa = best_isa());
 

@@ -1186,7 +1186,7 @@ void Simulation::forces(int kicks) {
   // The roller's facet nodes once for the step (not per particle).
   const std::optional<RollerPose> roller_pose =
       roller_ ? std::optional<RollerPose>(std::in_place, *roller_, force_time_) : std::nullopt;
-  std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position or force
+  std::ptrdiff_t nonfinite = nn;  // guard: first particle with a non-finite position, force or ω
   // Guard: per thread, the first particle overlapping a wall beyond the limit, with its deepest
   // such overlap as found (the kicks that follow move it).
   std::vector<WallOverlap> wall_bad(static_cast<std::size_t>(omp_get_max_threads()),
@@ -1210,6 +1210,8 @@ void Simulation::forces(int kicks) {
   double* __restrict pfx = p_.fx.data(), * __restrict pfy = p_.fy.data();
   double* __restrict pfz = p_.fz.data(), * __restrict ptx = p_.tx.data();
   double* __restrict pty = p_.ty.data(), * __restrict ptz = p_.tz.data();
+  const double* __restrict pwx = p_.wx.data(), * __restrict pwy = p_.wy.data();
+  const double* __restrict pwz = p_.wz.data();
   std::uint32_t* __restrict touches = touch_.data();
   // Walls: the particle is partner i, the wall partner j with R_j = 0, m* = m_i. The particles
   // in blocks of kWallBlock (shared out with Stealing), each block in order: its pair sums into
@@ -1247,7 +1249,10 @@ void Simulation::forces(int kicks) {
                              blade_.has_value(),
                              roller_c.x,
                              roller_c.z,
-                             roller_reach2};
+                             roller_reach2,
+                             p_.wx.data(),
+                             p_.wy.data(),
+                             p_.wz.data()};
   Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()),
                        static_cast<std::size_t>(nblk));
 #pragma omp parallel reduction(min : nonfinite) reduction(max : excess)
@@ -1356,7 +1361,8 @@ void Simulation::forces(int kicks) {
         }
         touches[i] = touch;
         if (touch & kRollerBit) roller_touch.push_back(static_cast<std::uint32_t>(i));
-        if (list.size() == first && !std::isfinite(xi + yi + zi + pfx[i] + pfy[i] + pfz[i]))
+        if (list.size() == first &&
+            !std::isfinite(xi + yi + zi + pfx[i] + pfy[i] + pfz[i] + (pwx[i] + pwy[i] + pwz[i])))
           nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
       }
       // The block's wall contacts, in blocks of lanes.
@@ -1405,7 +1411,8 @@ void Simulation::forces(int kicks) {
           }
           // (Non-finite is absorbing under addition: testing after each contact is testing the
           // sum.)
-          if (!std::isfinite(px[i] + py[i] + pz[i] + pfx[i] + pfy[i] + pfz[i]))
+          if (!std::isfinite(px[i] + py[i] + pz[i] + pfx[i] + pfy[i] + pfz[i] +
+                             (pwx[i] + pwy[i] + pwz[i])))
             nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
         }
       }
@@ -1507,7 +1514,8 @@ void Simulation::run(std::size_t steps) {
     if (first_bad_wall_ < p_.size()) throw AnalysisError(wall_overlap_message());
     if (first_nonfinite_ < p_.size()) {
       throw AnalysisError(
-          fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position or force",
+          fmt::format("DEM step {} (t = {:.6g} s): particle {} has a non-finite position, force "
+                      "or angular velocity",
                       step_ + 1, time_ + dt_, p_.id[first_nonfinite_]));
     }
     time_ += dt_;

@@ -417,6 +417,26 @@ TEST(Guard, NonFiniteMotionStopsWithTheParticleNamed) {
   expect_stop(sim, 4, "DEM step 4 ", "particle 777 has a non-finite");
 }
 
+TEST(Guard, NonFiniteSpinStopsWithTheParticleNamed) {
+  // A NaN angular velocity changes no force or position until the particle's next contact; the
+  // guard names it at once: a particle away from the walls (no candidate), and one resting on
+  // the substrate (a wall candidate).
+  ContactLaw law = seed_law();
+  Domain dom;
+  dom.period_y_m = 0;
+  for (const double z : {4 * kR, kR}) {
+    SCOPED_TRACE(z / kR);
+    Particles p;
+    for (int k = 0; k < 1200; ++k)
+      p.add({3 * kR * (k % 40), 3 * kR * (k / 40 % 30) + kR, z}, kR, kRho);
+    Simulation sim(p, law, dom);
+    sim.add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+    sim.run(3);
+    sim.particles().wy[777] = std::numeric_limits<double>::quiet_NaN();
+    expect_stop(sim, 4, "DEM step 4 ", "particle 777 has a non-finite");
+  }
+}
+
 TEST(Guard, NonFiniteForceAwayFromWallsStopsWithTheParticleNamed) {
   // Two spheres 0.5 µm apart (attracting), no wall: a NaN radius gives both a NaN force while
   // their positions are finite (the guard of the particles that are no wall candidates).

@@ -401,6 +401,7 @@ TEST(PairBatch, WallCandidatesMatchThePlainTestOnEveryInstructionSet) {
   fy[lo + 200] = std::numeric_limits<double>::infinity();  // not near: the guard's
   fx[lo + 400] = std::numeric_limits<double>::quiet_NaN();
   z[lo + 200] = z[lo + 400] = 0.5e-3, x[lo + 200] = x[lo + 400] = 2e-3;
+  z[lo + 150] = 0.5e-3, x[lo + 150] = 2e-3;  // no candidate: its NaN spin below is the guard's
   const std::array<double, 12> plane{0, 0, 0, 0, 0, 1, 0.1e-3, 0, 0, 1, 0, 0};  // z = 0, x = 0.1 mm
   const double range = 2.5e-6, rcx = 3e-3, rcz = 0.6e-3, reach = 0.3e-3;
   std::vector<std::uint32_t> want;
@@ -436,5 +437,14 @@ TEST(PairBatch, WallCandidatesMatchThePlainTestOnEveryInstructionSet) {
     EXPECT_EQ(batch::wall_candidates(sb, lo, hi, cand.data(), bad, isa), static_cast<int>(hi - lo));
     EXPECT_EQ(cand[hi - lo - 1], hi - 1);
     EXPECT_EQ(bad, 1 << 30);
+    // With the angular velocities given, a NaN spin of an earlier particle that is no candidate
+    // is named instead (its forces and position are finite).
+    std::vector<double> wx(n, 30.0), wy(n, -20.0), wz(n, 10.0);
+    wy[lo + 150] = std::numeric_limits<double>::quiet_NaN();
+    batch::WallScan sw = s;
+    sw.wx = wx.data(), sw.wy = wy.data(), sw.wz = wz.data();
+    bad = 1 << 30;
+    EXPECT_EQ(batch::wall_candidates(sw, lo, hi, cand.data(), bad, isa), nc);
+    EXPECT_EQ(bad, static_cast<std::ptrdiff_t>(lo + 150));
   }
 }
