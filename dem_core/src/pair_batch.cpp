@@ -719,23 +719,20 @@ namespace {
   }
   // The guard for the particles without wall contacts: any non-finite sum in lanes (isfinite as
   // |v| ≤ max: false for NaN), and only then the first one not near.
-  // A NaN angular velocity of a particle without contacts changes no force or position until
-  // its next contact: it is tested here too (when given).
+  // (A NaN angular velocity of a particle without contacts changes no force or position until
+  // its next contact: it is tested too.)
   const double* __restrict fx = s.fx + lo, * __restrict fy = s.fy + lo, * __restrict fz = s.fz + lo;
-  static constexpr double kZeros[512] = {};
-  const bool spin = s.wx != nullptr;
-  const double* __restrict wx = spin ? s.wx + lo : kZeros, * __restrict wy =
-                                                               spin ? s.wy + lo : kZeros;
-  const double* __restrict wz = spin ? s.wz + lo : kZeros;
+  const double* __restrict wx = s.wx + lo, * __restrict wy = s.wy + lo, * __restrict wz = s.wz + lo;
+  const auto sum = [=](int q) {
+    return x[q] + y[q] + z[q] + fx[q] + fy[q] + fz[q] + (wx[q] + wy[q] + wz[q]);
+  };
   int bad = 0;
 #pragma omp simd reduction(| : bad)
-  for (int q = 0; q < n; ++q) {
-    const double v = x[q] + y[q] + z[q] + fx[q] + fy[q] + fz[q] + (wx[q] + wy[q] + wz[q]);
-    bad |= !(std::abs(v) <= std::numeric_limits<double>::max());
-  }
+  for (int q = 0; q < n; ++q)
+    bad |= !(std::abs(sum(q)) <= std::numeric_limits<double>::max());
   if (bad) {
     for (int q = 0; q < n; ++q) {
-      const double v = x[q] + y[q] + z[q] + fx[q] + fy[q] + fz[q] + (wx[q] + wy[q] + wz[q]);
+      const double v = sum(q);
       if (!near[q] && !std::isfinite(v)) {
         nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(lo) + q);
         break;

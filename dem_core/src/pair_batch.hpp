@@ -152,20 +152,19 @@ void walls(WallBlock& w, int n, double dt, const ParticleArrays& p, const LawCon
 /// The walls phase's scan of a block of particles: which may touch a wall or hold a wall history
 /// that may be in use (the candidates for the wall tests), and the non-finite guard of the others.
 struct WallScan {
-  const double *x, *y, *z, *r, *fx, *fy, *fz;  ///< positions, radii, forces (pair sums so far)
-  const std::uint32_t* touch;                  ///< per particle: wall history bits
-  const double* plane;                         ///< per plane: point, unit normal (6 doubles)
+  /// positions, radii, forces (pair sums so far), angular velocities
+  const double *x, *y, *z, *r, *fx, *fy, *fz, *wx, *wy, *wz;
+  const std::uint32_t* touch;  ///< per particle: wall history bits
+  const double* plane;         ///< per plane: point, unit normal (6 doubles)
   int planes = 0;
   double range = 0;  ///< a plane is near when the gap x·n − R is not ≥ range (NaN: near)
   bool roller = false, blade = false;  ///< a blade makes every particle a candidate
   double roller_x = 0, roller_z = 0, roller_reach2 = 0;  ///< near: (dx² + dz²) ≤ reach²
-  const double *wx = nullptr, *wy = nullptr,
-               *wz = nullptr;  ///< angular velocities (guarded if set)
 };
 
 /// Particles [lo, hi) (hi − lo ≤ 512): the candidates' indices into `cand` in order (returns
-/// their count); `nonfinite` = min(nonfinite, the first other particle whose x + y + z + f (+ ω
-/// when given) is not finite).
+/// their count); `nonfinite` = min(nonfinite, the first other particle whose x + y + z + f + ω is
+/// not finite).
 int wall_candidates(const WallScan& s, std::size_t lo, std::size_t hi, std::uint32_t* cand,
                     std::ptrdiff_t& nonfinite, Isa isa = best_isa());
 

@@ -1230,6 +1230,11 @@ void Simulation::forces(int kicks) {
     const double* pl = &plane[6 * w];
     return ((x - pl[0]) * pl[3] + (y - pl[1]) * pl[4] + (z - pl[2]) * pl[5]) - r;
   };
+  // The guard's test of a particle's position, force and angular velocity (as the scan's).
+  const auto finite_motion = [=](std::size_t i) {
+    return std::isfinite(px[i] + py[i] + pz[i] + pfx[i] + pfy[i] + pfz[i] +
+                         (pwx[i] + pwy[i] + pwz[i]));
+  };
   const auto roller_d2 = [&](double x, double z) {
     const double rdx = x - roller_c.x, rdz = z - roller_c.z;
     return rdx * rdx + rdz * rdz;
@@ -1241,6 +1246,9 @@ void Simulation::forces(int kicks) {
                              pfx,
                              pfy,
                              pfz,
+                             pwx,
+                             pwy,
+                             pwz,
                              touches,
                              plane.data(),
                              static_cast<int>(nw),
@@ -1249,10 +1257,7 @@ void Simulation::forces(int kicks) {
                              blade_.has_value(),
                              roller_c.x,
                              roller_c.z,
-                             roller_reach2,
-                             p_.wx.data(),
-                             p_.wy.data(),
-                             p_.wz.data()};
+                             roller_reach2};
   Stealing wall_blocks(static_cast<std::size_t>(omp_get_max_threads()),
                        static_cast<std::size_t>(nblk));
 #pragma omp parallel reduction(min : nonfinite) reduction(max : excess)
@@ -1361,8 +1366,7 @@ void Simulation::forces(int kicks) {
         }
         touches[i] = touch;
         if (touch & kRollerBit) roller_touch.push_back(static_cast<std::uint32_t>(i));
-        if (list.size() == first &&
-            !std::isfinite(xi + yi + zi + pfx[i] + pfy[i] + pfz[i] + (pwx[i] + pwy[i] + pwz[i])))
+        if (list.size() == first && !finite_motion(i))
           nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
       }
       // The block's wall contacts, in blocks of lanes.
@@ -1411,9 +1415,7 @@ void Simulation::forces(int kicks) {
           }
           // (Non-finite is absorbing under addition: testing after each contact is testing the
           // sum.)
-          if (!std::isfinite(px[i] + py[i] + pz[i] + pfx[i] + pfy[i] + pfz[i] +
-                             (pwx[i] + pwy[i] + pwz[i])))
-            nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
+          if (!finite_motion(i)) nonfinite = std::min(nonfinite, static_cast<std::ptrdiff_t>(i));
         }
       }
       // The block's forces are complete: its kicks.

@@ -789,6 +789,18 @@ Simulation small_heap(unsigned seed, std::vector<PlaneWall>& walls, std::optiona
   return sim;
 }
 
+/// small_heap's state `a` saved to a temporary checkpoint `name` and loaded back.
+Simulation reloaded(const Simulation& a, const char* name, const std::vector<PlaneWall>& walls,
+                    const std::optional<Roller>& roller) {
+  const auto file = (std::filesystem::temp_directory_path() / name).string();
+  std::filesystem::remove(file);
+  a.save_checkpoint(file, "# test config", false);
+  Simulation b =
+      Simulation::load_checkpoint(file, a.law(), Domain{0.2e-3, {0, 0, -9.81}}, {}, walls, roller);
+  std::filesystem::remove(file);
+  return b;
+}
+
 TEST(Checkpoint, ResumedRunIsBitIdenticalToTheUninterruptedRun) {
   std::vector<PlaneWall> walls;
   std::optional<Roller> roller;
@@ -820,17 +832,11 @@ TEST(Checkpoint, KeepsTheRollerLoadOfTheSavedState) {
   for (int k = 0; k < 40 && norm(a.roller_force()) == 0.0; ++k)
     a.run(1000);
   ASSERT_GT(norm(a.roller_force()), 0.0);  // the roller is in the heap
-  const auto file =
-      (std::filesystem::temp_directory_path() / "layerscope-dem-ckpt-roller.h5").string();
-  std::filesystem::remove(file);
-  a.save_checkpoint(file, "# test config", false);
-  Simulation b =
-      Simulation::load_checkpoint(file, a.law(), Domain{0.2e-3, {0, 0, -9.81}}, {}, walls, roller);
+  const Simulation b = reloaded(a, "layerscope-dem-ckpt-roller.h5", walls, roller);
   // Before any step, the loaded state reports the saved state's load.
   EXPECT_EQ(b.roller_force().x, a.roller_force().x);
   EXPECT_EQ(b.roller_force().z, a.roller_force().z);
   EXPECT_EQ(b.roller_torque().y, a.roller_torque().y);
-  std::filesystem::remove(file);
 }
 
 TEST(Checkpoint, SavedBeforeTheFirstStepLoads) {
@@ -838,16 +844,10 @@ TEST(Checkpoint, SavedBeforeTheFirstStepLoads) {
   std::vector<PlaneWall> walls;
   std::optional<Roller> roller;
   Simulation a = small_heap(3, walls, roller);
-  const auto file =
-      (std::filesystem::temp_directory_path() / "layerscope-dem-ckpt-first.h5").string();
-  std::filesystem::remove(file);
-  a.save_checkpoint(file, "# test config", false);
-  Simulation b =
-      Simulation::load_checkpoint(file, a.law(), Domain{0.2e-3, {0, 0, -9.81}}, {}, walls, roller);
+  Simulation b = reloaded(a, "layerscope-dem-ckpt-first.h5", walls, roller);
   a.run(200), b.run(200);
   EXPECT_EQ(a.particles().x, b.particles().x);
   EXPECT_EQ(a.particles().z, b.particles().z);
-  std::filesystem::remove(file);
 }
 
 TEST(Checkpoint, ResumeIsBitIdenticalWhileContactsChange) {

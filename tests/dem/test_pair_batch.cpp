@@ -419,9 +419,11 @@ TEST(PairBatch, WallCandidatesMatchThePlainTestOnEveryInstructionSet) {
   }
   ASSERT_GT(want.size(), 20u);
   ASSERT_LT(want.size(), 400u);
-  const batch::WallScan s{
-      x.data(),     y.data(), z.data(), r.data(), fx.data(), fy.data(), fz.data(), touch.data(),
-      plane.data(), 2,        range,    true,     false,     rcx,       rcz,       reach * reach};
+  const std::vector<double> wx(n, 30.0), wy(n, -20.0), wz(n, 10.0);  // finite spins
+  const batch::WallScan s{x.data(),     y.data(),     z.data(),  r.data(),     fx.data(),
+                          fy.data(),    fz.data(),    wx.data(), wy.data(),    wz.data(),
+                          touch.data(), plane.data(), 2,         range,        true,
+                          false,        rcx,          rcz,       reach * reach};
   for (const auto isa : kIsas) {
     if (!batch::available(isa)) continue;
     SCOPED_TRACE(batch::name(isa));
@@ -437,12 +439,12 @@ TEST(PairBatch, WallCandidatesMatchThePlainTestOnEveryInstructionSet) {
     EXPECT_EQ(batch::wall_candidates(sb, lo, hi, cand.data(), bad, isa), static_cast<int>(hi - lo));
     EXPECT_EQ(cand[hi - lo - 1], hi - 1);
     EXPECT_EQ(bad, 1 << 30);
-    // With the angular velocities given, a NaN spin of an earlier particle that is no candidate
-    // is named instead (its forces and position are finite).
-    std::vector<double> wx(n, 30.0), wy(n, -20.0), wz(n, 10.0);
-    wy[lo + 150] = std::numeric_limits<double>::quiet_NaN();
+    // A NaN spin of an earlier particle that is no candidate is named instead (its forces and
+    // position are finite).
+    std::vector<double> wy_nan = wy;
+    wy_nan[lo + 150] = std::numeric_limits<double>::quiet_NaN();
     batch::WallScan sw = s;
-    sw.wx = wx.data(), sw.wy = wy.data(), sw.wz = wz.data();
+    sw.wy = wy_nan.data();
     bad = 1 << 30;
     EXPECT_EQ(batch::wall_candidates(sw, lo, hi, cand.data(), bad, isa), nc);
     EXPECT_EQ(bad, static_cast<std::ptrdiff_t>(lo + 150));
