@@ -1,13 +1,13 @@
 add_executable(layerscope
   main.cpp
   commands/common.cpp
-  commands/tables.cpp
   commands/metrics.cpp
   commands/psd.cpp
   commands/washboard.cpp
   commands/demo.cpp
   commands/xray.cpp
-  commands/dem.cpp)
+  commands/dem.cpp
+  commands/report.cpp)
 target_include_directories(layerscope PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::dem layerscope::reports layerscope_warnings
                                          CLI11::CLI11 fmt::fmt spdlog::spdlog

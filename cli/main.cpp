@@ -35,6 +35,7 @@ int main(int argc, char** argv) {
   cli::add_washboard(app);
   cli::add_xray(app);
   cli::add_dem(app);
+  cli::add_report(app);
   cli::add_demo(app);
   app.parse_complete_callback(
       [&] { spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info); });

@@ -1,5 +1,16 @@
-# Reports (figures, study manifests). Not implemented yet: an empty target keeps the dependency
-# graph of DESIGN.md; the CLI offers no `report` subcommand yet.
-add_library(layerscope_reports INTERFACE)
+# Reports: tables (CSV and text), figures (PLplot: PNG, SVG, PDF through its cairo drivers) and
+# study manifests (TOML) turned into a directory of tables, figures and an index.
+pkg_check_modules(PLPLOTCXX QUIET IMPORTED_TARGET plplot-c++ plplot)
+layerscope_require(PLPLOTCXX_FOUND "libplplot-dev plplot-driver-cairo")
+
+add_library(layerscope_reports
+  src/figure.cpp
+  src/format.cpp
+  src/study.cpp
+  src/tables.cpp)
 add_library(layerscope::reports ALIAS layerscope_reports)
-target_link_libraries(layerscope_reports INTERFACE layerscope::xray layerscope::dem layerscope::core)
+target_include_directories(layerscope_reports
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(layerscope_reports
+  PUBLIC layerscope::xray layerscope::dem layerscope::core nlohmann_json::nlohmann_json
+  PRIVATE layerscope_warnings fmt::fmt PkgConfig::PLPLOTCXX PkgConfig::TOMLPP)

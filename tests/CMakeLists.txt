@@ -35,6 +35,14 @@ target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::c
 gtest_discover_tests(layerscope_dem_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2" PROCESSORS 2)
 
+add_executable(layerscope_reports_tests reports/test_reports.cpp)
+find_package(PNG QUIET)
+layerscope_require(PNG_FOUND libpng-dev)
+target_include_directories(layerscope_reports_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(layerscope_reports_tests PRIVATE layerscope::reports layerscope::core
+                      layerscope_warnings GTest::gtest_main PNG::PNG)
+gtest_discover_tests(layerscope_reports_tests DISCOVERY_TIMEOUT 60)
+
 # CLI behaviour through CTest: each case runs the real binary (tests/cli/cases.sh).
 set(_cli ${CMAKE_CURRENT_SOURCE_DIR}/cli/cases.sh)
 set(_cli_cases

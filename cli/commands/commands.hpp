@@ -10,5 +10,6 @@ void add_washboard(CLI::App& app);
 void add_demo(CLI::App& app);
 void add_xray(CLI::App& app);
 void add_dem(CLI::App& app);
+void add_report(CLI::App& app);
 
 }  // namespace layerscope::cli

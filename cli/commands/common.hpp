@@ -8,12 +8,14 @@
 #include <vector>
 
 #include "layerscope/layer_map.hpp"
+#include "layerscope/reports/format.hpp"
+#include "layerscope/reports/tables.hpp"
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
 
 namespace layerscope::cli {
 
-using nlohmann::ordered_json;
+using reports::ordered_json;
 
 /// The command line as typed (for provenance).
 const std::string& command_line();
@@ -35,15 +37,24 @@ void preflight(const std::vector<std::string>& outputs, bool force);
 /// Writes `text` to `path` atomically, or to stdout when path is empty or "-".
 void emit(const std::string& path, bool force, const std::string& text);
 
-/// Number formatting: shortest round-trip repr for CSV/JSON, fixed significant digits for tables.
-std::string num(double v);
-std::string num(const std::optional<double>& v);
-std::string sig(double v, int digits = 4);
-std::string sig(const std::optional<double>& v, int digits = 4);
-
-/// JSON value that is null for NaN/Inf/empty optionals.
-ordered_json jnum(double v);
-ordered_json jnum(const std::optional<double>& v);
+// Number formatting, JSON numbers and summary rows live in the reports library.
+using reports::cdf_csv;
+using reports::detection_json;
+using reports::detection_text;
+using reports::jnum;
+using reports::join_csv;
+using reports::num;
+using reports::set_json;
+using reports::sig;
+using reports::spectra_csv_header;
+using reports::spectra_csv_rows;
+using reports::summary_csv;
+using reports::summary_csv_header;
+using reports::summary_csv_row;
+using reports::summary_json;
+using reports::summary_table;
+using reports::washboard_json;
+using reports::washboard_text;
 
 /// Common map-loading options shared by metrics/psd/washboard.
 struct MapInputOptions {
@@ -55,12 +66,5 @@ struct MapInputOptions {
 };
 
 std::vector<LayerMap> load_all(const std::vector<std::string>& refs, const MapInputOptions& o);
-
-/// Summary as JSON and as a CSV row (columns from summary_csv_header()).
-ordered_json summary_json(const std::string& name, const Summary& s);
-std::vector<std::string> summary_csv_header(const Summary& example);
-std::vector<std::string> summary_csv_row(const std::string& name, const Summary& s);
-
-std::string join_csv(const std::vector<std::string>& cells);
 
 }  // namespace layerscope::cli

@@ -10,11 +10,11 @@
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
 #include "commands/dem_run.hpp"
-#include "commands/tables.hpp"
 #include "layerscope/dem/depth.hpp"
 #include "layerscope/dem/dump.hpp"
 #include "layerscope/dem/spread.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/reports/tables.hpp"
 #include "layerscope/version.hpp"
 
 namespace layerscope::cli {

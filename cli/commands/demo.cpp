@@ -13,13 +13,13 @@
 #include <cstdlib>
 #include <iostream>
 #include <memory>
-#include <random>
 
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
 #include "commands/dem_run.hpp"
-#include "commands/tables.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/reports/study.hpp"
+#include "layerscope/reports/tables.hpp"
 #include "layerscope/version.hpp"
 #include "layerscope/xray/config.hpp"
 #include "layerscope/xray/inversion.hpp"
@@ -106,30 +106,46 @@ XrayPart run_xray(const fs::path& fixtures, const LayerMap& truth, const fs::pat
   return x;
 }
 
+/// The demo's study manifest: the fixture set, the X-ray layer and the DEM layers as groups, and
+/// the DEM layers' metrics against their surface energy. Paths are relative to the manifest
+/// except the fixture file's.
+std::string study_manifest(const fs::path& set_file, const std::vector<LayerMap>& set,
+                           const std::vector<DemPart>& dems) {
+  auto q = [](const std::string& v) { return ordered_json(v).dump(); };  // a TOML basic string
+  std::string t =
+      "# Study manifest written by `layerscope demo`; `layerscope report study.toml` makes the\n"
+      "# report in ./study-report/ from it (the demo writes it to report/).\n"
+      "[study]\ntitle = \"layerscope demo: fixture set, X-ray and DEM layers\"\n"
+      "formats = [\"png\", \"svg\", \"pdf\"]\n";
+  for (const auto& m : set) {
+    t += fmt::format("\n[[layers]]\nfile = {}\nlayer = {}\ngroup = \"fixture set\"\n",
+                     q(fs::absolute(set_file).lexically_normal().string()), q(m.name));
+  }
+  t += "\n[[layers]]\nfile = \"xray_layer.h5\"\nlayer = \"xray_layer_1\"\ngroup = \"X-ray\"\n";
+  for (const auto& d : dems) {
+    t += fmt::format(
+        "\n[[layers]]\nfile = {}\nlayer = {}\ngroup = \"DEM\"\nparams = {{ "
+        "surface_energy_mJ_m2 = {} }}\n",
+        q(d.map.name + ".h5"), q(d.map.name), num(d.gamma_mj_m2));
+  }
+  if (!dems.empty()) {
+    t += "\n[sweep]\nparameter = \"surface_energy_mJ_m2\"\n"
+         "axis_label = \"surface energy γ (mJ/m²)\"\ngroups = [\"DEM\"]\n"
+         "metrics = [\"mean_um\", \"variance_um2\", \"coverage\", \"packing_fraction\"]\n";
+  }
+  return t;
+}
+
 void run_demo(const DemoOptions& o) {
   const fs::path target = o.output;
-  std::error_code ec;
-  if (fs::exists(target, ec) && !o.force) {
-    throw OutputError(
-        fmt::format("{}: exists; refusing to overwrite it (use --force)", target.string()));
-  }
-  const fs::path parent = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  if (!fs::is_directory(parent, ec)) {
-    throw OutputError(
-        fmt::format("{}: directory {} does not exist", target.string(), parent.string()));
-  }
+  // Everything is built in a temporary directory beside the target, then swapped into place.
+  reports::OutputDirectory out(target, o.force);
+  const fs::path& tmp = out.path();
   const fs::path fixtures = fixtures_dir(o);
   const fs::path set_file = fixtures / "maps" / "ti64_set.h5";
   auto maps = load_all({set_file.string()}, {});
 
-  // Everything is built in a temporary directory beside the target, then swapped into place.
-  std::random_device rd;
-  const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", target.filename().string(), rd());
-  if (!fs::create_directory(tmp, ec)) {
-    throw OutputError(
-        fmt::format("{}: cannot create a directory beside it: {}", target.string(), ec.message()));
-  }
-  try {
+  {
     const XrayPart x = run_xray(fixtures, maps[0], tmp / "xray");
     write_layers_h5(tmp / "xray_layer.h5", {x.map}, false);
     std::vector<DemPart> dems;
@@ -263,26 +279,13 @@ void run_demo(const DemoOptions& o) {
     }
     write_text(tmp / "provenance.json",
                prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
-    // Swap into place; on failure the previous directory is restored.
-    if (fs::exists(target, ec)) {
-      const fs::path old = parent / fmt::format(".{}.old-{:08x}", target.filename().string(), rd());
-      fs::rename(target, old, ec);
-      if (ec)
-        throw OutputError(fmt::format("{}: cannot move aside: {}", target.string(), ec.message()));
-      fs::rename(tmp, target, ec);
-      if (ec) {
-        std::error_code ec2;
-        fs::rename(old, target, ec2);
-        throw OutputError(
-            fmt::format("{}: cannot move into place: {}", target.string(), ec.message()));
-      }
-      fs::remove_all(old, ec);
-    } else {
-      fs::rename(tmp, target, ec);
-      if (ec)
-        throw OutputError(
-            fmt::format("{}: cannot move into place: {}", target.string(), ec.message()));
-    }
+    write_text(tmp / "study.toml", study_manifest(set_file, maps, dems));
+    out.commit();
+    // The report of the demo's layers, from the manifest it wrote (`layerscope report
+    // layerscope-demo/study.toml` makes it again); its own directory is atomic as well.
+    const auto m = reports::load_study_manifest(target / "study.toml");
+    const auto rep =
+        reports::run_study(m, target / "report", false, version_json(), command_line());
     std::cout << fmt::format(
                      "layerscope demo: fixture layer set {} ({} layers), one X-ray layer{}\n\n",
                      set_file.string(), maps.size(),
@@ -292,12 +295,12 @@ void run_demo(const DemoOptions& o) {
               << wb_text
               << fmt::format(
                      "\nwrote {}/{{summary.txt, summary.csv, set_summary.csv, cdf_band.csv, "
-                     "psd.csv, provenance.json, xray_layer.h5, xray/*.tif{}}}\n",
+                     "psd.csv, provenance.json, study.toml, xray_layer.h5, xray/*.tif{}}}\n"
+                     "and the report of its {} layers: {}/report/index.html ({} tables, {} "
+                     "figures)\n",
                      target.string(),
-                     dems.empty() ? "" : ", dem_low_gamma.h5, dem_high_gamma.h5, dem_heap.h5");
-  } catch (...) {
-    fs::remove_all(tmp, ec);
-    throw;
+                     dems.empty() ? "" : ", dem_low_gamma.h5, dem_high_gamma.h5, dem_heap.h5",
+                     rep.layers, target.string(), rep.tables.size(), rep.figures.size());
   }
 }
 

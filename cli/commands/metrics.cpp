@@ -5,8 +5,8 @@
 
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
-#include "commands/tables.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/reports/tables.hpp"
 
 namespace layerscope::cli {
 namespace {

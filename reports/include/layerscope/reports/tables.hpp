@@ -3,11 +3,12 @@
 #include <string>
 #include <vector>
 
-#include "commands/common.hpp"
 #include "layerscope/psd.hpp"
+#include "layerscope/reports/format.hpp"
+#include "layerscope/stats.hpp"
 #include "layerscope/washboard.hpp"
 
-namespace layerscope::cli {
+namespace layerscope::reports {
 
 /// Quantities as rows (with units), maps as columns.
 std::string summary_table(const std::vector<std::string>& names, const std::vector<Summary>& s,
@@ -30,4 +31,4 @@ std::string detection_text(const WashboardDetection& d);
 ordered_json washboard_json(const WashboardInput& in, const WashboardPrediction& p);
 ordered_json detection_json(const WashboardDetection& d);
 
-}  // namespace layerscope::cli
+}  // namespace layerscope::reports

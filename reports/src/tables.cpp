@@ -1,11 +1,11 @@
-#include "commands/tables.hpp"
+#include "layerscope/reports/tables.hpp"
 
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
 
-namespace layerscope::cli {
+namespace layerscope::reports {
 
 namespace {
 
@@ -269,4 +269,4 @@ ordered_json detection_json(const WashboardDetection& d) {
           {"implied_runout_um", jnum(d.implied_runout_um)}};
 }
 
-}  // namespace layerscope::cli
+}  // namespace layerscope::reports

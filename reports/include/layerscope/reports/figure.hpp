@@ -1,0 +1,80 @@
+#pragma once
+// Figures, drawn headless with PLplot's cairo drivers: PNG (raster), SVG and PDF (vector). Every
+// figure has a CSV beside it that holds exactly what is plotted (DESIGN.md, Files), with its units
+// in the header. All writes are atomic (temporary file, then rename) and refuse an existing file
+// unless `force` is set.
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "layerscope/layer_map.hpp"
+
+namespace layerscope::reports {
+
+namespace fs = std::filesystem;
+
+enum class Format { png, svg, pdf };
+const char* to_string(Format f);                  ///< "png", "svg", "pdf" (the file extension)
+Format format_from_string(const std::string& s);  ///< throws ConfigError naming the value
+Format format_from_path(const fs::path& p);       ///< by extension; throws OutputError
+
+/// One curve of a line figure; with `lower` and `upper` (same length as x) a shaded band is drawn
+/// under the curve (e.g. a CDF's ±3σ band over repeated layers).
+struct Series {
+  std::string label;
+  std::vector<double> x, y;
+  std::vector<double> lower, upper;
+  bool dashed = false;
+  bool markers = false;       ///< points marked as well (sweep plots)
+  std::vector<double> error;  ///< optional ± error bar per point (same length as y)
+};
+
+/// An x–y plot. Labels carry their units, e.g. "depth t (µm)". Log axes skip points ≤ 0 (the CSV
+/// keeps them: it holds the data, the plot what a log axis can show).
+struct LineFigure {
+  std::string title;
+  std::string x_label, y_label;
+  bool log_x = false, log_y = false;
+  std::optional<double> y_min, y_max;  ///< fixed range (e.g. 0–1 for a CDF); data range otherwise
+  std::vector<Series> series;
+  std::vector<std::string> notes;  ///< extra lines of the CSV header (provenance)
+};
+
+struct MapFigureOptions {
+  std::string title;
+  std::string colour_label = "effective depth (µm)";
+  std::optional<double> z_min,
+      z_max;  ///< colour range; default: the valid pixels' 1st–99th percentile
+  std::vector<std::string> notes;
+};
+
+/// The resolved colour range of a map figure: explicit limits, or the 1st and 99th percentile of
+/// the valid pixels (so a few outliers do not wash out the map).
+std::pair<double, double> map_colour_range(const LayerMap& map, const MapFigureOptions& options);
+
+/// Page size in pixels (PNG) or points (SVG, PDF) that the figure functions use.
+struct PageSize {
+  int width = 1000, height = 600;
+};
+PageSize map_page_size(const LayerMap& map);
+
+/// The length of the map figure's scale bar (mm): 1, 2 or 5 × 10^k, the largest not above a
+/// fifth of the map's width.
+double scale_bar_mm(double width_mm);
+
+/// Long-form CSV of a line figure: series, x, y, and lower/upper/error where any series has them.
+std::string line_figure_csv(const LineFigure& fig);
+/// CSV of a map figure: the first row holds the pixel centres' x (mm), the first column the
+/// centres' y (mm); the cells are the plotted depth (µm), empty where a pixel is invalid.
+std::string map_figure_csv(const LayerMap& map, const MapFigureOptions& options);
+
+/// Draws the figure into `out` (format from its extension). Throws OutputError if the file exists
+/// and `force` is not set, or if PLplot's driver for the format is missing.
+void render_line_figure(const LineFigure& fig, const fs::path& out, bool force);
+/// A depth map in true aspect ratio, x (spreading) to the right, y up, axes in mm, with a colour
+/// bar in µm and a scale bar; invalid pixels are left blank.
+void render_map_figure(const LayerMap& map, const MapFigureOptions& options, const fs::path& out,
+                       bool force);
+
+}  // namespace layerscope::reports

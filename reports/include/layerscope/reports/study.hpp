@@ -1,0 +1,91 @@
+#pragma once
+// Study manifests (TOML) and the report they produce: a directory of tables (CSV), figures
+// (PNG/SVG/PDF, each with the CSV of what it plots), an index (index.html) and the provenance
+// (provenance.json). Manifest keys: fixtures/studies/README.md and the README's Reports section.
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "layerscope/layer_map.hpp"
+#include "layerscope/psd.hpp"
+#include "layerscope/reports/figure.hpp"
+#include "layerscope/reports/format.hpp"
+
+namespace layerscope::reports {
+
+namespace fs = std::filesystem;
+
+/// A directory built beside its target under a temporary name and moved into place by commit():
+/// a failed or interrupted run leaves the target as it was. An existing target is refused unless
+/// `force` is set, and then replaced whole (the old one is moved aside first and restored if the
+/// swap fails).
+class OutputDirectory {
+ public:
+  OutputDirectory(fs::path target, bool force);
+  ~OutputDirectory();
+  OutputDirectory(const OutputDirectory&) = delete;
+  OutputDirectory& operator=(const OutputDirectory&) = delete;
+  const fs::path& path() const { return tmp_; }  ///< where to write until commit()
+  const fs::path& target() const { return target_; }
+  void commit();
+
+ private:
+  fs::path target_, tmp_;
+  bool committed_ = false;
+};
+
+struct StudyLayer {
+  std::string file;                      ///< as written in the manifest
+  fs::path resolved;                     ///< relative to the manifest's directory
+  std::optional<std::string> layer;      ///< HDF5 layer name; all layers of the file when absent
+  std::optional<std::string> label;      ///< default: the layer's name
+  std::string group = "all";             ///< CDF bands and set statistics are per group
+  std::map<std::string, double> params;  ///< sweep parameters of this layer
+  int line = 0;                          ///< manifest line, for messages
+};
+
+struct SweepSpec {
+  std::string parameter;
+  std::string axis_label;  ///< default: the parameter's name
+  std::vector<std::string> metrics = {"mean_um", "variance_um2"};
+  std::vector<std::string> groups;  ///< the groups plotted (each a series); empty: every group
+  bool includes(const std::string& group) const;
+};
+
+struct StudyManifest {
+  fs::path file;
+  std::string title;
+  std::vector<Format> formats = {Format::png, Format::svg, Format::pdf};
+  double band_sigma = 3.0;
+  int psd_bins_per_decade = 8;
+  double wedge_half_angle_deg = 15.0;
+  Window window = Window::none;
+  bool maps = true;  ///< one map figure per layer
+  std::vector<StudyLayer> layers;
+  std::optional<SweepSpec> sweep;
+
+  ordered_json to_json() const;  ///< the resolved manifest, every key, for the provenance
+};
+
+/// The metric names a sweep may plot, with their units ("mean_um" → "µm").
+const std::vector<std::pair<std::string, std::string>>& sweep_metrics();
+
+/// Reads and checks a manifest: unknown keys, wrong types, a missing file, a layer the file lacks,
+/// duplicate labels or a sweep parameter a layer lacks are ConfigErrors naming the file, the key
+/// and its line.
+StudyManifest load_study_manifest(const fs::path& file);
+
+struct StudyOutputs {
+  std::vector<std::string> tables;   ///< file names inside the directory
+  std::vector<std::string> figures;  ///< file names inside the directory (all formats)
+  std::size_t layers = 0;
+};
+
+/// Builds the whole report in `out` (see OutputDirectory); `version` and `command` go into every
+/// CSV header and the provenance.
+StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool force,
+                       const ordered_json& version, const std::string& command);
+
+}  // namespace layerscope::reports

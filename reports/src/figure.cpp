@@ -1,0 +1,450 @@
+#include "layerscope/reports/figure.hpp"
+
+#include <fmt/format.h>
+#include <plplot/plstream.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <mutex>
+#include <set>
+
+#include "layerscope/error.hpp"
+#include "layerscope/reports/format.hpp"
+#include "layerscope/stats.hpp"
+#include "layerscope/store.hpp"
+
+namespace layerscope::reports {
+
+namespace {
+
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+
+// PLplot keeps global state across its streams; one figure is drawn at a time.
+std::mutex g_plplot;
+
+const char* device_of(Format f) {
+  switch (f) {
+    case Format::png:
+      return "pngcairo";
+    case Format::svg:
+      return "svgcairo";
+    case Format::pdf:
+      return "pdfcairo";
+  }
+  return "pngcairo";
+}
+
+// PLplot ends the process (plexit) on an unknown device, so the device is looked up first.
+void require_device(Format f) {
+  static std::set<std::string> devices = [] {
+    std::set<std::string> s;
+    const char** menu = nullptr;
+    const char** names = nullptr;
+    int n = 64;
+    std::vector<const char*> m(static_cast<std::size_t>(n)), d(static_cast<std::size_t>(n));
+    menu = m.data();
+    names = d.data();
+    plgDevs(&menu, &names, &n);
+    for (int i = 0; i < n; ++i)
+      s.insert(names[i]);
+    return s;
+  }();
+  if (!devices.count(device_of(f))) {
+    throw OutputError(fmt::format(
+        "PLplot has no '{}' driver for {} figures: install the Debian package plplot-driver-cairo",
+        device_of(f), to_string(f)));
+  }
+}
+
+// Colours of cmap0: 0 background, 1 axes and text, 2.. the series (colour-blind-safe, Okabe–Ito).
+constexpr int kSeriesColours = 7;
+const int kPalette[2 + kSeriesColours][3] = {{255, 255, 255}, {0, 0, 0},      {0, 114, 178},
+                                             {213, 94, 0},    {0, 158, 115},  {204, 121, 167},
+                                             {230, 159, 0},   {86, 180, 233}, {120, 120, 120}};
+
+// A stream with the house page: white background, black axes, the palette above.
+struct Page {
+  plstream pls;
+  Page(Format f, const fs::path& file, PageSize size) {
+    pls.sdev(device_of(f));
+    pls.sfnam(file.c_str());
+    pls.spage(0, 0, size.width, size.height, 0, 0);
+    pls.scmap0n(16);
+    for (int i = 0; i < 2 + kSeriesColours; ++i)
+      pls.scol0(i, kPalette[i][0], kPalette[i][1], kPalette[i][2]);
+    pls.init();
+    pls.adv(0);
+    pls.schr(0, 0.9);
+  }
+};
+
+// cmap1: viridis (van der Walt & Smith, perceptually uniform, colour-blind-safe), sampled at k/32
+// from matplotlib 3.6's table and interpolated linearly in RGB (within 2.7/255 of the full
+// table). PLplot ships no viridis; the table is data, not code, so it is written out here.
+void viridis(plstream& pls) {
+  constexpr int n = 33;
+  const PLFLT r[n] = {0.2670, 0.2770, 0.2823, 0.2829, 0.2788, 0.2706, 0.2590, 0.2450, 0.2297,
+                      0.2143, 0.1994, 0.1856, 0.1727, 0.1607, 0.1490, 0.1378, 0.1276, 0.1206,
+                      0.1206, 0.1323, 0.1579, 0.1966, 0.2461, 0.3041, 0.3692, 0.4401, 0.5160,
+                      0.5958, 0.6785, 0.7624, 0.8456, 0.9261, 0.9932};
+  const PLFLT g[n] = {0.0049, 0.0503, 0.0950, 0.1359, 0.1755, 0.2141, 0.2515, 0.2877, 0.3224,
+                      0.3556, 0.3876, 0.4186, 0.4488, 0.4785, 0.5081, 0.5375, 0.5669, 0.5964,
+                      0.6258, 0.6550, 0.6838, 0.7118, 0.7389, 0.7647, 0.7889, 0.8111, 0.8312,
+                      0.8487, 0.8637, 0.8764, 0.8873, 0.8973, 0.9062};
+  const PLFLT b[n] = {0.3294, 0.3757, 0.4173, 0.4534, 0.4834, 0.5071, 0.5247, 0.5373, 0.5457,
+                      0.5512, 0.5546, 0.5568, 0.5579, 0.5581, 0.5573, 0.5549, 0.5506, 0.5436,
+                      0.5335, 0.5197, 0.5017, 0.4792, 0.4520, 0.4199, 0.3829, 0.3410, 0.2943,
+                      0.2433, 0.1895, 0.1371, 0.0997, 0.1041, 0.1439};
+  PLFLT pos[n];
+  for (int i = 0; i < n; ++i)
+    pos[i] = i / static_cast<PLFLT>(n - 1);
+  pls.scmap1n(256);
+  pls.scmap1l(true, n, pos, r, g, b, nullptr);
+}
+
+std::pair<double, double> padded(double lo, double hi, bool log) {
+  if (!(hi > lo)) {
+    const double d = lo == 0 ? 1.0 : std::abs(lo) * 0.1;
+    return {lo - d, hi + d};
+  }
+  if (log) return {lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo)};
+  return {lo - 0.04 * (hi - lo), hi + 0.04 * (hi - lo)};
+}
+
+void check_drawn(const fs::path& tmp, const fs::path& out) {
+  std::error_code ec;
+  if (!fs::exists(tmp, ec) || fs::file_size(tmp, ec) == 0) {
+    throw OutputError(fmt::format("{}: PLplot wrote no figure", out.string()));
+  }
+}
+
+}  // namespace
+
+const char* to_string(Format f) {
+  switch (f) {
+    case Format::png:
+      return "png";
+    case Format::svg:
+      return "svg";
+    case Format::pdf:
+      return "pdf";
+  }
+  return "png";
+}
+
+Format format_from_string(const std::string& s) {
+  if (s == "png") return Format::png;
+  if (s == "svg") return Format::svg;
+  if (s == "pdf") return Format::pdf;
+  throw ConfigError(fmt::format("figure format '{}': expected png, svg or pdf", s));
+}
+
+Format format_from_path(const fs::path& p) {
+  std::string e = p.extension().string();
+  if (!e.empty()) e.erase(0, 1);
+  if (e == "png" || e == "svg" || e == "pdf") return format_from_string(e);
+  throw OutputError(fmt::format("{}: a figure's name ends in .png, .svg or .pdf", p.string()));
+}
+
+std::pair<double, double> map_colour_range(const LayerMap& map, const MapFigureOptions& options) {
+  double lo = 0, hi = 1;
+  if (!options.z_min || !options.z_max) {
+    const auto p = percentiles_linear(map, {1.0, 99.0});
+    lo = p.at(0).value_um;
+    hi = p.at(1).value_um;
+  }
+  if (options.z_min) lo = *options.z_min;
+  if (options.z_max) hi = *options.z_max;
+  if (!(hi > lo)) hi = lo + 1.0;  // a flat map still gets a colour bar
+  return {lo, hi};
+}
+
+PageSize map_page_size(const LayerMap& map) {
+  // The plot box keeps the map's aspect ratio; 900 units wide, at least 120 high, plus margins
+  // for the axes, the title and the colour bar.
+  const double aspect = map.length_y_mm() / map.length_x_mm();
+  const int box_w = 900;
+  const int box_h = std::clamp(static_cast<int>(std::lround(box_w * aspect)), 120, 900);
+  return {box_w + 260, box_h + 170};
+}
+
+double scale_bar_mm(double width_mm) {
+  const double target = width_mm / 5.0;
+  double p = std::pow(10.0, std::floor(std::log10(target)));
+  double best = p;
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * p <= target * (1 + 1e-12)) best = m * p;
+  return best;
+}
+
+std::string line_figure_csv(const LineFigure& fig) {
+  bool band = false, err = false;
+  for (const auto& s : fig.series) {
+    band = band || !s.lower.empty();
+    err = err || !s.error.empty();
+  }
+  std::string out;
+  out += fmt::format("# figure: {}\n", fig.title);
+  out += fmt::format("# x: {}\n# y: {}\n", fig.x_label, fig.y_label);
+  for (const auto& n : fig.notes)
+    out += "# " + n + "\n";
+  std::vector<std::string> head = {"series", "x", "y"};
+  if (band) head.insert(head.end(), {"lower", "upper"});
+  if (err) head.emplace_back("error");
+  out += join_csv(head);
+  for (const auto& s : fig.series) {
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      std::vector<std::string> row = {s.label, num(s.x[i]), num(s.y[i])};
+      if (band) {
+        row.push_back(s.lower.empty() ? "" : num(s.lower[i]));
+        row.push_back(s.upper.empty() ? "" : num(s.upper[i]));
+      }
+      if (err) row.push_back(s.error.empty() ? "" : num(s.error[i]));
+      out += join_csv(row);
+    }
+  }
+  return out;
+}
+
+std::string map_figure_csv(const LayerMap& map, const MapFigureOptions& options) {
+  const auto [lo, hi] = map_colour_range(map, options);
+  const double px_mm = map.pixel_size_um * 1e-3;
+  std::string out;
+  out += fmt::format("# figure: {}\n", options.title);
+  out += fmt::format("# map: {} ({} x {} px, pixel {} um)\n", map.name, map.cols(), map.rows(),
+                     num(map.pixel_size_um));
+  out += fmt::format("# cells: {}; empty = invalid pixel\n", options.colour_label);
+  out += fmt::format("# colour range: {} to {} um\n", num(lo), num(hi));
+  out += "# first row: pixel centre x (mm); first column: pixel centre y (mm)\n";
+  for (const auto& n : options.notes)
+    out += "# " + n + "\n";
+  out.reserve(out.size() + static_cast<std::size_t>(map.depth_um.size()) * 10);
+  out += "y_mm\\x_mm";
+  for (Eigen::Index c = 0; c < map.cols(); ++c) {
+    out += ',';
+    out += num((static_cast<double>(c) + 0.5) * px_mm);
+  }
+  out += "\n";
+  for (Eigen::Index r = 0; r < map.rows(); ++r) {
+    out += num((static_cast<double>(r) + 0.5) * px_mm);
+    for (Eigen::Index c = 0; c < map.cols(); ++c) {
+      out += ',';
+      if (map.is_valid(r, c)) out += num(static_cast<double>(map.depth_um(r, c)));
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) {
+  const Format f = format_from_path(out);
+  require_device(f);
+  auto tr_x = [&](double v) { return fig.log_x ? std::log10(v) : v; };
+  auto tr_y = [&](double v) { return fig.log_y ? std::log10(v) : v; };
+  auto ok_x = [&](double v) { return std::isfinite(v) && (!fig.log_x || v > 0); };
+  auto ok_y = [&](double v) { return std::isfinite(v) && (!fig.log_y || v > 0); };
+
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
+  for (const auto& s : fig.series) {
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      if (!ok_x(s.x[i])) continue;
+      auto take_y = [&](double v) {
+        if (!ok_y(v)) return;
+        y0 = std::min(y0, tr_y(v));
+        y1 = std::max(y1, tr_y(v));
+      };
+      if (!ok_y(s.y[i])) continue;
+      x0 = std::min(x0, tr_x(s.x[i]));
+      x1 = std::max(x1, tr_x(s.x[i]));
+      take_y(s.y[i]);
+      if (!s.lower.empty()) take_y(s.lower[i]);
+      if (!s.upper.empty()) take_y(s.upper[i]);
+      if (!s.error.empty()) {
+        take_y(s.y[i] - s.error[i]);
+        take_y(s.y[i] + s.error[i]);
+      }
+    }
+  }
+  if (!(x1 >= x0) || !(y1 >= y0)) {
+    throw AnalysisError(
+        fmt::format("{}: figure '{}' has no point to plot", out.string(), fig.title));
+  }
+  auto [wx0, wx1] = padded(x0, x1, fig.log_x);
+  auto [wy0, wy1] = padded(y0, y1, fig.log_y);
+  if (fig.y_min) wy0 = tr_y(*fig.y_min);
+  if (fig.y_max) wy1 = tr_y(*fig.y_max);
+
+  const std::lock_guard<std::mutex> lock(g_plplot);
+  write_atomically(out, force, [&](const fs::path& tmp) {
+    {
+      Page page(f, tmp, {1000, 640});
+      plstream& pls = page.pls;
+      pls.vpor(0.1, 0.72, 0.12, 0.9);
+      pls.wind(wx0, wx1, wy0, wy1);
+      pls.col0(1);
+      pls.width(1.0);
+      const std::string xo = fig.log_x ? "bcnstl" : "bcnst";
+      const std::string yo = fig.log_y ? "bcnstvl" : "bcnstv";
+      pls.box(xo.c_str(), 0, 0, yo.c_str(), 0, 0);
+      pls.lab(fig.x_label.c_str(), fig.y_label.c_str(), fig.title.c_str());
+
+      std::vector<PLINT> opts, line_col, line_sty, box_col, box_pat;
+      std::vector<PLFLT> line_w, box_scale, box_lw;
+      std::vector<const char*> text;
+      std::vector<PLINT> text_col, sym_col, sym_num;
+      std::vector<PLFLT> sym_scale;
+      std::vector<const char*> syms;
+      for (std::size_t k = 0; k < fig.series.size(); ++k) {
+        const Series& s = fig.series[k];
+        const int colour = 2 + static_cast<int>(k % kSeriesColours);
+        std::vector<PLFLT> xs, ys, lo, hi;
+        for (std::size_t i = 0; i < s.x.size(); ++i) {
+          if (!ok_x(s.x[i]) || !ok_y(s.y[i])) continue;
+          xs.push_back(tr_x(s.x[i]));
+          ys.push_back(tr_y(s.y[i]));
+          if (!s.lower.empty()) {
+            lo.push_back(ok_y(s.lower[i]) ? tr_y(s.lower[i]) : wy0);
+            hi.push_back(ok_y(s.upper[i]) ? tr_y(s.upper[i]) : wy0);
+          }
+        }
+        if (!lo.empty()) {
+          std::vector<PLFLT> px(xs), py(hi);
+          px.insert(px.end(), xs.rbegin(), xs.rend());
+          py.insert(py.end(), lo.rbegin(), lo.rend());
+          pls.scol0a(15, kPalette[colour][0], kPalette[colour][1], kPalette[colour][2], 0.25);
+          pls.col0(15);
+          pls.fill(static_cast<PLINT>(px.size()), px.data(), py.data());
+        }
+        pls.col0(colour);
+        pls.width(2.0);
+        pls.lsty(s.dashed ? 2 : 1);
+        if (xs.size() > 1 && !s.markers)
+          pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
+        if (s.markers) {
+          if (xs.size() > 1) pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
+          pls.string(static_cast<PLINT>(xs.size()), xs.data(), ys.data(), "●");
+        }
+        if (!s.error.empty()) {
+          for (std::size_t i = 0; i < s.x.size(); ++i) {
+            if (!ok_x(s.x[i]) || !ok_y(s.y[i]) || !std::isfinite(s.error[i])) continue;
+            const double a = s.y[i] - s.error[i], b = s.y[i] + s.error[i];
+            if (!ok_y(a) || !ok_y(b)) continue;
+            pls.join(tr_x(s.x[i]), tr_y(a), tr_x(s.x[i]), tr_y(b));
+          }
+        }
+        pls.lsty(1);
+        opts.push_back(PL_LEGEND_LINE | (s.markers ? PL_LEGEND_SYMBOL : 0));
+        line_col.push_back(colour);
+        line_sty.push_back(s.dashed ? 2 : 1);
+        line_w.push_back(2.0);
+        text.push_back(s.label.c_str());
+        text_col.push_back(1);
+        box_col.push_back(colour);
+        box_pat.push_back(0);
+        box_scale.push_back(1.0);
+        box_lw.push_back(1.0);
+        sym_col.push_back(colour);
+        sym_scale.push_back(1.0);
+        sym_num.push_back(1);
+        syms.push_back("●");
+      }
+      if (!fig.series.empty()) {
+        PLFLT lw = 0, lh = 0;
+        pls.col0(1);
+        pls.legend(&lw, &lh, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
+                   PL_POSITION_RIGHT | PL_POSITION_OUTSIDE | PL_POSITION_VIEWPORT, 0.03, 0.0, 0.08,
+                   0, 1, 1, static_cast<PLINT>(opts.size()), 1, static_cast<PLINT>(opts.size()),
+                   opts.data(), 0.6, 0.7, 1.8, 0.0, text_col.data(), text.data(), box_col.data(),
+                   box_pat.data(), box_scale.data(), box_lw.data(), line_col.data(),
+                   line_sty.data(), line_w.data(), sym_col.data(), sym_scale.data(), sym_num.data(),
+                   syms.data());
+      }
+    }  // the stream ends here: PLplot writes and closes the file
+    check_drawn(tmp, out);
+  });
+}
+
+void render_map_figure(const LayerMap& map, const MapFigureOptions& options, const fs::path& out,
+                       bool force) {
+  const Format f = format_from_path(out);
+  require_device(f);
+  const auto [lo, hi] = map_colour_range(map, options);
+  const PageSize size = map_page_size(map);
+  const Eigen::Index nx = map.cols(), ny = map.rows();
+  const double w_mm = map.length_x_mm(), h_mm = map.length_y_mm();
+
+  // plimage takes data[ix][iy]; invalid pixels get a value below the range, which it leaves
+  // undrawn. Values outside the colour range are clamped to its ends (the bar says so by caps).
+  std::vector<PLFLT> buf(static_cast<std::size_t>(nx * ny));
+  std::vector<const PLFLT*> cols(static_cast<std::size_t>(nx));
+  const double blank = lo - 1e30;
+  for (Eigen::Index c = 0; c < nx; ++c) {
+    for (Eigen::Index r = 0; r < ny; ++r) {
+      const double v = map.is_valid(r, c) ? static_cast<double>(map.depth_um(r, c)) : kNan;
+      buf[static_cast<std::size_t>(c * ny + r)] = std::isfinite(v) ? std::clamp(v, lo, hi) : blank;
+    }
+    cols[static_cast<std::size_t>(c)] = buf.data() + c * ny;
+  }
+
+  const std::lock_guard<std::mutex> lock(g_plplot);
+  write_atomically(out, force, [&](const fs::path& tmp) {
+    {
+      Page page(f, tmp, size);
+      plstream& pls = page.pls;
+      viridis(pls);
+      // Plot box in page fractions that keep one mm the same length on both axes.
+      const double W = size.width, H = size.height;
+      const double bx0 = 90.0 / W, bx1 = (90.0 + 900.0) / W;
+      const double box_h = (size.height - 170.0);
+      const double by0 = 80.0 / H, by1 = (80.0 + box_h) / H;
+      pls.vpor(bx0, bx1, by0, by1);
+      pls.wind(0, w_mm, 0, h_mm);
+      // Colours scale over [lo, hi]; values outside it (the blanks) are not drawn. plimagefr
+      // spreads nx cells over (xmax − xmin) · nx / (nx − 1), so the corners given here make
+      // each cell one map pixel, from 0 to the map's width.
+      const double xmax = w_mm * static_cast<double>(nx - 1) / static_cast<double>(nx);
+      const double ymax = h_mm * static_cast<double>(ny - 1) / static_cast<double>(ny);
+      pls.imagefr(cols.data(), static_cast<PLINT>(nx), static_cast<PLINT>(ny), 0, xmax, 0, ymax, lo,
+                  hi, lo, hi, nullptr, nullptr);
+      pls.col0(1);
+      pls.width(1.0);
+      pls.box("bcnst", 0, 0, "bcnstv", 0, 0);
+      pls.lab("x, spreading direction (mm)", "y (mm)", "");
+      pls.mtex("t", 3.2, 0.5, 0.5, options.title.c_str());
+
+      // Scale bar: above the box at its left end, in a strip of its own with the map's mm scale.
+      const double bar = scale_bar_mm(w_mm);
+      pls.vpor(bx0, bx1, by1 + 8.0 / H, by1 + 20.0 / H);
+      pls.wind(0, w_mm, 0, 1);
+      const PLFLT rx[4] = {0, bar, bar, 0};
+      const PLFLT ry[4] = {0, 0, 1, 1};
+      pls.col0(1);
+      pls.fill(4, rx, ry);
+      const std::string bar_text = fmt::format("{:g} mm", bar);
+      pls.ptex(bar + 0.01 * w_mm, 0.5, 1, 0, 0.0, bar_text.c_str());
+      pls.vpor(bx0, bx1, by0, by1);
+      pls.wind(0, w_mm, 0, h_mm);
+
+      // Colour bar at the right of the box, its axis in µm.
+      pls.col0(1);
+      PLFLT cw = 0, ch = 0;
+      PLINT label_opts[1] = {PL_COLORBAR_LABEL_RIGHT};
+      const char* labels[1] = {options.colour_label.c_str()};
+      const char* axis_opts[1] = {"bcvtm"};
+      PLFLT ticks[1] = {0.0};
+      PLINT sub_ticks[1] = {0};
+      PLINT n_values[1] = {2};
+      PLFLT range[2] = {lo, hi};
+      const PLFLT* values[1] = {range};
+      pls.colorbar(&cw, &ch, PL_COLORBAR_GRADIENT,
+                   PL_POSITION_RIGHT | PL_POSITION_VIEWPORT | PL_POSITION_OUTSIDE, 0.02, 0.0, 0.025,
+                   1.0, 0, 1, 1, 0.0, 1.0, 0, 0.0, 1, label_opts, labels, 1, axis_opts, ticks,
+                   sub_ticks, n_values, values);
+    }
+    check_drawn(tmp, out);
+  });
+}
+
+}  // namespace layerscope::reports

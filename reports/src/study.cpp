@@ -1,0 +1,646 @@
+#include "layerscope/reports/study.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <random>
+#include <set>
+
+#include "layerscope/config_reader.hpp"
+#include "layerscope/error.hpp"
+#include "layerscope/reports/tables.hpp"
+#include "layerscope/stats.hpp"
+#include "layerscope/store.hpp"
+
+namespace layerscope::reports {
+
+// ---------------------------------------------------------------------------------------------
+// OutputDirectory
+
+OutputDirectory::OutputDirectory(fs::path target, bool force) : target_(std::move(target)) {
+  std::error_code ec;
+  if (fs::exists(target_, ec) && !force) {
+    throw OutputError(
+        fmt::format("{}: exists; refusing to overwrite it (use --force)", target_.string()));
+  }
+  const fs::path parent = target_.has_parent_path() ? target_.parent_path() : fs::path(".");
+  if (!fs::is_directory(parent, ec)) {
+    throw OutputError(
+        fmt::format("{}: directory {} does not exist", target_.string(), parent.string()));
+  }
+  std::random_device rd;
+  tmp_ = parent / fmt::format(".{}.tmp-{:08x}", target_.filename().string(), rd());
+  if (!fs::create_directory(tmp_, ec)) {
+    throw OutputError(
+        fmt::format("{}: cannot create a directory beside it: {}", target_.string(), ec.message()));
+  }
+}
+
+OutputDirectory::~OutputDirectory() {
+  if (committed_) return;
+  std::error_code ec;
+  fs::remove_all(tmp_, ec);
+}
+
+void OutputDirectory::commit() {
+  std::error_code ec;
+  const fs::path parent = target_.has_parent_path() ? target_.parent_path() : fs::path(".");
+  if (fs::exists(target_, ec)) {
+    std::random_device rd;
+    const fs::path old = parent / fmt::format(".{}.old-{:08x}", target_.filename().string(), rd());
+    fs::rename(target_, old, ec);
+    if (ec) {
+      throw OutputError(fmt::format("{}: cannot move aside: {}", target_.string(), ec.message()));
+    }
+    fs::rename(tmp_, target_, ec);
+    if (ec) {
+      std::error_code ec2;
+      fs::rename(old, target_, ec2);
+      throw OutputError(
+          fmt::format("{}: cannot move into place: {}", target_.string(), ec.message()));
+    }
+    fs::remove_all(old, ec);
+  } else {
+    fs::rename(tmp_, target_, ec);
+    if (ec) {
+      throw OutputError(
+          fmt::format("{}: cannot move into place: {}", target_.string(), ec.message()));
+    }
+  }
+  committed_ = true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Manifest
+
+namespace {
+
+struct Metric {
+  const char* name;
+  const char* unit;
+  const char* title;
+  double (*get)(const Summary&);
+};
+
+const Metric kMetrics[] = {
+    {"mean_um", "µm", "mean depth", [](const Summary& s) { return s.mean_um; }},
+    {"variance_um2", "µm²", "variance", [](const Summary& s) { return s.variance_um2; }},
+    {"std_um", "µm", "standard deviation", [](const Summary& s) { return s.std_um; }},
+    {"skewness_g1", "–", "skewness g1", [](const Summary& s) { return s.skewness_g1; }},
+    {"coverage", "–", "coverage", [](const Summary& s) { return s.coverage; }},
+    {"packing_fraction", "–", "packing fraction",
+     [](const Summary& s) { return s.packing_fraction ? *s.packing_fraction : std::nan(""); }},
+};
+
+const Metric& metric(const std::string& name) {
+  for (const auto& m : kMetrics)
+    if (name == m.name) return m;
+  throw std::logic_error("unknown metric " + name);
+}
+
+// File names from labels: letters, digits, '.', '-' and '_' kept, anything else becomes '_'.
+std::string file_stem(const std::string& label) {
+  std::string s;
+  for (char c : label) {
+    const bool keep = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                      c == '.' || c == '-' || c == '_';
+    s += keep ? c : '_';
+  }
+  return s.empty() ? std::string("_") : s;
+}
+
+std::vector<std::string> string_array(ConfigReader& r, const std::string& path) {
+  std::vector<std::string> out;
+  const toml::node* n = r.node(path);
+  if (!n) return out;
+  const auto* arr = n->as_array();
+  if (!arr) {
+    throw ConfigError(
+        fmt::format("{}: key '{}' (line {}) has the wrong type; expected an array "
+                    "of strings",
+                    r.file(), path, n->source().begin.line));
+  }
+  for (const auto& e : *arr) {
+    auto v = e.value<std::string>();
+    if (!v) {
+      throw ConfigError(fmt::format("{}: key '{}' (line {}) holds a value that is not a string",
+                                    r.file(), path, e.source().begin.line));
+    }
+    out.push_back(*v);
+  }
+  return out;
+}
+
+}  // namespace
+
+const std::vector<std::pair<std::string, std::string>>& sweep_metrics() {
+  static const std::vector<std::pair<std::string, std::string>> v = [] {
+    std::vector<std::pair<std::string, std::string>> o;
+    for (const auto& m : kMetrics)
+      o.emplace_back(m.name, m.unit);
+    return o;
+  }();
+  return v;
+}
+
+bool SweepSpec::includes(const std::string& group) const {
+  return groups.empty() || std::find(groups.begin(), groups.end(), group) != groups.end();
+}
+
+ordered_json StudyManifest::to_json() const {
+  ordered_json j;
+  j["file"] = file.string();
+  j["title"] = title;
+  j["formats"] = ordered_json::array();
+  for (auto f : formats)
+    j["formats"].push_back(to_string(f));
+  j["band_sigma"] = band_sigma;
+  j["psd_bins_per_decade"] = psd_bins_per_decade;
+  j["wedge_half_angle_deg"] = wedge_half_angle_deg;
+  j["window"] = to_string(window);
+  j["maps"] = maps;
+  j["layers"] = ordered_json::array();
+  for (const auto& l : layers) {
+    ordered_json e = {{"file", l.file}, {"resolved", l.resolved.string()}};
+    e["layer"] = l.layer ? ordered_json(*l.layer) : ordered_json(nullptr);
+    e["label"] = l.label ? ordered_json(*l.label) : ordered_json(nullptr);
+    e["group"] = l.group;
+    e["params"] = ordered_json::object();
+    for (const auto& [k, v] : l.params)
+      e["params"][k] = v;
+    j["layers"].push_back(e);
+  }
+  if (sweep) {
+    j["sweep"] = {{"parameter", sweep->parameter},
+                  {"axis_label", sweep->axis_label},
+                  {"metrics", sweep->metrics},
+                  {"groups", sweep->groups}};
+  } else {
+    j["sweep"] = nullptr;
+  }
+  return j;
+}
+
+StudyManifest load_study_manifest(const fs::path& file) {
+  const std::string name = file.string();
+  const toml::table root = parse_toml(read_config_file(name), name);
+  ConfigReader r(root, name);
+  StudyManifest m;
+  m.file = file;
+  m.title = r.get_or<std::string>("study.title", file.stem().string());
+  if (r.node("study.formats")) {
+    m.formats.clear();
+    for (const auto& s : string_array(r, "study.formats")) {
+      try {
+        m.formats.push_back(format_from_string(s));
+      } catch (const ConfigError& e) {
+        throw ConfigError(fmt::format("{}: key 'study.formats' (line {}): {}", name,
+                                      r.node("study.formats")->source().begin.line, e.what()));
+      }
+    }
+  }
+  m.band_sigma = r.get_or<double>("study.band_sigma", m.band_sigma);
+  m.psd_bins_per_decade = r.get_or<int>("study.psd_bins_per_decade", m.psd_bins_per_decade);
+  m.wedge_half_angle_deg = r.get_or<double>("study.wedge_half_angle_deg", m.wedge_half_angle_deg);
+  m.maps = r.get_or<bool>("study.maps", m.maps);
+  const std::string window = r.get_or<std::string>("study.window", "none");
+  auto bad = [&](const std::string& key, const std::string& why) {
+    const toml::node* n = r.node(key);
+    return ConfigError(
+        fmt::format("{}: key '{}' (line {}) {}", name, key, n ? n->source().begin.line : 0, why));
+  };
+  if (window == "hann") {
+    m.window = Window::hann;
+  } else if (window != "none") {
+    throw bad("study.window", "must be \"none\" or \"hann\"");
+  }
+  if (!(m.band_sigma > 0)) throw bad("study.band_sigma", "must be positive");
+  if (m.psd_bins_per_decade < 1 || m.psd_bins_per_decade > 100) {
+    throw bad("study.psd_bins_per_decade", "must be 1 to 100");
+  }
+  if (!(m.wedge_half_angle_deg > 0 && m.wedge_half_angle_deg <= 45)) {
+    throw bad("study.wedge_half_angle_deg", "must be in (0, 45] degrees");
+  }
+
+  const toml::node* layers = r.node("layers");
+  const toml::array* arr = layers ? layers->as_array() : nullptr;
+  if (!arr || arr->empty()) {
+    throw ConfigError(
+        fmt::format("{}: no [[layers]] table: a study needs at least one layer", name));
+  }
+  const fs::path base = file.has_parent_path() ? file.parent_path() : fs::path(".");
+  for (std::size_t i = 0; i < arr->size(); ++i) {
+    const std::string p = fmt::format("layers[{}]", i);
+    if (!arr->get(i)->is_table()) throw bad(p, "must be a table ([[layers]])");
+    StudyLayer l;
+    l.line = static_cast<int>(arr->get(i)->source().begin.line);
+    l.file = r.require<std::string>(p + ".file");
+    l.resolved = fs::path(l.file).is_absolute() ? fs::path(l.file) : base / l.file;
+    l.layer = r.get<std::string>(p + ".layer");
+    l.label = r.get<std::string>(p + ".label");
+    l.group = r.get_or<std::string>(p + ".group", l.group);
+    if (const toml::node* pn = r.node(p + ".params")) {
+      r.mark_subtree(p + ".params");
+      const auto* t = pn->as_table();
+      if (!t) throw bad(p + ".params", "must be a table of numbers");
+      for (const auto& [k, v] : *t) {
+        auto d = v.value<double>();
+        if (!d || !std::isfinite(*d)) {
+          throw ConfigError(fmt::format("{}: key '{}.params.{}' (line {}) must be a finite number",
+                                        name, p, k.str(), v.source().begin.line));
+        }
+        l.params[std::string(k.str())] = *d;
+      }
+    }
+    std::error_code ec;
+    if (!fs::is_regular_file(l.resolved, ec)) {
+      throw ConfigError(fmt::format("{}: key '{}.file' (line {}): {}: no such file", name, p,
+                                    r.node(p + ".file")->source().begin.line, l.resolved.string()));
+    }
+    m.layers.push_back(std::move(l));
+  }
+
+  if (r.node("sweep")) {
+    SweepSpec s;
+    s.parameter = r.require<std::string>("sweep.parameter");
+    s.axis_label = r.get_or<std::string>("sweep.axis_label", s.parameter);
+    if (r.node("sweep.metrics")) s.metrics = string_array(r, "sweep.metrics");
+    for (const auto& mname : s.metrics) {
+      bool known = false;
+      for (const auto& k : kMetrics)
+        known = known || mname == k.name;
+      if (!known) {
+        std::string list;
+        for (const auto& k : kMetrics)
+          list += std::string(list.empty() ? "" : ", ") + k.name;
+        throw bad("sweep.metrics", fmt::format("names '{}'; known: {}", mname, list));
+      }
+    }
+    if (r.node("sweep.groups")) s.groups = string_array(r, "sweep.groups");
+    for (const auto& g : s.groups) {
+      bool found = false;
+      for (const auto& l : m.layers)
+        found = found || l.group == g;
+      if (!found) throw bad("sweep.groups", fmt::format("names '{}', a group no layer is in", g));
+    }
+    for (std::size_t i = 0; i < m.layers.size(); ++i) {
+      if (!s.includes(m.layers[i].group)) continue;
+      if (!m.layers[i].params.count(s.parameter)) {
+        throw ConfigError(
+            fmt::format("{}: layers[{}] (line {}) has no params.{}, the parameter of the sweep",
+                        name, i, m.layers[i].line, s.parameter));
+      }
+    }
+    m.sweep = s;
+  }
+  r.check_unknown();
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The report
+
+namespace {
+
+struct Entry {
+  LayerMap map;
+  std::string label, stem, group;
+  std::map<std::string, double> params;
+  Summary summary;
+};
+
+void write_file(const fs::path& p, const std::string& text) {
+  write_atomically(p, false, [&](const fs::path& tmp) {
+    std::ofstream f(tmp, std::ios::binary);
+    f << text;
+    f.close();
+    if (!f) throw OutputError(fmt::format("{}: write failed", p.string()));
+  });
+}
+
+std::string html_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
+    }
+  }
+  return o;
+}
+
+}  // namespace
+
+StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool force,
+                       const ordered_json& version_block, const std::string& command) {
+  OutputDirectory dir(out, force);
+  const ordered_json version = version_block.is_object() ? version_block : ordered_json::object();
+  StudyOutputs result;
+
+  // Layers, labelled and checked for clashing labels before anything is drawn.
+  std::vector<Entry> entries;
+  for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
+    const StudyLayer& l = manifest.layers[i];
+    std::vector<LayerMap> maps;
+    try {
+      const std::string ref = l.resolved.string() + (l.layer ? ":" + *l.layer : "");
+      maps = load_maps(ref, {});
+    } catch (const Error& e) {
+      throw ConfigError(
+          fmt::format("{}: layers[{}] (line {}): {}", manifest.file.string(), i, l.line, e.what()));
+    }
+    for (auto& m : maps) {
+      Entry e;
+      e.label = l.label ? (maps.size() > 1 ? *l.label + ":" + m.name : *l.label) : m.name;
+      e.stem = file_stem(e.label);
+      e.group = l.group;
+      e.params = l.params;
+      e.map = std::move(m);
+      for (const auto& o : entries) {
+        if (o.stem == e.stem) {
+          throw ConfigError(fmt::format(
+              "{}: layers[{}] (line {}): label '{}' gives the same file names as '{}'; give each "
+              "layer its own label",
+              manifest.file.string(), i, l.line, e.label, o.label));
+        }
+      }
+      entries.push_back(std::move(e));
+    }
+  }
+  result.layers = entries.size();
+
+  std::string preamble = fmt::format("# layerscope {} ({})\n", version.value("version", ""),
+                                     version.value("git_revision", ""));
+  preamble += fmt::format("# command: {}\n# manifest: {}\n", command, manifest.file.string());
+  for (const auto& e : entries) {
+    preamble += fmt::format(
+        "# input: {} {} layer={} label={}\n",
+        e.map.info.provenance.count("input_sha256") ? e.map.info.provenance.at("input_sha256") : "",
+        e.map.info.provenance.count("input_file") ? e.map.info.provenance.at("input_file") : "",
+        e.map.name, e.label);
+  }
+  auto table = [&](const std::string& name, const std::string& body) {
+    write_file(dir.path() / name, preamble + body);
+    result.tables.push_back(name);
+  };
+  const std::size_t steps = entries.size() * (manifest.maps ? 2 : 1) + 2;
+  std::size_t done = 0;
+  auto progress = [&](const std::string& what) {
+    ++done;
+    std::cerr << fmt::format("\rreport: {:>3}/{} {:<40}", done, steps, what.substr(0, 40))
+              << std::flush;
+  };
+  auto figure = [&](const std::string& stem, auto&& draw) {
+    for (Format f : manifest.formats) {
+      const std::string name = stem + "." + to_string(f);
+      draw(dir.path() / name);
+      result.figures.push_back(name);
+    }
+  };
+
+  // Summary table of every layer.
+  std::vector<std::string> labels;
+  std::vector<Summary> sums;
+  for (auto& e : entries) {
+    e.summary = summarize(e.map);
+    labels.push_back(e.label);
+    sums.push_back(e.summary);
+  }
+  table("summary.csv", summary_csv(labels, sums, nullptr));
+
+  // Maps.
+  if (manifest.maps) {
+    for (const auto& e : entries) {
+      MapFigureOptions mo;
+      mo.title = fmt::format("{}: effective depth, mean {} µm", e.label, sig(e.summary.mean_um, 4));
+      table("map_" + e.stem + ".csv", map_figure_csv(e.map, mo));
+      figure("map_" + e.stem, [&](const fs::path& p) { render_map_figure(e.map, mo, p, false); });
+      if (e.map.uncertainty_um) {
+        // The per-pixel 1σ uncertainty (X-ray inversions), drawn the same way.
+        LayerMap u = e.map;
+        u.depth_um = *e.map.uncertainty_um;
+        MapFigureOptions uo;
+        uo.title = fmt::format("{}: 1σ uncertainty of the effective depth", e.label);
+        uo.colour_label = "1σ uncertainty (µm)";
+        table("unc_" + e.stem + ".csv", map_figure_csv(u, uo));
+        figure("unc_" + e.stem, [&](const fs::path& p) { render_map_figure(u, uo, p, false); });
+      }
+      progress("map " + e.label);
+    }
+  }
+
+  // CDF per group: every layer's empirical CDF and, for two or more layers, the mean with its
+  // ±band_sigma band (sample sd across layers at fixed depth).
+  std::vector<std::string> groups;
+  for (const auto& e : entries)
+    if (std::find(groups.begin(), groups.end(), e.group) == groups.end()) groups.push_back(e.group);
+  for (const auto& g : groups) {
+    std::vector<LayerMap> gm;
+    std::vector<std::string> gn;
+    for (const auto& e : entries) {
+      if (e.group != g) continue;
+      gm.push_back(e.map);
+      gn.push_back(e.label);
+    }
+    LayerSetOptions so;
+    so.band_sigma = manifest.band_sigma;
+    const LayerSetStats set = summarize_set(gm, gn, so);
+    const std::string stem = "cdf_" + file_stem(g);
+    table("set_" + file_stem(g) + ".csv", summary_csv(gn, set.layers, &set));
+    LineFigure fig;
+    fig.title = fmt::format("CDF of effective depth, group {} ({} layer{})", g, gm.size(),
+                            gm.size() == 1 ? "" : "s");
+    fig.x_label = "effective depth t (µm)";
+    fig.y_label = "F(t), fraction of pixels ≤ t";
+    fig.y_min = 0.0;
+    fig.y_max = 1.0;
+    std::vector<double> t(set.grid.count);
+    for (std::size_t i = 0; i < t.size(); ++i)
+      t[i] = set.grid.at(i);
+    if (gm.size() >= 2) {
+      Series s;
+      s.label = fmt::format("mean ± {:g}σ", set.band_sigma);
+      s.x = t;
+      s.y = set.cdf_mean;
+      s.lower = set.cdf_lower;
+      s.upper = set.cdf_upper;
+      fig.series.push_back(std::move(s));
+    }
+    for (std::size_t k = 0; k < gm.size(); ++k) {
+      Series s;
+      s.label = gn[k];
+      s.x = t;
+      s.y = empirical_cdf(gm[k], set.grid);
+      s.dashed = gm.size() >= 2;
+      fig.series.push_back(std::move(s));
+    }
+    fig.notes.push_back(fmt::format(
+        "grid: start {} um, step {} um, {} points; band: mean ± {} "
+        "sample sd (J - 1) across layers, clipped to [0, 1]",
+        num(set.grid.start_um), num(set.grid.step_um), set.grid.count, num(set.band_sigma)));
+    table(stem + ".csv", line_figure_csv(fig));
+    figure(stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
+  }
+  progress("CDF");
+
+  // Spectra: one table for all layers, one figure per layer (radial and both wedges).
+  std::string spectra = spectra_csv_header();
+  PsdOptions po;
+  po.window = manifest.window;
+  for (const auto& e : entries) {
+    const Psd2D psd = psd_2d(e.map, po);
+    const PsdSpectra sp = psd_spectra(psd, log_bins(psd, manifest.psd_bins_per_decade),
+                                      manifest.wedge_half_angle_deg);
+    spectra += spectra_csv_rows(e.label, sp);
+    LineFigure fig;
+    fig.title = fmt::format("{}: PSD, variance {} µm²", e.label, sig(psd.variance_um2, 4));
+    fig.x_label = "spatial frequency f (1/mm)";
+    fig.y_label = "PSD density (µm²·mm)";
+    fig.log_x = fig.log_y = true;
+    const std::pair<const Spectrum1D*, std::string> parts[3] = {
+        {&sp.radial, "radial"},
+        {&sp.spreading, fmt::format("spreading ±{:g}°", manifest.wedge_half_angle_deg)},
+        {&sp.transverse, fmt::format("transverse ±{:g}°", manifest.wedge_half_angle_deg)}};
+    for (const auto& [spec, label] : parts) {
+      Series s;
+      s.label = label;
+      for (const auto& b : spec->bins) {
+        s.x.push_back(b.f_centre_per_mm);
+        s.y.push_back(b.density_um2_mm);
+      }
+      s.dashed = spec != &sp.radial;
+      fig.series.push_back(std::move(s));
+    }
+    fig.notes.push_back(fmt::format(
+        "density = binned variance / bin width; bins {} per decade; detrend {}, window {}",
+        manifest.psd_bins_per_decade, to_string(psd.detrend), to_string(psd.window)));
+    table("psd_" + e.stem + ".csv", line_figure_csv(fig));
+    figure("psd_" + e.stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
+    progress("PSD " + e.label);
+  }
+  table("spectra.csv", spectra);
+
+  // Sweep: each metric against the parameter, per group; layers sharing a value give the mean
+  // and its sample sd (J − 1) as error bar.
+  if (manifest.sweep) {
+    const SweepSpec& sw = *manifest.sweep;
+    for (const auto& mname : sw.metrics) {
+      const Metric& mt = metric(mname);
+      LineFigure fig;
+      fig.title = fmt::format("{} against {}", mt.title, sw.parameter);
+      fig.x_label = sw.axis_label;
+      fig.y_label = fmt::format("{} ({})", mt.title, mt.unit);
+      for (const auto& g : groups) {
+        if (!sw.includes(g)) continue;
+        std::map<double, std::vector<double>> by;
+        for (const auto& e : entries)
+          if (e.group == g) by[e.params.at(sw.parameter)].push_back(mt.get(e.summary));
+        Series s;
+        s.label = g;
+        s.markers = true;
+        for (const auto& [x, ys] : by) {
+          double mean = 0;
+          for (double y : ys)
+            mean += y;
+          mean /= static_cast<double>(ys.size());
+          double ss = 0;
+          for (double y : ys)
+            ss += (y - mean) * (y - mean);
+          s.x.push_back(x);
+          s.y.push_back(mean);
+          s.error.push_back(ys.size() > 1 ? std::sqrt(ss / static_cast<double>(ys.size() - 1))
+                                          : 0.0);
+        }
+        fig.series.push_back(std::move(s));
+      }
+      fig.notes.push_back(
+          "y: mean over the group's layers at each parameter value; error: their sample sd "
+          "(J - 1), 0 for a single layer");
+      const std::string stem = "sweep_" + file_stem(mname);
+      table(stem + ".csv", line_figure_csv(fig));
+      figure(stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
+    }
+  }
+  progress("sweep");
+
+  // Provenance and index.
+  ordered_json prov = {
+      {"layerscope", version}, {"command_line", command}, {"manifest", manifest.to_json()}};
+  prov["inputs"] = ordered_json::array();
+  for (const auto& e : entries) {
+    ordered_json in = {{"label", e.label}, {"layer", e.map.name}, {"group", e.group}};
+    for (const char* k : {"input_file", "input_sha256"})
+      if (e.map.info.provenance.count(k)) in[k] = e.map.info.provenance.at(k);
+    prov["inputs"].push_back(in);
+  }
+  write_file(dir.path() / "provenance.json",
+             prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
+
+  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" +
+                     html_escape(manifest.title) + "</title></head>\n<body>\n<h1>" +
+                     html_escape(manifest.title) + "</h1>\n";
+  html += fmt::format(
+      "<p>layerscope {} ({}); manifest <code>{}</code>; provenance: <a "
+      "href=\"provenance.json\">provenance.json</a></p>\n",
+      html_escape(version.value("version", "")), html_escape(version.value("git_revision", "")),
+      html_escape(manifest.file.string()));
+  html +=
+      "<h2>Layers</h2>\n<table border=\"1\" cellpadding=\"3\">\n<tr><th>label</th><th>group"
+      "</th><th>size (px)</th><th>mean (µm)</th><th>variance (µm²)</th><th>skewness</th><th>"
+      "coverage</th><th>packing fraction</th></tr>\n";
+  for (const auto& e : entries) {
+    html += fmt::format(
+        "<tr><td>{}</td><td>{}</td><td>{} × {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
+        "<td>{}</td></tr>\n",
+        html_escape(e.label), html_escape(e.group), e.map.cols(), e.map.rows(),
+        sig(e.summary.mean_um, 5), sig(e.summary.variance_um2, 5), sig(e.summary.skewness_g1, 4),
+        sig(e.summary.coverage, 4), sig(e.summary.packing_fraction, 4));
+  }
+  html += "</table>\n<h2>Tables</h2>\n<ul>\n";
+  for (const auto& t : result.tables)
+    html += fmt::format("<li><a href=\"{0}\">{0}</a></li>\n", html_escape(t));
+  html += "</ul>\n<h2>Figures</h2>\n";
+  for (std::size_t i = 0; i < result.figures.size(); i += manifest.formats.size()) {
+    const fs::path first = result.figures[i];
+    const std::string stem = first.stem().string();
+    html += "<figure>";
+    bool shown = false;
+    for (std::size_t k = 0; k < manifest.formats.size(); ++k) {
+      const std::string& f = result.figures[i + k];
+      if (!shown && (fs::path(f).extension() == ".png" || fs::path(f).extension() == ".svg")) {
+        html += fmt::format("<img src=\"{}\" alt=\"{}\" style=\"max-width:100%\">", html_escape(f),
+                            html_escape(stem));
+        shown = true;
+      }
+    }
+    html += "<figcaption>" + html_escape(stem) + ":";
+    for (std::size_t k = 0; k < manifest.formats.size(); ++k) {
+      const std::string& f = result.figures[i + k];
+      html += fmt::format(" <a href=\"{0}\">{0}</a>", html_escape(f));
+    }
+    html +=
+        fmt::format(" <a href=\"{0}.csv\">{0}.csv</a></figcaption></figure>\n", html_escape(stem));
+  }
+  html += "</body></html>\n";
+  write_file(dir.path() / "index.html", html);
+  std::cerr << "\n";
+  dir.commit();
+  return result;
+}
+
+}  // namespace layerscope::reports
