@@ -32,7 +32,7 @@ version)
   expect_rc 0 "${ls_[@]}" --version
   out_has "layerscope 0."; out_has "git " ;;
 help_every_subcommand)
-  for sub in metrics psd washboard demo dem "dem spread" "dem depth"; do
+  for sub in metrics psd washboard report demo dem "dem spread" "dem depth"; do
     # shellcheck disable=SC2086
     expect_rc 0 "${ls_[@]}" $sub --help
     out_has "Usage"
@@ -193,11 +193,37 @@ washboard_bad_rpm)
   err_has "--rpm is required"
   expect_rc 4 "${ls_[@]}" washboard --traverse-mm-s 50 --rpm 250 --runout-um 15
   err_has "--packing-fraction" ;;
+report_fixture_study)
+  expect_rc 0 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep
+  out_has "39 figures"
+  "$PY" "$HELPERS/check_report.py" rep "$set_" || fail "report vs numpy"
+  only_entries 1 ;;
+report_refuses_bad_input)
+  # an unknown key: exit 4, the key and line named, nothing written
+  sed 's/^band_sigma = 3.0$/band_sigma = 3.0\nbandwidth = 2/' "$FIXTURES/studies/ti64_set.toml" > bad.toml
+  sed -i "s|\.\./maps/|$FIXTURES/maps/|" bad.toml
+  expect_rc 4 "${ls_[@]}" report bad.toml -o rep
+  err_has "unknown key 'study.bandwidth' (line 8)"
+  no_file rep
+  # a layer the file lacks: exit 4, naming the manifest's layer entry and the layer
+  sed "s|\.\./maps/|$FIXTURES/maps/|; s/layer_3/layer_9/" "$FIXTURES/studies/ti64_set.toml" > bad2.toml
+  expect_rc 4 "${ls_[@]}" report bad2.toml -o rep
+  err_has "layers[2]"; err_has "layer_9"
+  no_file rep
+  # an existing directory is kept unless --force
+  mkdir rep; echo keep > rep/mine.txt
+  expect_rc 6 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep --formats png
+  err_has "use --force"
+  [ "$(cat rep/mine.txt)" = keep ] || fail "user file touched"
+  expect_rc 0 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep --formats png --force
+  no_file rep/mine.txt; [ -s rep/map_layer_1.png ] || fail "no map figure"; no_file rep/map_layer_1.svg
+  only_entries 3 ;;
 demo_writes_tables)
   expect_rc 0 "${ls_[@]}" demo --fixtures "$FIXTURES"
   out_has "packing fraction"; out_has "washboard"; out_has "dem_low_gamma"; out_has "dem_high_gamma"
   for f in summary.txt summary.csv cdf_band.csv psd.csv provenance.json dem_low_gamma.h5 \
-    dem_high_gamma.h5 xray_layer.h5; do
+    dem_high_gamma.h5 xray_layer.h5 study.toml report/index.html report/map_dem_low_gamma.png \
+    report/unc_xray_layer_1.pdf report/sweep_coverage.svg report/sweep_coverage.csv; do
     [ -s layerscope-demo/$f ] || fail "missing layerscope-demo/$f"
   done
   "$PY" "$HELPERS/check_spread.py" layerscope-demo/dem_low_gamma.h5 layerscope-demo/dem_high_gamma.h5 \
