@@ -13,3 +13,7 @@ target_link_libraries(bench_dem_seed PRIVATE layerscope::dem layerscope_warnings
 add_executable(bench_pair_kernel bench_pair_kernel.cpp)
 target_include_directories(bench_pair_kernel PRIVATE ${PROJECT_SOURCE_DIR}/dem_core/src)
 target_link_libraries(bench_pair_kernel PRIVATE layerscope::dem layerscope_warnings)
+# Figure rendering (PLplot) and figure CSVs.
+add_executable(bench_reports bench_reports.cpp)
+target_link_libraries(bench_reports PRIVATE layerscope::reports layerscope_warnings
+                      benchmark::benchmark)

@@ -24,16 +24,9 @@ constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 // PLplot keeps global state across its streams; one figure is drawn at a time.
 std::mutex g_plplot;
 
-const char* device_of(Format f) {
-  switch (f) {
-    case Format::png:
-      return "pngcairo";
-    case Format::svg:
-      return "svgcairo";
-    case Format::pdf:
-      return "pdfcairo";
-  }
-  return "pngcairo";
+// PLplot's cairo driver of each format: pngcairo, svgcairo, pdfcairo.
+std::string device_of(Format f) {
+  return std::string(to_string(f)) + "cairo";
 }
 
 // PLplot ends the process (plexit) on an unknown device, so the device is looked up first.
@@ -68,7 +61,7 @@ const int kPalette[2 + kSeriesColours][3] = {{255, 255, 255}, {0, 0, 0},      {0
 struct Page {
   plstream pls;
   Page(Format f, const fs::path& file, PageSize size) {
-    pls.sdev(device_of(f));
+    pls.sdev(device_of(f).c_str());
     pls.sfnam(file.c_str());
     pls.spage(0, 0, size.width, size.height, 0, 0);
     pls.scmap0n(16);

@@ -542,7 +542,7 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
     for (const auto& mname : sw.metrics) {
       const Metric& mt = metric(mname);
       LineFigure fig;
-      fig.title = fmt::format("{} against {}", mt.title, sw.parameter);
+      fig.title = fmt::format("{} against {}", mt.title, sw.axis_label);
       fig.x_label = sw.axis_label;
       fig.y_label = fmt::format("{} ({})", mt.title, mt.unit);
       for (const auto& g : groups) {
