@@ -291,7 +291,7 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
       std::vector<const char*> syms;
       for (std::size_t k = 0; k < fig.series.size(); ++k) {
         const Series& s = fig.series[k];
-        const int colour = 2 + static_cast<int>(k % kSeriesColours);
+        const int colour = s.muted ? 1 + kSeriesColours : 2 + static_cast<int>(k % kSeriesColours);
         std::vector<PLFLT> xs, ys, lo, hi;
         for (std::size_t i = 0; i < s.x.size(); ++i) {
           if (!ok_x(s.x[i]) || !ok_y(s.y[i])) continue;
@@ -311,7 +311,7 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
           pls.fill(static_cast<PLINT>(px.size()), px.data(), py.data());
         }
         pls.col0(colour);
-        pls.width(2.0);
+        pls.width(s.muted ? 1.0 : 2.0);
         pls.lsty(s.dashed ? 2 : 1);
         if (xs.size() > 1 && !s.markers)
           pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
@@ -328,6 +328,7 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
           }
         }
         pls.lsty(1);
+        if (s.muted) continue;
         opts.push_back(PL_LEGEND_LINE | (s.markers ? PL_LEGEND_SYMBOL : 0));
         line_col.push_back(colour);
         line_sty.push_back(s.dashed ? 2 : 1);
@@ -343,7 +344,7 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
         sym_num.push_back(1);
         syms.push_back("●");
       }
-      if (!fig.series.empty()) {
+      if (!opts.empty()) {
         PLFLT lw = 0, lh = 0;
         pls.col0(1);
         pls.legend(&lw, &lh, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,

@@ -305,6 +305,9 @@ StudyManifest load_study_manifest(const fs::path& file) {
 
 namespace {
 
+// Up to this many layers a CDF figure names each in its legend; more are drawn in grey.
+constexpr std::size_t kMaxLegendLayers = 8;
+
 struct Entry {
   LayerMap map;
   std::string label, stem, group;
@@ -474,7 +477,9 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
       t[i] = set.grid.at(i);
     if (gm.size() >= 2) {
       Series s;
-      s.label = fmt::format("mean ± {:g}σ", set.band_sigma);
+      s.label = gm.size() > kMaxLegendLayers
+                    ? fmt::format("mean ± {:g}σ, J = {}", set.band_sigma, gm.size())
+                    : fmt::format("mean ± {:g}σ", set.band_sigma);
       s.x = t;
       s.y = set.cdf_mean;
       s.lower = set.cdf_lower;
@@ -487,6 +492,7 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
       s.x = t;
       s.y = empirical_cdf(gm[k], set.grid);
       s.dashed = gm.size() >= 2;
+      s.muted = gm.size() > kMaxLegendLayers;  // many layers: grey curves, the band in the legend
       fig.series.push_back(std::move(s));
     }
     fig.notes.push_back(fmt::format(

@@ -28,6 +28,7 @@ struct Series {
   bool dashed = false;
   bool markers = false;       ///< points marked as well (sweep plots)
   std::vector<double> error;  ///< optional ± error bar per point (same length as y)
+  bool muted = false;         ///< thin grey line, left out of the legend (many similar curves)
 };
 
 /// An x–y plot. Labels carry their units, e.g. "depth t (µm)". Log axes skip points ≤ 0 (the CSV
