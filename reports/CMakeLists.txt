@@ -2,6 +2,8 @@
 # study manifests (TOML) turned into a directory of tables, figures and an index.
 pkg_check_modules(PLPLOTCXX QUIET IMPORTED_TARGET plplot-c++ plplot)
 layerscope_require(PLPLOTCXX_FOUND "libplplot-dev plplot-driver-cairo")
+pkg_check_modules(CAIRO QUIET IMPORTED_TARGET cairo)
+layerscope_require(CAIRO_FOUND libcairo2-dev)
 
 add_library(layerscope_reports
   src/figure.cpp
@@ -13,4 +15,4 @@ target_include_directories(layerscope_reports
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(layerscope_reports
   PUBLIC layerscope::xray layerscope::dem layerscope::core nlohmann_json::nlohmann_json
-  PRIVATE layerscope_warnings fmt::fmt PkgConfig::PLPLOTCXX PkgConfig::TOMLPP)
+  PRIVATE layerscope_warnings fmt::fmt PkgConfig::PLPLOTCXX PkgConfig::CAIRO PkgConfig::TOMLPP)

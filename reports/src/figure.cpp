@@ -1,10 +1,14 @@
 #include "layerscope/reports/figure.hpp"
 
+#include <cairo-pdf.h>
+#include <cairo-svg.h>
+#include <cairo.h>
 #include <fmt/format.h>
 #include <plplot/plstream.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <limits>
 #include <mutex>
@@ -60,14 +64,20 @@ const int kPalette[2 + kSeriesColours][3] = {{255, 255, 255}, {0, 0, 0},      {0
 // A stream with the house page: white background, black axes, the palette above.
 struct Page {
   plstream pls;
-  Page(Format f, const fs::path& file, PageSize size) {
-    pls.sdev(device_of(f).c_str());
-    pls.sfnam(file.c_str());
+  /// Draws into `file` with PLplot's driver of the format, or into `external` (extcairo).
+  Page(Format f, const fs::path& file, PageSize size, cairo_t* external = nullptr) {
+    if (external) {
+      pls.sdev("extcairo");
+    } else {
+      pls.sdev(device_of(f).c_str());
+      pls.sfnam(file.c_str());
+    }
     pls.spage(0, 0, size.width, size.height, 0, 0);
     pls.scmap0n(16);
     for (int i = 0; i < 2 + kSeriesColours; ++i)
       pls.scol0(i, kPalette[i][0], kPalette[i][1], kPalette[i][2]);
     pls.init();
+    if (external) pls.cmd(PLESC_DEVINIT, external);
     pls.adv(0);
     pls.schr(0, 0.9);
   }
@@ -76,26 +86,86 @@ struct Page {
 // cmap1: viridis (van der Walt & Smith, perceptually uniform, colour-blind-safe), sampled at k/32
 // from matplotlib 3.6's table and interpolated linearly in RGB (within 2.7/255 of the full
 // table). PLplot ships no viridis; the table is data, not code, so it is written out here.
+constexpr int kViridisPoints = 33;
+const PLFLT kViridisR[kViridisPoints] = {
+    0.2670, 0.2770, 0.2823, 0.2829, 0.2788, 0.2706, 0.2590, 0.2450, 0.2297, 0.2143, 0.1994,
+    0.1856, 0.1727, 0.1607, 0.1490, 0.1378, 0.1276, 0.1206, 0.1206, 0.1323, 0.1579, 0.1966,
+    0.2461, 0.3041, 0.3692, 0.4401, 0.5160, 0.5958, 0.6785, 0.7624, 0.8456, 0.9261, 0.9932};
+const PLFLT kViridisG[kViridisPoints] = {
+    0.0049, 0.0503, 0.0950, 0.1359, 0.1755, 0.2141, 0.2515, 0.2877, 0.3224, 0.3556, 0.3876,
+    0.4186, 0.4488, 0.4785, 0.5081, 0.5375, 0.5669, 0.5964, 0.6258, 0.6550, 0.6838, 0.7118,
+    0.7389, 0.7647, 0.7889, 0.8111, 0.8312, 0.8487, 0.8637, 0.8764, 0.8873, 0.8973, 0.9062};
+const PLFLT kViridisB[kViridisPoints] = {
+    0.3294, 0.3757, 0.4173, 0.4534, 0.4834, 0.5071, 0.5247, 0.5373, 0.5457, 0.5512, 0.5546,
+    0.5568, 0.5579, 0.5581, 0.5573, 0.5549, 0.5506, 0.5436, 0.5335, 0.5197, 0.5017, 0.4792,
+    0.4520, 0.4199, 0.3829, 0.3410, 0.2943, 0.2433, 0.1895, 0.1371, 0.0997, 0.1041, 0.1439};
+
+// The colour bar's map (PLplot's cmap1, 256 levels along the table).
 void viridis(plstream& pls) {
-  constexpr int n = 33;
-  const PLFLT r[n] = {0.2670, 0.2770, 0.2823, 0.2829, 0.2788, 0.2706, 0.2590, 0.2450, 0.2297,
-                      0.2143, 0.1994, 0.1856, 0.1727, 0.1607, 0.1490, 0.1378, 0.1276, 0.1206,
-                      0.1206, 0.1323, 0.1579, 0.1966, 0.2461, 0.3041, 0.3692, 0.4401, 0.5160,
-                      0.5958, 0.6785, 0.7624, 0.8456, 0.9261, 0.9932};
-  const PLFLT g[n] = {0.0049, 0.0503, 0.0950, 0.1359, 0.1755, 0.2141, 0.2515, 0.2877, 0.3224,
-                      0.3556, 0.3876, 0.4186, 0.4488, 0.4785, 0.5081, 0.5375, 0.5669, 0.5964,
-                      0.6258, 0.6550, 0.6838, 0.7118, 0.7389, 0.7647, 0.7889, 0.8111, 0.8312,
-                      0.8487, 0.8637, 0.8764, 0.8873, 0.8973, 0.9062};
-  const PLFLT b[n] = {0.3294, 0.3757, 0.4173, 0.4534, 0.4834, 0.5071, 0.5247, 0.5373, 0.5457,
-                      0.5512, 0.5546, 0.5568, 0.5579, 0.5581, 0.5573, 0.5549, 0.5506, 0.5436,
-                      0.5335, 0.5197, 0.5017, 0.4792, 0.4520, 0.4199, 0.3829, 0.3410, 0.2943,
-                      0.2433, 0.1895, 0.1371, 0.0997, 0.1041, 0.1439};
-  PLFLT pos[n];
-  for (int i = 0; i < n; ++i)
-    pos[i] = i / static_cast<PLFLT>(n - 1);
+  PLFLT pos[kViridisPoints];
+  for (int i = 0; i < kViridisPoints; ++i)
+    pos[i] = i / static_cast<PLFLT>(kViridisPoints - 1);
   pls.scmap1n(256);
-  pls.scmap1l(true, n, pos, r, g, b, nullptr);
+  pls.scmap1l(true, kViridisPoints, pos, kViridisR, kViridisG, kViridisB, nullptr);
 }
+
+// The same map for the image's pixels, t in [0, 1] → 0xFFRRGGBB (cairo's ARGB32, opaque).
+std::uint32_t viridis_argb(double t) {
+  const double u = std::clamp(t, 0.0, 1.0) * (kViridisPoints - 1);
+  const int i = std::min(static_cast<int>(u), kViridisPoints - 2);
+  const double w = u - i;
+  auto ch = [&](const PLFLT* c) {
+    return static_cast<std::uint32_t>(std::lround(255.0 * ((1 - w) * c[i] + w * c[i + 1])));
+  };
+  return 0xFF000000u | (ch(kViridisR) << 16) | (ch(kViridisG) << 8) | ch(kViridisB);
+}
+
+// A cairo surface of the figure's format that PLplot draws into (its extcairo device) beside
+// our own image: PLplot's image fill draws every map pixel as a polygon (about 1 µs each), cairo
+// paints the whole raster at once and the vector formats embed it as one image.
+class CairoPage {
+ public:
+  CairoPage(Format f, const fs::path& file, PageSize size) : f_(f), file_(file) {
+    switch (f) {
+      case Format::png:
+        surface_ = cairo_image_surface_create(CAIRO_FORMAT_RGB24, size.width, size.height);
+        break;
+      case Format::svg:
+        surface_ = cairo_svg_surface_create(file.c_str(), size.width, size.height);
+        break;
+      case Format::pdf:
+        surface_ = cairo_pdf_surface_create(file.c_str(), size.width, size.height);
+        break;
+    }
+    cr_ = cairo_create(surface_);
+    cairo_set_source_rgb(cr_, 1, 1, 1);
+    cairo_paint(cr_);
+  }
+  ~CairoPage() {
+    if (cr_) cairo_destroy(cr_);
+    if (surface_) cairo_surface_destroy(surface_);
+  }
+  CairoPage(const CairoPage&) = delete;
+  CairoPage& operator=(const CairoPage&) = delete;
+  cairo_t* context() { return cr_; }
+  void finish() {
+    cairo_destroy(cr_);
+    cr_ = nullptr;
+    cairo_status_t st = CAIRO_STATUS_SUCCESS;
+    if (f_ == Format::png) st = cairo_surface_write_to_png(surface_, file_.c_str());
+    cairo_surface_finish(surface_);
+    if (st == CAIRO_STATUS_SUCCESS) st = cairo_surface_status(surface_);
+    if (st != CAIRO_STATUS_SUCCESS) {
+      throw OutputError(fmt::format("{}: cairo: {}", file_.string(), cairo_status_to_string(st)));
+    }
+  }
+
+ private:
+  Format f_;
+  fs::path file_;
+  cairo_surface_t* surface_ = nullptr;
+  cairo_t* cr_ = nullptr;
+};
 
 std::pair<double, double> padded(double lo, double hi, bool log) {
   if (!(hi > lo)) {
@@ -369,23 +439,24 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
   const Eigen::Index nx = map.cols(), ny = map.rows();
   const double w_mm = map.length_x_mm(), h_mm = map.length_y_mm();
 
-  // plimage takes data[ix][iy]; invalid pixels get a value below the range, which it leaves
-  // undrawn. Values outside the colour range are clamped to its ends (the bar says so by caps).
-  std::vector<PLFLT> buf(static_cast<std::size_t>(nx * ny));
-  std::vector<const PLFLT*> cols(static_cast<std::size_t>(nx));
-  const double blank = lo - 1e30;
-  for (Eigen::Index c = 0; c < nx; ++c) {
-    for (Eigen::Index r = 0; r < ny; ++r) {
+  // The raster, top row first (y up in the figure): invalid pixels transparent, values outside
+  // the colour range at its ends.
+  const int stride = cairo_format_stride_for_width(CAIRO_FORMAT_ARGB32, static_cast<int>(nx));
+  std::vector<unsigned char> raster(static_cast<std::size_t>(stride) *
+                                    static_cast<std::size_t>(ny));
+  for (Eigen::Index r = 0; r < ny; ++r) {
+    auto* row = reinterpret_cast<std::uint32_t*>(raster.data() + (ny - 1 - r) * stride);
+    for (Eigen::Index c = 0; c < nx; ++c) {
       const double v = map.is_valid(r, c) ? static_cast<double>(map.depth_um(r, c)) : kNan;
-      buf[static_cast<std::size_t>(c * ny + r)] = std::isfinite(v) ? std::clamp(v, lo, hi) : blank;
+      row[c] = std::isfinite(v) ? viridis_argb((v - lo) / (hi - lo)) : 0u;
     }
-    cols[static_cast<std::size_t>(c)] = buf.data() + c * ny;
   }
 
   const std::lock_guard<std::mutex> lock(g_plplot);
   write_atomically(out, force, [&](const fs::path& tmp) {
+    CairoPage canvas(f, tmp, size);
     {
-      Page page(f, tmp, size);
+      Page page(f, tmp, size, canvas.context());
       plstream& pls = page.pls;
       viridis(pls);
       // Plot box in page fractions that keep one mm the same length on both axes.
@@ -395,13 +466,24 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
       const double by0 = 80.0 / H, by1 = (80.0 + box_h) / H;
       pls.vpor(bx0, bx1, by0, by1);
       pls.wind(0, w_mm, 0, h_mm);
-      // Colours scale over [lo, hi]; values outside it (the blanks) are not drawn. plimagefr
-      // spreads nx cells over (xmax − xmin) · nx / (nx − 1), so the corners given here make
-      // each cell one map pixel, from 0 to the map's width.
-      const double xmax = w_mm * static_cast<double>(nx - 1) / static_cast<double>(nx);
-      const double ymax = h_mm * static_cast<double>(ny - 1) / static_cast<double>(ny);
-      pls.imagefr(cols.data(), static_cast<PLINT>(nx), static_cast<PLINT>(ny), 0, xmax, 0, ymax, lo,
-                  hi, lo, hi, nullptr, nullptr);
+      {
+        // The image fills the box exactly: 900 × box_h page units from (90, H − 80 − box_h),
+        // each map pixel a block of its own (nearest neighbour, no smoothing across pixels).
+        cairo_t* cr = canvas.context();
+        cairo_surface_t* img = cairo_image_surface_create_for_data(
+            raster.data(), CAIRO_FORMAT_ARGB32, static_cast<int>(nx), static_cast<int>(ny), stride);
+        cairo_save(cr);
+        cairo_identity_matrix(cr);  // page units, y down: PLplot leaves its own transform set
+        cairo_reset_clip(cr);
+        cairo_translate(cr, 90.0, H - 80.0 - box_h);
+        cairo_scale(cr, 900.0 / static_cast<double>(nx), box_h / static_cast<double>(ny));
+        cairo_set_source_surface(cr, img, 0, 0);
+        cairo_pattern_set_filter(cairo_get_source(cr), CAIRO_FILTER_NEAREST);
+        cairo_rectangle(cr, 0, 0, static_cast<double>(nx), static_cast<double>(ny));
+        cairo_fill(cr);
+        cairo_restore(cr);
+        cairo_surface_destroy(img);
+      }
       pls.col0(1);
       pls.width(1.0);
       pls.box("bcnst", 0, 0, "bcnstv", 0, 0);
@@ -436,7 +518,8 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
                    PL_POSITION_RIGHT | PL_POSITION_VIEWPORT | PL_POSITION_OUTSIDE, 0.02, 0.0, 0.025,
                    1.0, 0, 1, 1, 0.0, 1.0, 0, 0.0, 1, label_opts, labels, 1, axis_opts, ticks,
                    sub_ticks, n_values, values);
-    }
+    }  // the stream ends here, then the surface is written
+    canvas.finish();
     check_drawn(tmp, out);
   });
 }
