@@ -7,8 +7,11 @@
 #include <plplot/plstream.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <mutex>
@@ -176,6 +179,16 @@ std::pair<double, double> padded(double lo, double hi, bool log) {
   return {lo - 0.04 * (hi - lo), hi + 0.04 * (hi - lo)};
 }
 
+// PLplot ends the process when it cannot open its output file, so the file is created here
+// first: a directory without write permission becomes an OutputError naming the figure.
+void probe_writable(const fs::path& tmp, const fs::path& out) {
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) {
+    throw OutputError(fmt::format("{}: cannot create: {}", out.string(), std::strerror(errno)));
+  }
+  std::fclose(f);
+}
+
 void check_drawn(const fs::path& tmp, const fs::path& out) {
   std::error_code ec;
   if (!fs::exists(tmp, ec) || fs::file_size(tmp, ec) == 0) {
@@ -341,6 +354,7 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
 
   const std::lock_guard<std::mutex> lock(g_plplot);
   write_atomically(out, force, [&](const fs::path& tmp) {
+    probe_writable(tmp, out);
     {
       Page page(f, tmp, {1000, 640});
       plstream& pls = page.pls;
@@ -454,6 +468,7 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
 
   const std::lock_guard<std::mutex> lock(g_plplot);
   write_atomically(out, force, [&](const fs::path& tmp) {
+    probe_writable(tmp, out);
     CairoPage canvas(f, tmp, size);
     {
       Page page(f, tmp, size, canvas.context());

@@ -162,6 +162,9 @@ ordered_json StudyManifest::to_json() const {
   j["wedge_half_angle_deg"] = wedge_half_angle_deg;
   j["window"] = to_string(window);
   j["maps"] = maps;
+  j["map_range_um"] = map_range_um
+                          ? ordered_json::array({map_range_um->first, map_range_um->second})
+                          : ordered_json(nullptr);
   j["layers"] = ordered_json::array();
   for (const auto& l : layers) {
     ordered_json e = {{"file", l.file}, {"resolved", l.resolved.string()}};
@@ -212,6 +215,18 @@ StudyManifest load_study_manifest(const fs::path& file) {
     return ConfigError(
         fmt::format("{}: key '{}' (line {}) {}", name, key, n ? n->source().begin.line : 0, why));
   };
+  if (const toml::node* n = r.node("study.map_range_um")) {
+    const auto* a = n->as_array();
+    std::optional<double> lo, hi;
+    if (a && a->size() == 2) {
+      lo = a->get(0)->value<double>();
+      hi = a->get(1)->value<double>();
+    }
+    if (!lo || !hi || !(*hi > *lo)) {
+      throw bad("study.map_range_um", "must be two numbers [low, high] in µm with low < high");
+    }
+    m.map_range_um = std::make_pair(*lo, *hi);
+  }
   if (window == "hann") {
     m.window = Window::hann;
   } else if (window != "none") {
@@ -431,6 +446,10 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
     for (const auto& e : entries) {
       MapFigureOptions mo;
       mo.title = fmt::format("{}: effective depth, mean {} µm", e.label, sig(e.summary.mean_um, 4));
+      if (manifest.map_range_um) {
+        mo.z_min = manifest.map_range_um->first;
+        mo.z_max = manifest.map_range_um->second;
+      }
       table("map_" + e.stem + ".csv", map_figure_csv(e.map, mo));
       figure("map_" + e.stem, [&](const fs::path& p) { render_map_figure(e.map, mo, p, false); });
       if (e.map.uncertainty_um) {

@@ -267,6 +267,7 @@ params = { p = 2 }
 
 TEST_F(Study, SweepMeansErrorBarsAndSpectraFollowTheClosedForms) {
   const auto m = load_study_manifest(manifest(std::string("[study]\ntitle = \"waves\"\n"
+                                                          "map_range_um = [0, 100]\n"
                                                           "formats = [\"png\"]\n") +
                                               kLayers +
                                               "\n[sweep]\nparameter = \"p\"\n"
@@ -279,6 +280,7 @@ TEST_F(Study, SweepMeansErrorBarsAndSpectraFollowTheClosedForms) {
         "map_mean40.png", "psd_mean60.png", "sweep_mean_um.png", "sweep_variance_um2.csv"}) {
     EXPECT_TRUE(fs::is_regular_file(out / f)) << f;
   }
+  EXPECT_NE(slurp(out / "map_mean40.csv").find("# colour range: 0 to 100 um"), std::string::npos);
   const auto mean = csv_rows(slurp(out / "sweep_mean_um.csv"));
   ASSERT_EQ(mean.size(), 3U);
   EXPECT_NEAR(std::stod(mean[1][2]), 42.0, 1e-5);
@@ -367,6 +369,8 @@ TEST_F(Study, BadManifestsAreRefusedNamingTheKeyAndLineWithNothingWritten) {
   EXPECT_TRUE(has(e, "same file names")) << e;
   e = message("[[layers]]\nfile = \"waves.h5\"\nlayer = \"mean41\"\n");
   EXPECT_TRUE(has(e, "layers[0] (line 1)") && has(e, "mean41")) << e;
+  e = message(std::string("[study]\nmap_range_um = [5, 1]\n") + kLayers);
+  EXPECT_TRUE(has(e, "study.map_range_um' (line 2)")) << e;
   e = message("[study]\ntitle = \"x\"\n");
   EXPECT_TRUE(has(e, "no [[layers]]")) << e;
   EXPECT_FALSE(fs::exists(dir_ / "report"));

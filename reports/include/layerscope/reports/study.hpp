@@ -63,6 +63,9 @@ struct StudyManifest {
   double wedge_half_angle_deg = 15.0;
   Window window = Window::none;
   bool maps = true;  ///< one map figure per layer
+  /// Colour range of every depth map (µm), so that maps compare at a glance; default: each map's
+  /// own 1st–99th percentile.
+  std::optional<std::pair<double, double>> map_range_um;
   std::vector<StudyLayer> layers;
   std::optional<SweepSpec> sweep;
 
