@@ -279,13 +279,16 @@ void run_demo(const DemoOptions& o) {
     }
     write_text(tmp / "provenance.json",
                prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
-    write_text(tmp / "study.toml", study_manifest(set_file, maps, dems));
-    out.commit();
     // The report of the demo's layers, from the manifest it wrote (`layerscope report
-    // layerscope-demo/study.toml` makes it again); its own directory is atomic as well.
-    const auto m = reports::load_study_manifest(target / "study.toml");
-    const auto rep =
-        reports::run_study(m, target / "report", false, version_json(), command_line());
+    // layerscope-demo/study.toml` makes it again), built with the rest before the swap; the
+    // paths it writes are those after the swap.
+    write_text(tmp / "study.toml", study_manifest(set_file, maps, dems));
+    auto m = reports::load_study_manifest(tmp / "study.toml");
+    m.shown_file = out.target() / "study.toml";
+    for (auto& l : m.layers)
+      if (!fs::path(l.file).is_absolute()) l.shown = out.target() / l.file;
+    const auto rep = reports::run_study(m, tmp / "report", false, version_json(), command_line());
+    out.commit();
     std::cout << fmt::format(
                      "layerscope demo: fixture layer set {} ({} layers), one X-ray layer{}\n\n",
                      set_file.string(), maps.size(),

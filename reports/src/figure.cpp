@@ -16,6 +16,7 @@
 #include <limits>
 #include <mutex>
 #include <set>
+#include <stdexcept>
 
 #include "layerscope/error.hpp"
 #include "layerscope/reports/format.hpp"
@@ -37,7 +38,11 @@ std::string device_of(Format f) {
 }
 
 // PLplot ends the process (plexit) on an unknown device, so the device is looked up first.
+void require_device_named(const std::string& name, Format f);
 void require_device(Format f) {
+  require_device_named(device_of(f), f);
+}
+void require_device_named(const std::string& name, Format f) {
   static std::set<std::string> devices = [] {
     std::set<std::string> s;
     const char** menu = nullptr;
@@ -51,18 +56,36 @@ void require_device(Format f) {
       s.insert(names[i]);
     return s;
   }();
-  if (!devices.count(device_of(f))) {
+  if (!devices.count(name)) {
     throw OutputError(fmt::format(
         "PLplot has no '{}' driver for {} figures: install the Debian package plplot-driver-cairo",
-        device_of(f), to_string(f)));
+        name, to_string(f)));
   }
 }
 
-// Colours of cmap0: 0 background, 1 axes and text, 2.. the series (colour-blind-safe, Okabe–Ito).
-constexpr int kSeriesColours = 7;
-const int kPalette[2 + kSeriesColours][3] = {{255, 255, 255}, {0, 0, 0},      {0, 114, 178},
+// Text as PLplot shows it: '#' starts its escape sequences, so it is doubled; the cairo driver
+// drops strings of 500 bytes or more, so text is cut (at a UTF-8 character boundary) well before.
+std::string pl_text(const std::string& s) {
+  std::string t = s;
+  if (t.size() > 200) {
+    std::size_t n = 200;
+    while (n > 0 && (static_cast<unsigned char>(t[n]) & 0xC0) == 0x80)
+      --n;
+    t = t.substr(0, n) + "…";
+  }
+  std::string o;
+  for (char c : t)
+    o += c == '#' ? std::string("##") : std::string(1, c);
+  return o;
+}
+
+// Colours of cmap0: 0 background, 1 axes and text, 2.. the series (colour-blind-safe Okabe–Ito,
+// cycled with dashes beyond six), then the grey of muted curves.
+constexpr int kSeriesColours = 6;
+constexpr int kMutedColour = 2 + kSeriesColours;
+const int kPalette[3 + kSeriesColours][3] = {{255, 255, 255}, {0, 0, 0},      {0, 114, 178},
                                              {213, 94, 0},    {0, 158, 115},  {204, 121, 167},
-                                             {230, 159, 0},   {86, 180, 233}, {120, 120, 120}};
+                                             {230, 159, 0},   {86, 180, 233}, {150, 150, 150}};
 
 // A stream with the house page: white background, black axes, the palette above.
 struct Page {
@@ -77,7 +100,7 @@ struct Page {
     }
     pls.spage(0, 0, size.width, size.height, 0, 0);
     pls.scmap0n(16);
-    for (int i = 0; i < 2 + kSeriesColours; ++i)
+    for (int i = 0; i < 3 + kSeriesColours; ++i)
       pls.scol0(i, kPalette[i][0], kPalette[i][1], kPalette[i][2]);
     pls.init();
     if (external) pls.cmd(PLESC_DEVINIT, external);
@@ -226,6 +249,9 @@ Format format_from_path(const fs::path& p) {
 
 std::pair<double, double> map_colour_range(const LayerMap& map, const MapFigureOptions& options) {
   double lo = 0, hi = 1;
+  if ((!options.z_min || !options.z_max) && valid_count(map) == 0) {
+    throw AnalysisError(fmt::format("map {}: no valid pixel to draw", map.name));
+  }
   if (!options.z_min || !options.z_max) {
     const auto p = percentiles_linear(map, {1.0, 99.0});
     lo = p.at(0).value_um;
@@ -237,13 +263,16 @@ std::pair<double, double> map_colour_range(const LayerMap& map, const MapFigureO
   return {lo, hi};
 }
 
-PageSize map_page_size(const LayerMap& map) {
-  // The plot box keeps the map's aspect ratio; 900 units wide, at least 120 high, plus margins
-  // for the axes, the title and the colour bar.
+MapLayout map_layout(const LayerMap& map) {
   const double aspect = map.length_y_mm() / map.length_x_mm();
-  const int box_w = 900;
-  const int box_h = std::clamp(static_cast<int>(std::lround(box_w * aspect)), 120, 900);
-  return {box_w + 260, box_h + 170};
+  MapLayout l;
+  l.box_width = aspect <= 1 ? 900.0 : std::max(900.0 / aspect, 4.0);
+  l.box_height = aspect <= 1 ? std::max(900.0 * aspect, 4.0) : 900.0;
+  // Margins: 90 left (y axis), 170 right (colour bar), 80 below (x axis), 90 above (title,
+  // scale bar); at least 500 units of box width on the page so the title fits.
+  l.page.width = static_cast<int>(std::lround(std::max(l.box_width, 500.0) + 260.0));
+  l.page.height = static_cast<int>(std::lround(l.box_height + 170.0));
+  return l;
 }
 
 double scale_bar_mm(double width_mm) {
@@ -317,6 +346,17 @@ std::string map_figure_csv(const LayerMap& map, const MapFigureOptions& options)
 void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) {
   const Format f = format_from_path(out);
   require_device(f);
+  for (const auto& s : fig.series) {
+    const std::size_t n = s.x.size();
+    const bool band_ok = s.lower.empty() == s.upper.empty() &&
+                         (s.lower.empty() || s.lower.size() == n) &&
+                         (s.upper.empty() || s.upper.size() == n);
+    if (s.y.size() != n || !band_ok || (!s.error.empty() && s.error.size() != n)) {
+      throw std::invalid_argument(fmt::format(
+          "figure '{}': series '{}' has {} x but {} y, {} lower, {} upper, {} error values",
+          fig.title, s.label, n, s.y.size(), s.lower.size(), s.upper.size(), s.error.size()));
+    }
+  }
   auto tr_x = [&](double v) { return fig.log_x ? std::log10(v) : v; };
   auto tr_y = [&](double v) { return fig.log_y ? std::log10(v) : v; };
   auto ok_x = [&](double v) { return std::isfinite(v) && (!fig.log_x || v > 0); };
@@ -365,17 +405,21 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
       const std::string xo = fig.log_x ? "bcnstl" : "bcnst";
       const std::string yo = fig.log_y ? "bcnstvl" : "bcnstv";
       pls.box(xo.c_str(), 0, 0, yo.c_str(), 0, 0);
-      pls.lab(fig.x_label.c_str(), fig.y_label.c_str(), fig.title.c_str());
+      pls.lab(pl_text(fig.x_label).c_str(), pl_text(fig.y_label).c_str(),
+              pl_text(fig.title).c_str());
 
       std::vector<PLINT> opts, line_col, line_sty, box_col, box_pat;
       std::vector<PLFLT> line_w, box_scale, box_lw;
+      std::vector<std::string> texts;  // owns the legend's strings until it is drawn
+      texts.reserve(fig.series.size());
       std::vector<const char*> text;
       std::vector<PLINT> text_col, sym_col, sym_num;
       std::vector<PLFLT> sym_scale;
       std::vector<const char*> syms;
       for (std::size_t k = 0; k < fig.series.size(); ++k) {
         const Series& s = fig.series[k];
-        const int colour = s.muted ? 1 + kSeriesColours : 2 + static_cast<int>(k % kSeriesColours);
+        const int colour = s.muted ? kMutedColour : 2 + static_cast<int>(k % kSeriesColours);
+        const bool dashed = s.dashed || (!s.muted && k >= kSeriesColours);
         std::vector<PLFLT> xs, ys, lo, hi;
         for (std::size_t i = 0; i < s.x.size(); ++i) {
           if (!ok_x(s.x[i]) || !ok_y(s.y[i])) continue;
@@ -396,7 +440,7 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
         }
         pls.col0(colour);
         pls.width(s.muted ? 1.0 : 2.0);
-        pls.lsty(s.dashed ? 2 : 1);
+        pls.lsty(dashed ? 2 : 1);
         if (xs.size() > 1 && !s.markers)
           pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
         if (s.markers) {
@@ -415,9 +459,10 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
         if (s.muted) continue;
         opts.push_back(PL_LEGEND_LINE | (s.markers ? PL_LEGEND_SYMBOL : 0));
         line_col.push_back(colour);
-        line_sty.push_back(s.dashed ? 2 : 1);
+        line_sty.push_back(dashed ? 2 : 1);
         line_w.push_back(2.0);
-        text.push_back(s.label.c_str());
+        texts.push_back(pl_text(s.label));
+        text.push_back(texts.back().c_str());
         text_col.push_back(1);
         box_col.push_back(colour);
         box_pat.push_back(0);
@@ -447,9 +492,10 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
 void render_map_figure(const LayerMap& map, const MapFigureOptions& options, const fs::path& out,
                        bool force) {
   const Format f = format_from_path(out);
-  require_device(f);
+  require_device_named("extcairo", f);
   const auto [lo, hi] = map_colour_range(map, options);
-  const PageSize size = map_page_size(map);
+  const MapLayout layout = map_layout(map);
+  const PageSize size = layout.page;
   const Eigen::Index nx = map.cols(), ny = map.rows();
   const double w_mm = map.length_x_mm(), h_mm = map.length_y_mm();
 
@@ -476,13 +522,13 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
       viridis(pls);
       // Plot box in page fractions that keep one mm the same length on both axes.
       const double W = size.width, H = size.height;
-      const double bx0 = 90.0 / W, bx1 = (90.0 + 900.0) / W;
-      const double box_h = (size.height - 170.0);
-      const double by0 = 80.0 / H, by1 = (80.0 + box_h) / H;
+      const double box_w = layout.box_width, box_h = layout.box_height;
+      const double bx0 = layout.box_left / W, bx1 = (layout.box_left + box_w) / W;
+      const double by0 = layout.box_bottom / H, by1 = (layout.box_bottom + box_h) / H;
       pls.vpor(bx0, bx1, by0, by1);
       pls.wind(0, w_mm, 0, h_mm);
       {
-        // The image fills the box exactly: 900 × box_h page units from (90, H − 80 − box_h),
+        // The image fills the box exactly (cairo's page units, from the top left),
         // each map pixel a block of its own (nearest neighbour, no smoothing across pixels).
         cairo_t* cr = canvas.context();
         cairo_surface_t* img = cairo_image_surface_create_for_data(
@@ -490,8 +536,8 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
         cairo_save(cr);
         cairo_identity_matrix(cr);  // page units, y down: PLplot leaves its own transform set
         cairo_reset_clip(cr);
-        cairo_translate(cr, 90.0, H - 80.0 - box_h);
-        cairo_scale(cr, 900.0 / static_cast<double>(nx), box_h / static_cast<double>(ny));
+        cairo_translate(cr, layout.box_left, H - layout.box_bottom - box_h);
+        cairo_scale(cr, box_w / static_cast<double>(nx), box_h / static_cast<double>(ny));
         cairo_set_source_surface(cr, img, 0, 0);
         cairo_pattern_set_filter(cairo_get_source(cr), CAIRO_FILTER_NEAREST);
         cairo_rectangle(cr, 0, 0, static_cast<double>(nx), static_cast<double>(ny));
@@ -503,7 +549,7 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
       pls.width(1.0);
       pls.box("bcnst", 0, 0, "bcnstv", 0, 0);
       pls.lab("x, spreading direction (mm)", "y (mm)", "");
-      pls.mtex("t", 3.2, 0.5, 0.5, options.title.c_str());
+      pls.mtex("t", 3.2, 0.5, 0.5, pl_text(options.title).c_str());
 
       // Scale bar: above the box at its left end, in a strip of its own with the map's mm scale.
       const double bar = scale_bar_mm(w_mm);
@@ -522,7 +568,8 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
       pls.col0(1);
       PLFLT cw = 0, ch = 0;
       PLINT label_opts[1] = {PL_COLORBAR_LABEL_RIGHT};
-      const char* labels[1] = {options.colour_label.c_str()};
+      const std::string colour_label = pl_text(options.colour_label);
+      const char* labels[1] = {colour_label.c_str()};
       const char* axis_opts[1] = {"bcvtm"};
       PLFLT ticks[1] = {0.0};
       PLINT sub_ticks[1] = {0};

@@ -1,9 +1,15 @@
 #include "layerscope/reports/study.hpp"
 
+#include <fcntl.h>
+#include <stdio.h>
+
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <random>
@@ -20,7 +26,9 @@ namespace layerscope::reports {
 // ---------------------------------------------------------------------------------------------
 // OutputDirectory
 
-OutputDirectory::OutputDirectory(fs::path target, bool force) : target_(std::move(target)) {
+OutputDirectory::OutputDirectory(fs::path target, bool force)
+    : target_(std::move(target)), force_(force) {
+  if (!target_.has_filename()) target_ = target_.parent_path();  // "out/" names "out"
   std::error_code ec;
   if (fs::exists(target_, ec) && !force) {
     throw OutputError(
@@ -48,7 +56,13 @@ OutputDirectory::~OutputDirectory() {
 void OutputDirectory::commit() {
   std::error_code ec;
   const fs::path parent = target_.has_parent_path() ? target_.parent_path() : fs::path(".");
-  if (fs::exists(target_, ec)) {
+  const bool present = fs::exists(target_, ec);
+  if (present && !force_) {
+    // Made by someone else while the report was built.
+    throw OutputError(
+        fmt::format("{}: exists; refusing to overwrite it (use --force)", target_.string()));
+  }
+  if (present) {
     std::random_device rd;
     const fs::path old = parent / fmt::format(".{}.old-{:08x}", target_.filename().string(), rd());
     fs::rename(target_, old, ec);
@@ -63,12 +77,12 @@ void OutputDirectory::commit() {
           fmt::format("{}: cannot move into place: {}", target_.string(), ec.message()));
     }
     fs::remove_all(old, ec);
-  } else {
-    fs::rename(tmp_, target_, ec);
-    if (ec) {
-      throw OutputError(
-          fmt::format("{}: cannot move into place: {}", target_.string(), ec.message()));
-    }
+  } else if (::renameat2(AT_FDCWD, tmp_.c_str(), AT_FDCWD, target_.c_str(), RENAME_NOREPLACE) !=
+             0) {
+    // The no-replace rename refuses a target that appeared since the check (an empty directory
+    // would otherwise be replaced silently).
+    throw OutputError(
+        fmt::format("{}: cannot move into place: {}", target_.string(), std::strerror(errno)));
   }
   committed_ = true;
 }
@@ -152,7 +166,7 @@ bool SweepSpec::includes(const std::string& group) const {
 
 ordered_json StudyManifest::to_json() const {
   ordered_json j;
-  j["file"] = file.string();
+  j["file"] = shown_file.string();
   j["title"] = title;
   j["formats"] = ordered_json::array();
   for (auto f : formats)
@@ -167,7 +181,7 @@ ordered_json StudyManifest::to_json() const {
                           : ordered_json(nullptr);
   j["layers"] = ordered_json::array();
   for (const auto& l : layers) {
-    ordered_json e = {{"file", l.file}, {"resolved", l.resolved.string()}};
+    ordered_json e = {{"file", l.file}, {"resolved", l.shown.string()}};
     e["layer"] = l.layer ? ordered_json(*l.layer) : ordered_json(nullptr);
     e["label"] = l.label ? ordered_json(*l.label) : ordered_json(nullptr);
     e["group"] = l.group;
@@ -193,12 +207,17 @@ StudyManifest load_study_manifest(const fs::path& file) {
   ConfigReader r(root, name);
   StudyManifest m;
   m.file = file;
+  m.shown_file = file;
   m.title = r.get_or<std::string>("study.title", file.stem().string());
   if (r.node("study.formats")) {
     m.formats.clear();
     for (const auto& s : string_array(r, "study.formats")) {
       try {
-        m.formats.push_back(format_from_string(s));
+        const Format f = format_from_string(s);
+        if (std::find(m.formats.begin(), m.formats.end(), f) != m.formats.end()) {
+          throw ConfigError(fmt::format("'{}' is listed twice", s));
+        }
+        m.formats.push_back(f);
       } catch (const ConfigError& e) {
         throw ConfigError(fmt::format("{}: key 'study.formats' (line {}): {}", name,
                                       r.node("study.formats")->source().begin.line, e.what()));
@@ -254,6 +273,7 @@ StudyManifest load_study_manifest(const fs::path& file) {
     l.line = static_cast<int>(arr->get(i)->source().begin.line);
     l.file = r.require<std::string>(p + ".file");
     l.resolved = fs::path(l.file).is_absolute() ? fs::path(l.file) : base / l.file;
+    l.shown = l.resolved;
     l.layer = r.get<std::string>(p + ".layer");
     l.label = r.get<std::string>(p + ".label");
     l.group = r.get_or<std::string>(p + ".group", l.group);
@@ -320,8 +340,9 @@ StudyManifest load_study_manifest(const fs::path& file) {
 
 namespace {
 
-// Up to this many layers a CDF figure names each in its legend; more are drawn in grey.
-constexpr std::size_t kMaxLegendLayers = 8;
+// Up to this many layers a CDF figure names each in its legend (with the mean, six distinct
+// colours); more are drawn in grey.
+constexpr std::size_t kMaxLegendLayers = 5;
 
 struct Entry {
   LayerMap map;
@@ -379,10 +400,11 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
       const std::string ref = l.resolved.string() + (l.layer ? ":" + *l.layer : "");
       maps = load_maps(ref, {});
     } catch (const Error& e) {
-      throw ConfigError(
-          fmt::format("{}: layers[{}] (line {}): {}", manifest.file.string(), i, l.line, e.what()));
+      throw ConfigError(fmt::format("{}: layers[{}] (line {}): {}", manifest.shown_file.string(), i,
+                                    l.line, e.what()));
     }
     for (auto& m : maps) {
+      m.info.provenance["input_file"] = l.shown.string();
       Entry e;
       e.label = l.label ? (maps.size() > 1 ? *l.label + ":" + m.name : *l.label) : m.name;
       e.stem = file_stem(e.label);
@@ -394,8 +416,32 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
           throw ConfigError(fmt::format(
               "{}: layers[{}] (line {}): label '{}' gives the same file names as '{}'; give each "
               "layer its own label",
-              manifest.file.string(), i, l.line, e.label, o.label));
+              manifest.shown_file.string(), i, l.line, e.label, o.label));
         }
+        if (o.group == e.group && (o.map.rows() != e.map.rows() || o.map.cols() != e.map.cols() ||
+                                   o.map.pixel_size_um != e.map.pixel_size_um)) {
+          throw ConfigError(fmt::format(
+              "{}: layers[{}] (line {}): '{}' ({} × {} px of {} µm) and '{}' ({} × {} px of {} "
+              "µm) are both in group '{}'; a group's CDF band needs one map shape and pixel "
+              "size: give them different groups",
+              manifest.shown_file.string(), i, l.line, e.label, e.map.cols(), e.map.rows(),
+              e.map.pixel_size_um, o.label, o.map.cols(), o.map.rows(), o.map.pixel_size_um,
+              e.group));
+        }
+        if (o.group != e.group && file_stem(o.group) == file_stem(e.group)) {
+          throw ConfigError(
+              fmt::format("{}: layers[{}] (line {}): groups '{}' and '{}' give the same file names",
+                          manifest.shown_file.string(), i, l.line, e.group, o.group));
+        }
+      }
+      if (manifest.sweep && manifest.sweep->includes(e.group) &&
+          std::find(manifest.sweep->metrics.begin(), manifest.sweep->metrics.end(),
+                    "packing_fraction") != manifest.sweep->metrics.end() &&
+          !e.map.info.nominal_thickness_um) {
+        throw ConfigError(fmt::format(
+            "{}: layers[{}] (line {}): layer '{}' has no nominal thickness, so the sweep's "
+            "packing_fraction has no value for it",
+            manifest.shown_file.string(), i, l.line, e.label));
       }
       entries.push_back(std::move(e));
     }
@@ -404,7 +450,7 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
 
   std::string preamble = fmt::format("# layerscope {} ({})\n", version.value("version", ""),
                                      version.value("git_revision", ""));
-  preamble += fmt::format("# command: {}\n# manifest: {}\n", command, manifest.file.string());
+  preamble += fmt::format("# command: {}\n# manifest: {}\n", command, manifest.shown_file.string());
   for (const auto& e : entries) {
     preamble += fmt::format(
         "# input: {} {} layer={} label={}\n",
@@ -623,7 +669,7 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
       "<p>layerscope {} ({}); manifest <code>{}</code>; provenance: <a "
       "href=\"provenance.json\">provenance.json</a></p>\n",
       html_escape(version.value("version", "")), html_escape(version.value("git_revision", "")),
-      html_escape(manifest.file.string()));
+      html_escape(manifest.shown_file.string()));
   html +=
       "<h2>Layers</h2>\n<table border=\"1\" cellpadding=\"3\">\n<tr><th>label</th><th>group"
       "</th><th>size (px)</th><th>mean (µm)</th><th>variance (µm²)</th><th>skewness</th><th>"

@@ -119,13 +119,15 @@ TEST_F(Reports, MapFigureColoursPixelsByViridisWithXRightYUpAndBlankInvalidPixel
   const fs::path png = dir_ / "m.png";
   render_map_figure(m, o, png, false);
   const Image img = read_png(png);
-  const PageSize size = map_page_size(m);
-  ASSERT_EQ(img.width, size.width);
-  ASSERT_EQ(img.height, size.height);
-  // The documented layout: box 900 px wide from x = 90, its bottom 80 px above the page's,
-  // its height 900 × (L_y / L_x) = 180 px.
-  const int box_bottom = size.height - 80, box_h = 180;
-  auto px = [&](double col) { return static_cast<int>(90 + col / 100.0 * 900.0); };
+  const MapLayout layout = map_layout(m);
+  ASSERT_EQ(img.width, layout.page.width);
+  ASSERT_EQ(img.height, layout.page.height);
+  // The box: 900 px along x, 900 × (L_y / L_x) = 180 px along y, its lower left corner at the
+  // layout's place (the image's rows count from the top).
+  ASSERT_DOUBLE_EQ(layout.box_width, 900.0);
+  ASSERT_DOUBLE_EQ(layout.box_height, 180.0);
+  const double box_bottom = layout.page.height - layout.box_bottom, box_h = 180;
+  auto px = [&](double col) { return static_cast<int>(layout.box_left + col / 100.0 * 900.0); };
   auto py = [&](double row) { return static_cast<int>(box_bottom - row / 20.0 * box_h); };
   // matplotlib's viridis at 0.05, 0.30, 0.55, 0.80, 0.95 (×255).
   const double ref[5][3] = {{71.5, 18.7, 101.3},
@@ -151,13 +153,25 @@ TEST_F(Reports, MapFigureColoursPixelsByViridisWithXRightYUpAndBlankInvalidPixel
   EXPECT_NEAR(img.at(px(20.4), py(7.5)).g, ref[1][1], 4.0);
   EXPECT_NEAR(img.at(px(99.6), py(19.6)).g, ref[4][1], 4.0);
   // Scale bar: 0.2 mm (a fifth of 1 mm) = 180 px, black, in the strip 8–20 px above the box.
-  const int bar_y = box_bottom - box_h - 14;
-  for (int x : {95, 180, 265}) {
+  const int bar_y = static_cast<int>(box_bottom - box_h - 14);
+  for (int x : {px(0.5), px(10.0), px(19.5)}) {
     const Rgb c = img.at(x, bar_y);
     EXPECT_LT(c.r + c.g + c.b, 60) << "scale bar at x = " << x;
   }
-  const Rgb past = img.at(90 + 450, bar_y);
+  const Rgb past = img.at(px(50.0), bar_y);
   EXPECT_EQ(past.r + past.g + past.b, 3 * 255) << "nothing drawn past the bar and its text";
+}
+
+TEST(MapLayout, KeepsTheMapsAspectRatioForLongAndTallMaps) {
+  const auto strip = map_layout(test::make_map(10, 1000, 10.0));  // 10 × 0.1 mm
+  EXPECT_DOUBLE_EQ(strip.box_width, 900.0);
+  EXPECT_DOUBLE_EQ(strip.box_height, 9.0);
+  const auto tall = map_layout(test::make_map(400, 100, 10.0));  // 1 × 4 mm
+  EXPECT_DOUBLE_EQ(tall.box_height, 900.0);
+  EXPECT_DOUBLE_EQ(tall.box_width, 225.0);
+  EXPECT_GE(tall.page.width, 225 + 260);
+  const auto thread = map_layout(test::make_map(1, 4000, 10.0));  // 40 × 0.01 mm: 4 px at least
+  EXPECT_DOUBLE_EQ(thread.box_height, 4.0);
 }
 
 TEST_F(Reports, MapFigureCsvHoldsThePlottedValuesAndPixelCentres) {
@@ -238,6 +252,9 @@ class Study : public Reports {
       maps.push_back(m);
     }
     write_layers_h5(dir_ / "waves.h5", maps, false);
+    LayerMap small = test::plane_wave(8, 32, 2, 0, 4.0, 50.0, 10.0);
+    small.name = "small";
+    write_layers_h5(dir_ / "small.h5", {small}, false);
   }
   fs::path manifest(const std::string& body) {
     const fs::path p = dir_ / "study.toml";
@@ -337,7 +354,14 @@ TEST_F(Study, SweepMeansErrorBarsAndSpectraFollowTheClosedForms) {
 
   // The directory is refused the second time, and replaced with force.
   EXPECT_THROW(run_study(m, out, false, {}, "test"), OutputError);
-  EXPECT_NO_THROW(run_study(m, out, true, {}, "test"));
+  write(out / "mine.txt", "keep");
+  EXPECT_THROW(run_study(m, out, false, {}, "test"), OutputError);
+  EXPECT_TRUE(fs::exists(out / "mine.txt"));
+  EXPECT_NO_THROW(run_study(m, dir_ / "report/", true, {}, "test"));  // a trailing slash too
+  EXPECT_FALSE(fs::exists(out / "mine.txt")) << "the old directory is replaced whole";
+  EXPECT_TRUE(fs::is_regular_file(out / "index.html"));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}), 4)
+      << "two map files, the manifest, the report: nothing moved aside is left";
 }
 
 TEST_F(Study, BadManifestsAreRefusedNamingTheKeyAndLineWithNothingWritten) {
@@ -369,13 +393,24 @@ TEST_F(Study, BadManifestsAreRefusedNamingTheKeyAndLineWithNothingWritten) {
   EXPECT_TRUE(has(e, "same file names")) << e;
   e = message("[[layers]]\nfile = \"waves.h5\"\nlayer = \"mean41\"\n");
   EXPECT_TRUE(has(e, "layers[0] (line 1)") && has(e, "mean41")) << e;
+  e = message(std::string("[study]\nformats = [\"png\", \"png\"]\n") + kLayers);
+  EXPECT_TRUE(has(e, "study.formats' (line 2)") && has(e, "twice")) << e;
+  e = message(std::string(kLayers) +
+              "\n[sweep]\nparameter = \"p\"\nmetrics = [\"packing_fraction\"]\n");
+  EXPECT_TRUE(has(e, "layers[0] (line 2)") && has(e, "no nominal thickness")) << e;
+  e = message(std::string(kLayers) + "\n[[layers]]\nfile = \"small.h5\"\ngroup = \"g\"\n");
+  EXPECT_TRUE(has(e, "layers[3] (line 20)") && has(e, "group 'g'") && has(e, "32 × 8 px")) << e;
+  e = message(
+      "[[layers]]\nfile = \"small.h5\"\ngroup = \"a b\"\nlabel = \"one\"\n"
+      "[[layers]]\nfile = \"small.h5\"\ngroup = \"a_b\"\nlabel = \"two\"\n");
+  EXPECT_TRUE(has(e, "same file names")) << e;
   e = message(std::string("[study]\nmap_range_um = [5, 1]\n") + kLayers);
   EXPECT_TRUE(has(e, "study.map_range_um' (line 2)")) << e;
   e = message("[study]\ntitle = \"x\"\n");
   EXPECT_TRUE(has(e, "no [[layers]]")) << e;
   EXPECT_FALSE(fs::exists(dir_ / "report"));
-  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}), 2)
-      << "only the maps and the manifest: no temporary directory left behind";
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator{}), 3)
+      << "only the two map files and the manifest: no temporary directory left behind";
 }
 
 }  // namespace

@@ -58,7 +58,14 @@ std::pair<double, double> map_colour_range(const LayerMap& map, const MapFigureO
 struct PageSize {
   int width = 1000, height = 600;
 };
-PageSize map_page_size(const LayerMap& map);
+/// Where a map figure puts the map: its page, and the plot box in page units from the page's
+/// left and bottom edges. The box has the map's aspect ratio, 900 units along its longer side
+/// (at least 4 units along the shorter one).
+struct MapLayout {
+  PageSize page;
+  double box_left = 90, box_bottom = 80, box_width = 900, box_height = 900;
+};
+MapLayout map_layout(const LayerMap& map);
 
 /// The length of the map figure's scale bar (mm): 1, 2 or 5 × 10^k, the largest not above a
 /// fifth of the map's width.

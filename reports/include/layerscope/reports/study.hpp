@@ -33,12 +33,14 @@ class OutputDirectory {
 
  private:
   fs::path target_, tmp_;
+  bool force_ = false;
   bool committed_ = false;
 };
 
 struct StudyLayer {
   std::string file;                      ///< as written in the manifest
   fs::path resolved;                     ///< relative to the manifest's directory
+  fs::path shown;                        ///< the path written into the report (default: resolved)
   std::optional<std::string> layer;      ///< HDF5 layer name; all layers of the file when absent
   std::optional<std::string> label;      ///< default: the layer's name
   std::string group = "all";             ///< CDF bands and set statistics are per group
@@ -56,6 +58,7 @@ struct SweepSpec {
 
 struct StudyManifest {
   fs::path file;
+  fs::path shown_file;  ///< the manifest's path written into the report (default: file)
   std::string title;
   std::vector<Format> formats = {Format::png, Format::svg, Format::pdf};
   double band_sigma = 3.0;
@@ -75,9 +78,8 @@ struct StudyManifest {
 /// The metric names a sweep may plot, with their units ("mean_um" → "µm").
 const std::vector<std::pair<std::string, std::string>>& sweep_metrics();
 
-/// Reads and checks a manifest: unknown keys, wrong types, a missing file, a layer the file lacks,
-/// duplicate labels or a sweep parameter a layer lacks are ConfigErrors naming the file, the key
-/// and its line.
+/// Reads and checks a manifest: unknown keys, wrong types, a missing file, a repeated format or a
+/// sweep parameter a layer lacks are ConfigErrors naming the file, the key and its line.
 StudyManifest load_study_manifest(const fs::path& file);
 
 struct StudyOutputs {
@@ -87,7 +89,10 @@ struct StudyOutputs {
 };
 
 /// Builds the whole report in `out` (see OutputDirectory); `version` and `command` go into every
-/// CSV header and the provenance.
+/// CSV header and the provenance. Before anything is drawn, a layer the file lacks, labels or
+/// groups that give the same file names, a group mixing map shapes or pixel sizes, and a
+/// packing-fraction sweep over a layer without a nominal thickness are ConfigErrors naming the
+/// manifest and the layer's entry.
 StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool force,
                        const ordered_json& version, const std::string& command);
 
