@@ -3,24 +3,13 @@
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
-#include <random>
-
+#include "full_frame.hpp"
 #include "layerscope/psd.hpp"
 #include "layerscope/stats.hpp"
 
 namespace {
 
-layerscope::LayerMap full_frame() {
-  layerscope::LayerMap m;
-  m.depth_um.resize(864, 1536);
-  m.pixel_size_um = 15.5;
-  m.valid = layerscope::MaskGrid::Ones(864, 1536);
-  std::mt19937_64 rng(1);
-  std::gamma_distribution<float> g(4.0f, 12.5f);  // mean 50 µm, skewed like a powder layer
-  for (Eigen::Index i = 0; i < m.depth_um.size(); ++i)
-    m.depth_um.data()[i] = g(rng);
-  return m;
-}
+using layerscope::bench::full_frame;
 
 void run(benchmark::State& state, layerscope::FftPlanning planning) {
   omp_set_num_threads(static_cast<int>(state.range(0)));

@@ -4,6 +4,8 @@
 // global state).
 #include <benchmark/benchmark.h>
 
+#include "full_frame.hpp"
+
 #include <filesystem>
 #include <random>
 
@@ -13,17 +15,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-layerscope::LayerMap full_frame() {
-  layerscope::LayerMap m;
-  m.depth_um.resize(864, 1536);
-  m.pixel_size_um = 15.5;
-  m.valid = layerscope::MaskGrid::Ones(864, 1536);
-  std::mt19937_64 rng(1);
-  std::gamma_distribution<float> g(4.0f, 12.5f);
-  for (Eigen::Index i = 0; i < m.depth_um.size(); ++i)
-    m.depth_um.data()[i] = g(rng);
-  return m;
-}
+using layerscope::bench::full_frame;
 
 fs::path scratch(const char* ext) {
   return fs::temp_directory_path() / (std::string("layerscope_bench_figure.") + ext);
