@@ -4,11 +4,10 @@
 // global state).
 #include <benchmark/benchmark.h>
 
-#include "full_frame.hpp"
-
+#include <cmath>
 #include <filesystem>
-#include <random>
 
+#include "full_frame.hpp"
 #include "layerscope/reports/figure.hpp"
 
 namespace {
