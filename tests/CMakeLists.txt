@@ -53,7 +53,7 @@ set(_cli_cases
   metrics_no_overwrite metrics_zero_pixel_size
   psd_csv_sums_to_variance psd_store_h5py psd_store_refuses_twice
   washboard_prediction washboard_detection washboard_bad_rpm
-  report_fixture_study report_refuses_bad_input
+  report_fixture_study report_refuses_bad_input report_maps_on_command_line
   demo_writes_tables demo_refuses_existing
   xray_help xray_curve_matches_python xray_spectrum_csv xray_roundtrip_cli xray_bad_config
   xray_missing_stack xray_gain_cli

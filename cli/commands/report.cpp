@@ -12,22 +12,25 @@ namespace layerscope::cli {
 namespace {
 
 struct ReportOptions {
-  std::string manifest;
+  std::vector<std::string> inputs;
+  double pixel_size_um = 0;
   std::string output;
   std::vector<std::string> formats;
   bool no_maps = false, force = false;
 };
 
 void run_report(const ReportOptions& o) {
-  auto m = reports::load_study_manifest(o.manifest);
+  const bool manifest = o.inputs.size() == 1 && fs::path(o.inputs[0]).extension() == ".toml";
+  auto m = manifest ? reports::load_study_manifest(o.inputs[0])
+                    : reports::study_of_maps(o.inputs, o.pixel_size_um);
   if (!o.formats.empty()) {
     m.formats.clear();
     for (const auto& f : o.formats)
       m.formats.push_back(reports::format_from_string(f));
   }
   if (o.no_maps) m.maps = false;
-  const fs::path out = o.output.empty() ? fs::path(fs::path(o.manifest).stem().string() + "-report")
-                                        : fs::path(o.output);
+  const std::string stem = fs::path(o.inputs[0].substr(0, o.inputs[0].find(':'))).stem().string();
+  const fs::path out = o.output.empty() ? fs::path(stem + "-report") : fs::path(o.output);
   const auto r = reports::run_study(m, out, o.force, version_json(), command_line());
   std::cout << fmt::format(
       "layerscope report: {} ({} layers): {} tables, {} figures in {}/ "
@@ -42,11 +45,15 @@ void add_report(CLI::App& app) {
   auto* sub = app.add_subcommand(
       "report",
       "Tables (CSV), figures (maps with colour and scale bars, CDF bands, PSD spectra, sweeps; "
-      "PNG/SVG/PDF, each with the CSV it plots) and an index.html from a study manifest (TOML)");
-  sub->add_option("manifest", o->manifest,
-                  "Study manifest (TOML), e.g. fixtures/studies/ti64_set.toml")
-      ->required()
-      ->check(CLI::ExistingFile);
+      "PNG/SVG/PDF, each with the CSV it plots) and an index.html from a study manifest (TOML) "
+      "or from maps named on the command line");
+  sub->add_option("inputs", o->inputs,
+                  "A study manifest (TOML), e.g. fixtures/studies/ti64_set.toml, or maps "
+                  "(file.h5, file.h5:layer, map.tif) reported as one group with the defaults")
+      ->required();
+  sub->add_option("--pixel-size-um", o->pixel_size_um,
+                  "Pixel size (µm) of TIFF maps named on the command line; overrides their tags")
+      ->check(CLI::PositiveNumber);
   sub->add_option("-o,--output-dir", o->output,
                   "Output directory (default: <manifest name>-report in the current directory)");
   sub->add_option("--formats", o->formats, "Figure formats, overriding study.formats: png svg pdf")

@@ -185,6 +185,8 @@ ordered_json StudyManifest::to_json() const {
     e["layer"] = l.layer ? ordered_json(*l.layer) : ordered_json(nullptr);
     e["label"] = l.label ? ordered_json(*l.label) : ordered_json(nullptr);
     e["group"] = l.group;
+    e["pixel_size_um"] =
+        l.pixel_size_um > 0 ? ordered_json(l.pixel_size_um) : ordered_json(nullptr);
     e["params"] = ordered_json::object();
     for (const auto& [k, v] : l.params)
       e["params"][k] = v;
@@ -199,6 +201,20 @@ ordered_json StudyManifest::to_json() const {
     j["sweep"] = nullptr;
   }
   return j;
+}
+
+StudyManifest study_of_maps(const std::vector<std::string>& refs, double pixel_size_um) {
+  StudyManifest m;
+  m.file = m.shown_file = "(command line)";
+  m.title = refs.size() == 1 ? refs.front() : fmt::format("{} maps", refs.size());
+  for (const auto& ref : refs) {
+    StudyLayer l;
+    l.file = ref;
+    l.resolved = l.shown = ref;  // "file:layer" is split by load_maps
+    l.pixel_size_um = pixel_size_um;
+    m.layers.push_back(std::move(l));
+  }
+  return m;
 }
 
 StudyManifest load_study_manifest(const fs::path& file) {
@@ -277,6 +293,10 @@ StudyManifest load_study_manifest(const fs::path& file) {
     l.layer = r.get<std::string>(p + ".layer");
     l.label = r.get<std::string>(p + ".label");
     l.group = r.get_or<std::string>(p + ".group", l.group);
+    l.pixel_size_um = r.get_or<double>(p + ".pixel_size_um", 0.0);
+    if (r.node(p + ".pixel_size_um") && !(l.pixel_size_um > 0)) {
+      throw bad(p + ".pixel_size_um", "must be positive (µm)");
+    }
     if (const toml::node* pn = r.node(p + ".params")) {
       r.mark_subtree(p + ".params");
       const auto* t = pn->as_table();
@@ -395,13 +415,19 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
   std::vector<Entry> entries;
   for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
     const StudyLayer& l = manifest.layers[i];
+    // Where the layer was named: its manifest entry, or its place on the command line.
+    const std::string where =
+        l.line > 0
+            ? fmt::format("{}: layers[{}] (line {})", manifest.shown_file.string(), i, l.line)
+            : fmt::format("map {} on the command line ({})", i + 1, l.file);
     std::vector<LayerMap> maps;
     try {
       const std::string ref = l.resolved.string() + (l.layer ? ":" + *l.layer : "");
-      maps = load_maps(ref, {});
+      LoadOptions lo;
+      lo.fallback_pixel_size_um = l.pixel_size_um;
+      maps = load_maps(ref, lo);
     } catch (const Error& e) {
-      throw ConfigError(fmt::format("{}: layers[{}] (line {}): {}", manifest.shown_file.string(), i,
-                                    l.line, e.what()));
+      throw ConfigError(fmt::format("{}: {}", where, e.what()));
     }
     for (auto& m : maps) {
       m.info.provenance["input_file"] = l.shown.string();
@@ -414,24 +440,24 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
       for (const auto& o : entries) {
         if (o.stem == e.stem) {
           throw ConfigError(fmt::format(
-              "{}: layers[{}] (line {}): label '{}' gives the same file names as '{}'; give each "
-              "layer its own label",
-              manifest.shown_file.string(), i, l.line, e.label, o.label));
+              "{}: label '{}' gives the same file names as '{}'; give each layer its own label",
+              where, e.label, o.label));
         }
-        if (o.group == e.group && (o.map.rows() != e.map.rows() || o.map.cols() != e.map.cols() ||
-                                   o.map.pixel_size_um != e.map.pixel_size_um)) {
+        // The same test as the layer-set statistics (summarize_set), made before any drawing.
+        const bool same_pixel = std::abs(o.map.pixel_size_um - e.map.pixel_size_um) <=
+                                1e-9 * std::abs(o.map.pixel_size_um);
+        if (o.group == e.group &&
+            (o.map.rows() != e.map.rows() || o.map.cols() != e.map.cols() || !same_pixel)) {
           throw ConfigError(fmt::format(
-              "{}: layers[{}] (line {}): '{}' ({} × {} px of {} µm) and '{}' ({} × {} px of {} "
-              "µm) are both in group '{}'; a group's CDF band needs one map shape and pixel "
-              "size: give them different groups",
-              manifest.shown_file.string(), i, l.line, e.label, e.map.cols(), e.map.rows(),
-              e.map.pixel_size_um, o.label, o.map.cols(), o.map.rows(), o.map.pixel_size_um,
-              e.group));
+              "{}: '{}' ({} × {} px of {:.9g} µm) and '{}' ({} × {} px of {:.9g} µm) are both in "
+              "group '{}'; a group's CDF band needs one map shape and pixel size: give them "
+              "different groups (or TIFF maps their pixel size)",
+              where, e.label, e.map.cols(), e.map.rows(), e.map.pixel_size_um, o.label,
+              o.map.cols(), o.map.rows(), o.map.pixel_size_um, e.group));
         }
         if (o.group != e.group && file_stem(o.group) == file_stem(e.group)) {
-          throw ConfigError(
-              fmt::format("{}: layers[{}] (line {}): groups '{}' and '{}' give the same file names",
-                          manifest.shown_file.string(), i, l.line, e.group, o.group));
+          throw ConfigError(fmt::format("{}: groups '{}' and '{}' give the same file names", where,
+                                        e.group, o.group));
         }
       }
       if (manifest.sweep && manifest.sweep->includes(e.group) &&
@@ -439,9 +465,9 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
                     "packing_fraction") != manifest.sweep->metrics.end() &&
           !e.map.info.nominal_thickness_um) {
         throw ConfigError(fmt::format(
-            "{}: layers[{}] (line {}): layer '{}' has no nominal thickness, so the sweep's "
-            "packing_fraction has no value for it",
-            manifest.shown_file.string(), i, l.line, e.label));
+            "{}: layer '{}' has no nominal thickness, so the sweep's packing_fraction has no "
+            "value for it",
+            where, e.label));
       }
       entries.push_back(std::move(e));
     }

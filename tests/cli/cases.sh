@@ -218,6 +218,20 @@ report_refuses_bad_input)
   expect_rc 0 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep --formats png --force
   no_file rep/mine.txt; [ -s rep/map_layer_1.png ] || fail "no map figure"; no_file rep/map_layer_1.svg
   only_entries 3 ;;
+report_maps_on_command_line)
+  expect_rc 0 "${ls_[@]}" report "$set_" --formats svg -o r
+  out_has "3 layers"
+  for f in summary.csv cdf_all.csv cdf_all.svg map_layer_3.svg psd_layer_1.svg index.html; do
+    [ -s r/$f ] || fail "missing r/$f"
+  done
+  # the TIFF's resolution tags give 15.5000005 um, refused beside 15.5 um in one group ...
+  expect_rc 4 "${ls_[@]}" report "$set_:layer_2" "$tif" -o r2
+  err_has "map 2 on the command line"; err_has "15.5000005"
+  no_file r2
+  # ... unless its pixel size is given
+  expect_rc 0 "${ls_[@]}" report "$set_:layer_2" "$tif" --pixel-size-um 15.5 --no-maps -o r2
+  no_file r2/map_layer_2.png; [ -s r2/cdf_all.pdf ] || fail "no CDF figure"
+  only_entries 2 ;;
 demo_writes_tables)
   expect_rc 0 "${ls_[@]}" demo --fixtures "$FIXTURES"
   out_has "packing fraction"; out_has "washboard"; out_has "dem_low_gamma"; out_has "dem_high_gamma"

@@ -45,6 +45,7 @@ struct StudyLayer {
   std::optional<std::string> label;      ///< default: the layer's name
   std::string group = "all";             ///< CDF bands and set statistics are per group
   std::map<std::string, double> params;  ///< sweep parameters of this layer
+  double pixel_size_um = 0;              ///< > 0: pixel size of a TIFF map (overrides its tags)
   int line = 0;                          ///< manifest line, for messages
 };
 
@@ -74,6 +75,10 @@ struct StudyManifest {
 
   ordered_json to_json() const;  ///< the resolved manifest, every key, for the provenance
 };
+
+/// A study of maps named on the command line ("file", "file:layer" or a TIFF), one group, the
+/// defaults for everything else: what `layerscope report MAP...` runs.
+StudyManifest study_of_maps(const std::vector<std::string>& refs, double pixel_size_um = 0);
 
 /// The metric names a sweep may plot, with their units ("mean_um" → "µm").
 const std::vector<std::pair<std::string, std::string>>& sweep_metrics();
