@@ -12,6 +12,7 @@
 #include <cstring>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <random>
 #include <set>
 
@@ -20,6 +21,7 @@
 #include "layerscope/reports/tables.hpp"
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
+#include "layerscope/washboard.hpp"
 
 namespace layerscope::reports {
 
@@ -595,8 +597,16 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
   }
   progress("CDF");
 
-  // Spectra: one table for all layers, one figure per layer (radial and both wedges).
+  // Spectra: one table for all layers, one figure per layer (radial and both wedges, and the
+  // washboard frequency predicted from the layer's traverse speed and roller speed); the
+  // washboard table for the layers that also state their runout and nominal thickness.
   std::string spectra = spectra_csv_header();
+  std::string washboard =
+      join_csv({"layer", "traverse_mm_s", "rpm", "runout_um", "packing_fraction", "f0_per_mm",
+                "period_mm", "predicted_variance_um2", "resolvable", "band_lo_per_mm",
+                "band_hi_per_mm", "band_variance_um2", "band_noise_variance_um2",
+                "ratio_measured_to_predicted", "implied_runout_um", "note"});
+  std::size_t washboard_rows = 0;
   PsdOptions po;
   po.window = manifest.window;
   for (const auto& e : entries) {
@@ -623,6 +633,41 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
       s.dashed = spec != &sp.radial;
       fig.series.push_back(std::move(s));
     }
+    const LayerInfo& info = e.map.info;
+    if (info.traverse_mm_s && info.roller_rpm && *info.roller_rpm != 0.0 &&
+        *info.traverse_mm_s > 0.0) {
+      // f0 = (rpm / 60) / traverse speed (PHYSICS.md D.5), drawn as a vertical line spanning the
+      // spectra's positive densities.
+      WashboardInput in{*info.traverse_mm_s, *info.roller_rpm, info.runout_um.value_or(0.0),
+                        e.summary.packing_fraction.value_or(1.0), 3};
+      const auto pred = predict_washboard(in);
+      double lo = std::numeric_limits<double>::infinity(), hi = 0;
+      for (const auto& ser : fig.series)
+        for (double y : ser.y)
+          if (y > 0 && std::isfinite(y)) lo = std::min(lo, y), hi = std::max(hi, y);
+      if (hi > 0) {
+        Series f0;
+        f0.label = "washboard f₀";
+        fig.notes.push_back(fmt::format(
+            "washboard f0 = (rpm / 60) / traverse = {} 1/mm ({} rpm, {} mm/s): the series "
+            "'washboard f₀' is a vertical line there",
+            num(pred.frequency_per_mm), num(in.rpm), num(in.traverse_mm_s)));
+        f0.x = {pred.frequency_per_mm, pred.frequency_per_mm};
+        f0.y = {lo, hi};
+        fig.series.push_back(std::move(f0));
+      }
+      const auto pf = e.summary.packing_fraction;
+      if (info.runout_um && pf && *pf > 0 && *pf <= 1) {
+        const auto det = detect_washboard(psd, in, manifest.wedge_half_angle_deg);
+        washboard += join_csv(
+            {e.label, num(in.traverse_mm_s), num(in.rpm), num(in.runout_um), num(*pf),
+             num(pred.frequency_per_mm), num(pred.period_mm), num(pred.variance_um2),
+             det.resolvable ? "true" : "false", num(det.band_lo_per_mm), num(det.band_hi_per_mm),
+             num(det.band_variance_um2), num(det.band_noise_variance_um2),
+             num(det.ratio_measured_to_predicted), num(det.implied_runout_um), det.note});
+        ++washboard_rows;
+      }
+    }
     fig.notes.push_back(fmt::format(
         "density = binned variance / bin width; bins {} per decade; detrend {}, window {}",
         manifest.psd_bins_per_decade, to_string(psd.detrend), to_string(psd.window)));
@@ -631,6 +676,7 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
     progress("PSD " + e.label);
   }
   table("spectra.csv", spectra);
+  if (washboard_rows > 0) table("washboard.csv", washboard);
 
   // Sweep: each metric against the parameter, per group; layers sharing a value give the mean
   // and its sample sd (J − 1) as error bar.

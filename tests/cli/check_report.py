@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """Check a `layerscope report` of the fixture study (fixtures/studies/ti64_set.toml) against
-numpy computed from the fixture layers themselves: the summary table, the CDF band, the sweep, the map and uncertainty CSVs, and
+numpy computed from the fixture layers themselves: the summary table, the CDF band, the sweep, the washboard table, the map and uncertainty CSVs,
+and
 that every figure is a well-formed PNG/SVG/PDF of the documented size, linked from index.html."""
 import json
 import struct
@@ -55,6 +56,26 @@ assert np.allclose(w["x"], [1, 2, 3])
 assert np.allclose(w["y"], [np.nanmean(layers[n]) for n in ("layer_1", "layer_2", "layer_3")],
                    rtol=1e-12)
 assert (w["error"] == 0).all()
+
+# Washboard (the fixture's 50 mm/s, 250 rpm, 15 um TIR, nominal 100 um): f0 = (rpm/60)/v, the
+# predicted variance (phi TIR/2)^2/2, and the found variance as numpy's FFT power summed over the
+# spreading wedge (+-15 deg) within the band, for the all-valid layers.
+wb = table("washboard.csv")
+for i, name in enumerate(("layer_1", "layer_2", "layer_3")):
+    phi = np.nanmean(layers[name]) / 100.0
+    assert abs(wb["f0_per_mm"][i] - 250 / 60 / 50) < 1e-12 and wb["period_mm"][i] == 12
+    assert abs(wb["predicted_variance_um2"][i] - (phi * 7.5) ** 2 / 2) < 1e-9
+    if name == "layer_3":
+        continue  # masked corner: the PSD analyses the largest all-valid rectangle
+    d = layers[name] - layers[name].mean()
+    p = np.abs(np.fft.fft2(d)) ** 2 / d.size ** 2
+    fy, fx = np.meshgrid(np.fft.fftfreq(d.shape[0], 0.0155), np.fft.fftfreq(d.shape[1], 0.0155),
+                         indexing="ij")
+    f = np.hypot(fx, fy)
+    cells = ((f >= wb["band_lo_per_mm"][i]) & (f <= wb["band_hi_per_mm"][i]) &
+             (np.abs(fy) <= np.tan(np.radians(15)) * np.abs(fx)))
+    assert abs(wb["band_variance_um2"][i] - p[cells].sum()) < 1e-9 * p[cells].sum(), (
+        name, wb["band_variance_um2"][i], p[cells].sum())
 
 # Map CSV: exactly the map, with pixel centres in mm.
 lines = [l for l in open(out / "map_layer_3.csv", encoding="utf-8") if not l.startswith("#")]
