@@ -301,9 +301,9 @@ void run_demo(const DemoOptions& o) {
                      "psd.csv, provenance.json, study.toml, xray_layer.h5, xray/*.tif{}}}\n"
                      "and the report of its {} layers: {}/report/index.html ({} tables, {} "
                      "figures)\n",
-                     target.string(),
+                     out.target().string(),
                      dems.empty() ? "" : ", dem_low_gamma.h5, dem_high_gamma.h5, dem_heap.h5",
-                     rep.layers, target.string(), rep.tables.size(), rep.figures.size());
+                     rep.layers, out.target().string(), rep.tables.size(), rep.figures.size());
   }
 }
 

@@ -6,6 +6,7 @@
 
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
+#include "layerscope/error.hpp"
 #include "layerscope/reports/study.hpp"
 
 namespace layerscope::cli {
@@ -21,6 +22,18 @@ struct ReportOptions {
 
 void run_report(const ReportOptions& o) {
   const bool manifest = o.inputs.size() == 1 && fs::path(o.inputs[0]).extension() == ".toml";
+  if (manifest && o.pixel_size_um > 0) {
+    throw ConfigError(
+        fmt::format("{}: --pixel-size-um is for maps named on the command line; in a manifest give "
+                    "pixel_size_um to the TIFF layer's [[layers]] entry",
+                    o.inputs[0]));
+  }
+  for (const auto& in : o.inputs) {
+    if (!manifest && fs::path(in).extension() == ".toml") {
+      throw ConfigError(fmt::format(
+          "{}: a study manifest is reported alone (one manifest, or maps, per report)", in));
+    }
+  }
   auto m = manifest ? reports::load_study_manifest(o.inputs[0])
                     : reports::study_of_maps(o.inputs, o.pixel_size_um);
   if (!o.formats.empty()) {
@@ -29,8 +42,11 @@ void run_report(const ReportOptions& o) {
       m.formats.push_back(reports::format_from_string(f));
   }
   if (o.no_maps) m.maps = false;
-  const std::string stem = fs::path(o.inputs[0].substr(0, o.inputs[0].find(':'))).stem().string();
-  const fs::path out = o.output.empty() ? fs::path(stem + "-report") : fs::path(o.output);
+  // "study.toml" → study-report; "layer.h5:layer_2" → layer-report.
+  const std::string first = manifest ? o.inputs[0] : o.inputs[0].substr(0, o.inputs[0].rfind(':'));
+  fs::path out =
+      o.output.empty() ? fs::path(fs::path(first).stem().string() + "-report") : fs::path(o.output);
+  if (!out.has_filename()) out = out.parent_path();
   const auto r = reports::run_study(m, out, o.force, version_json(), command_line());
   std::cout << fmt::format(
       "layerscope report: {} ({} layers): {} tables, {} figures in {}/ "
@@ -55,7 +71,8 @@ void add_report(CLI::App& app) {
                   "Pixel size (µm) of TIFF maps named on the command line; overrides their tags")
       ->check(CLI::PositiveNumber);
   sub->add_option("-o,--output-dir", o->output,
-                  "Output directory (default: <manifest name>-report in the current directory)");
+                  "Output directory (default: <name of the manifest or first map>-report in the "
+                  "current directory)");
   sub->add_option("--formats", o->formats, "Figure formats, overriding study.formats: png svg pdf")
       ->delimiter(',')
       ->check(CLI::IsMember({"png", "svg", "pdf"}));

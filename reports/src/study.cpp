@@ -58,7 +58,7 @@ OutputDirectory::~OutputDirectory() {
 void OutputDirectory::commit() {
   std::error_code ec;
   const fs::path parent = target_.has_parent_path() ? target_.parent_path() : fs::path(".");
-  const bool present = fs::exists(target_, ec);
+  const bool present = fs::exists(fs::symlink_status(target_, ec));  // a dangling link too
   if (present && !force_) {
     // Made by someone else while the report was built.
     throw OutputError(
@@ -75,16 +75,28 @@ void OutputDirectory::commit() {
     if (ec) {
       std::error_code ec2;
       fs::rename(old, target_, ec2);
-      throw OutputError(
-          fmt::format("{}: cannot move into place: {}", target_.string(), ec.message()));
+      throw OutputError(fmt::format(
+          "{}: cannot move into place: {}{}", target_.string(), ec.message(),
+          ec2 ? fmt::format("; the previous directory is kept as {}", old.string()) : ""));
     }
     fs::remove_all(old, ec);
+    if (ec) {
+      std::cerr << fmt::format(
+          "layerscope: warning: {}: the previous directory could not be "
+          "removed: {} ({})\n",
+          target_.string(), old.string(), ec.message());
+    }
   } else if (::renameat2(AT_FDCWD, tmp_.c_str(), AT_FDCWD, target_.c_str(), RENAME_NOREPLACE) !=
              0) {
     // The no-replace rename refuses a target that appeared since the check (an empty directory
     // would otherwise be replaced silently).
+    const int err = errno;
+    if (err == EEXIST) {
+      throw OutputError(
+          fmt::format("{}: exists; refusing to overwrite it (use --force)", target_.string()));
+    }
     throw OutputError(
-        fmt::format("{}: cannot move into place: {}", target_.string(), std::strerror(errno)));
+        fmt::format("{}: cannot move into place: {}", target_.string(), std::strerror(err)));
   }
   committed_ = true;
 }
@@ -259,7 +271,7 @@ StudyManifest load_study_manifest(const fs::path& file) {
       lo = a->get(0)->value<double>();
       hi = a->get(1)->value<double>();
     }
-    if (!lo || !hi || !(*hi > *lo)) {
+    if (!lo || !hi || !std::isfinite(*lo) || !std::isfinite(*hi) || !(*hi > *lo)) {
       throw bad("study.map_range_um", "must be two numbers [low, high] in µm with low < high");
     }
     m.map_range_um = std::make_pair(*lo, *hi);
@@ -296,7 +308,7 @@ StudyManifest load_study_manifest(const fs::path& file) {
     l.label = r.get<std::string>(p + ".label");
     l.group = r.get_or<std::string>(p + ".group", l.group);
     l.pixel_size_um = r.get_or<double>(p + ".pixel_size_um", 0.0);
-    if (r.node(p + ".pixel_size_um") && !(l.pixel_size_um > 0)) {
+    if (r.node(p + ".pixel_size_um") && !(l.pixel_size_um > 0 && std::isfinite(l.pixel_size_um))) {
       throw bad(p + ".pixel_size_um", "must be positive (µm)");
     }
     if (const toml::node* pn = r.node(p + ".params")) {
@@ -407,9 +419,39 @@ std::string html_escape(const std::string& s) {
 
 }  // namespace
 
+namespace {
+StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
+                         const ordered_json& version_block, const std::string& command);
+}
+
 StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool force,
                        const ordered_json& version_block, const std::string& command) {
   OutputDirectory dir(out, force);
+  // Messages name the files where they will be, not the temporary directory they are built in.
+  auto shown = [&](const char* what) {
+    std::string m = what;
+    const std::string from = dir.path().string(), to = dir.target().string();
+    for (std::size_t at = m.find(from); at != std::string::npos; at = m.find(from, at + to.size()))
+      m.replace(at, from.size(), to);
+    return m;
+  };
+  try {
+    return build_study(manifest, dir, version_block, command);
+  } catch (const ConfigError& e) {
+    throw ConfigError(shown(e.what()));
+  } catch (const AnalysisError& e) {
+    throw AnalysisError(shown(e.what()));
+  } catch (const OutputError& e) {
+    throw OutputError(shown(e.what()));
+  } catch (const InputError& e) {
+    throw InputError(shown(e.what()));
+  }
+}
+
+namespace {
+
+StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
+                         const ordered_json& version_block, const std::string& command) {
   const ordered_json version = version_block.is_object() ? version_block : ordered_json::object();
   StudyOutputs result;
 
@@ -634,13 +676,12 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
       fig.series.push_back(std::move(s));
     }
     const LayerInfo& info = e.map.info;
-    if (info.traverse_mm_s && info.roller_rpm && *info.roller_rpm != 0.0 &&
-        *info.traverse_mm_s > 0.0) {
-      // f0 = (rpm / 60) / traverse speed (PHYSICS.md D.5), drawn as a vertical line spanning the
-      // spectra's positive densities.
-      WashboardInput in{*info.traverse_mm_s, *info.roller_rpm, info.runout_um.value_or(0.0),
-                        e.summary.packing_fraction.value_or(1.0), 3};
-      const auto pred = predict_washboard(in);
+    if (info.traverse_mm_s && info.roller_rpm && std::isfinite(*info.traverse_mm_s) &&
+        std::isfinite(*info.roller_rpm) && *info.roller_rpm != 0.0 && *info.traverse_mm_s > 0.0) {
+      // f0 = (rpm / 60) / traverse speed (PHYSICS.md D.5) needs the two speeds only (φ = 1 and no
+      // runout for the line); drawn as a vertical line spanning the spectra's positive densities.
+      const WashboardInput speeds{*info.traverse_mm_s, *info.roller_rpm, 0.0, 1.0, 3};
+      const double f0_per_mm = predict_washboard(speeds).frequency_per_mm;
       double lo = std::numeric_limits<double>::infinity(), hi = 0;
       for (const auto& ser : fig.series)
         for (double y : ser.y)
@@ -651,13 +692,17 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
         fig.notes.push_back(fmt::format(
             "washboard f0 = (rpm / 60) / traverse = {} 1/mm ({} rpm, {} mm/s): the series "
             "'washboard f₀' is a vertical line there",
-            num(pred.frequency_per_mm), num(in.rpm), num(in.traverse_mm_s)));
-        f0.x = {pred.frequency_per_mm, pred.frequency_per_mm};
+            num(f0_per_mm), num(speeds.rpm), num(speeds.traverse_mm_s)));
+        f0.x = {f0_per_mm, f0_per_mm};
         f0.y = {lo, hi};
         fig.series.push_back(std::move(f0));
       }
+      // The variance needs the runout (≥ 0) and a packing fraction in (0, 1].
       const auto pf = e.summary.packing_fraction;
-      if (info.runout_um && pf && *pf > 0 && *pf <= 1) {
+      if (info.runout_um && std::isfinite(*info.runout_um) && *info.runout_um >= 0 && pf &&
+          *pf > 0 && *pf <= 1) {
+        const WashboardInput in{speeds.traverse_mm_s, speeds.rpm, *info.runout_um, *pf, 3};
+        const auto pred = predict_washboard(in);
         const auto det = detect_washboard(psd, in, manifest.wedge_half_angle_deg);
         washboard += join_csv(
             {e.label, num(in.traverse_mm_s), num(in.rpm), num(in.runout_um), num(*pf),
@@ -785,5 +830,7 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
   dir.commit();
   return result;
 }
+
+}  // namespace
 
 }  // namespace layerscope::reports

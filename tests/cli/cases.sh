@@ -215,8 +215,12 @@ report_refuses_bad_input)
   expect_rc 6 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep --formats png
   err_has "use --force"
   [ "$(cat rep/mine.txt)" = keep ] || fail "user file touched"
-  expect_rc 0 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep --formats png --force
+  expect_rc 0 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep/ --formats png --force
+  out_has "figures in rep/ "
   no_file rep/mine.txt; [ -s rep/map_layer_1.png ] || fail "no map figure"; no_file rep/map_layer_1.svg
+  # --pixel-size-um belongs to maps on the command line, not to a manifest
+  expect_rc 4 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" --pixel-size-um 15.5 -o rep3
+  err_has "pixel_size_um"; no_file rep3
   only_entries 3 ;;
 report_maps_on_command_line)
   expect_rc 0 "${ls_[@]}" report "$set_" --formats svg -o r

@@ -63,7 +63,7 @@ assert (w["error"] == 0).all()
 wb = table("washboard.csv")
 for i, name in enumerate(("layer_1", "layer_2", "layer_3")):
     phi = np.nanmean(layers[name]) / 100.0
-    assert abs(wb["f0_per_mm"][i] - 250 / 60 / 50) < 1e-12 and wb["period_mm"][i] == 12
+    assert abs(wb["f0_per_mm"][i] - 250 / 60 / 50) < 1e-12 and abs(wb["period_mm"][i] - 12) < 1e-12
     assert abs(wb["predicted_variance_um2"][i] - (phi * 7.5) ** 2 / 2) < 1e-9
     if name == "layer_3":
         continue  # masked corner: the PSD analyses the largest all-valid rectangle

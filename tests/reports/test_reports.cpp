@@ -364,6 +364,29 @@ TEST_F(Study, SweepMeansErrorBarsAndSpectraFollowTheClosedForms) {
       << "two map files, the manifest, the report: nothing moved aside is left";
 }
 
+TEST_F(Study, WashboardLineNeedsTheSpeedsAndTheTableAPackingFractionUpToOne) {
+  // 50 mm/s and 250 rpm: f0 = (250 / 60) / 50 = 1/12 per mm. With a nominal thickness of 10 µm
+  // the 40 µm layer's packing fraction is 4, so it gets the line but no washboard row.
+  LayerMap m = test::plane_wave(32, 128, 8, 0, 4.0, 40.0, 10.0);
+  m.name = "fast";
+  m.info.traverse_mm_s = 50.0;
+  m.info.roller_rpm = 250.0;
+  m.info.runout_um = 15.0;
+  m.info.nominal_thickness_um = 10.0;
+  write_layers_h5(dir_ / "fast.h5", {m}, false);
+  const auto r = run_study(load_study_manifest(manifest("[study]\nformats = [\"svg\"]\n"
+                                                        "[[layers]]\nfile = \"fast.h5\"\n")),
+                           dir_ / "report", false, {}, "test");
+  EXPECT_FALSE(fs::exists(dir_ / "report" / "washboard.csv"));
+  const auto rows = csv_rows(slurp(dir_ / "report" / "psd_fast.csv"));
+  std::vector<double> x;
+  for (const auto& row : rows)
+    if (row[0] == "washboard f₀") x.push_back(std::stod(row[1]));
+  ASSERT_EQ(x.size(), 2U);
+  EXPECT_NEAR(x[0], 1.0 / 12.0, 1e-15);
+  EXPECT_NEAR(x[1], 1.0 / 12.0, 1e-15);
+}
+
 TEST_F(Study, BadManifestsAreRefusedNamingTheKeyAndLineWithNothingWritten) {
   auto message = [&](const std::string& body) {
     try {
