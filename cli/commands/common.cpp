@@ -82,12 +82,7 @@ void emit(const std::string& path, bool force, const std::string& text) {
     std::cout << text << std::flush;
     return;
   }
-  write_atomically(path, force, [&](const fs::path& tmp) {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw OutputError(fmt::format("{}: cannot create", path));
-    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-    if (std::fclose(f) != 0 || !ok) throw OutputError(fmt::format("{}: write failed", path));
-  });
+  write_text_atomically(path, force, text);
 }
 
 void MapInputOptions::add(CLI::App& app) {

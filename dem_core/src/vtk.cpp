@@ -46,15 +46,6 @@ std::string array(const char* name, int comps, const std::vector<float>& v) {
       name, comps, encode(v));
 }
 
-void write_text(const std::string& path, bool force, const std::string& text) {
-  write_atomically(path, force, [&](const fs::path& tmp) {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw OutputError(fmt::format("{}: cannot create", path));
-    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-    if (std::fclose(f) != 0 || !ok) throw OutputError(fmt::format("{}: write failed", path));
-  });
-}
-
 }  // namespace
 
 void write_vtp(const std::string& path, const Particles& p, double time_s, bool force) {
@@ -100,7 +91,7 @@ void write_vtp(const std::string& path, const Particles& p, double time_s, bool 
       "        <DataArray type=\"UInt32\" Name=\"offsets\" format=\"binary\">{}</DataArray>\n",
       encode_u32(offs));
   s += "      </Verts>\n    </Piece>\n  </PolyData>\n</VTKFile>\n";
-  write_text(path, force, s);
+  write_text_atomically(path, force, s);
 }
 
 void PvdSeries::write(const std::string& pvd_path, bool force) const {
@@ -111,7 +102,7 @@ void PvdSeries::write(const std::string& pvd_path, bool force) const {
     s += fmt::format("    <DataSet timestep=\"{}\" part=\"0\" file=\"{}\"/>\n", t, file);
   }
   s += "  </Collection>\n</VTKFile>\n";
-  write_text(pvd_path, force, s);
+  write_text_atomically(pvd_path, force, s);
 }
 
 }  // namespace layerscope::dem

@@ -58,6 +58,16 @@ void write_atomically(const fs::path& target, bool force,
   }
 }
 
+void write_text_atomically(const fs::path& target, bool force, const std::string& text) {
+  write_atomically(target, force, [&](const fs::path& tmp) {
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) throw OutputError(fmt::format("{}: cannot create", target.string()));
+    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    if (std::fclose(f) != 0 || !ok)
+      throw OutputError(fmt::format("{}: write failed", target.string()));
+  });
+}
+
 std::string sha256_file(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(fmt::format("{}: cannot open for reading", path.string()));

@@ -12,7 +12,6 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <limits>
 #include <mutex>
 #include <set>
@@ -38,19 +37,13 @@ std::string device_of(Format f) {
 }
 
 // PLplot ends the process (plexit) on an unknown device, so the device is looked up first.
-void require_device_named(const std::string& name, Format f);
-void require_device(Format f) {
-  require_device_named(device_of(f), f);
-}
-void require_device_named(const std::string& name, Format f) {
+void require_device(const std::string& name, Format f) {
   static std::set<std::string> devices = [] {
     std::set<std::string> s;
-    const char** menu = nullptr;
-    const char** names = nullptr;
     int n = 64;
     std::vector<const char*> m(static_cast<std::size_t>(n)), d(static_cast<std::size_t>(n));
-    menu = m.data();
-    names = d.data();
+    const char** menu = m.data();
+    const char** names = d.data();
     plgDevs(&menu, &names, &n);
     for (int i = 0; i < n; ++i)
       s.insert(names[i]);
@@ -345,7 +338,7 @@ std::string map_figure_csv(const LayerMap& map, const MapFigureOptions& options)
 
 void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) {
   const Format f = format_from_path(out);
-  require_device(f);
+  require_device(device_of(f), f);
   for (const auto& s : fig.series) {
     const std::size_t n = s.x.size();
     const bool band_ok = s.lower.empty() == s.upper.empty() &&
@@ -441,12 +434,8 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
         pls.col0(colour);
         pls.width(s.muted ? 1.0 : 2.0);
         pls.lsty(dashed ? 2 : 1);
-        if (xs.size() > 1 && !s.markers)
-          pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
-        if (s.markers) {
-          if (xs.size() > 1) pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
-          pls.string(static_cast<PLINT>(xs.size()), xs.data(), ys.data(), "●");
-        }
+        if (xs.size() > 1) pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
+        if (s.markers) pls.string(static_cast<PLINT>(xs.size()), xs.data(), ys.data(), "●");
         if (!s.error.empty()) {
           for (std::size_t i = 0; i < s.x.size(); ++i) {
             if (!ok_x(s.x[i]) || !ok_y(s.y[i]) || !std::isfinite(s.error[i])) continue;
@@ -492,7 +481,7 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
 void render_map_figure(const LayerMap& map, const MapFigureOptions& options, const fs::path& out,
                        bool force) {
   const Format f = format_from_path(out);
-  require_device_named("extcairo", f);
+  require_device("extcairo", f);
   const auto [lo, hi] = map_colour_range(map, options);
   const MapLayout layout = map_layout(map);
   const PageSize size = layout.page;

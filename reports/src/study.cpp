@@ -10,11 +10,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <iostream>
 #include <limits>
 #include <random>
 #include <set>
+#include <tuple>
 
 #include "layerscope/config_reader.hpp"
 #include "layerscope/error.hpp"
@@ -163,16 +163,6 @@ std::vector<std::string> string_array(ConfigReader& r, const std::string& path) 
 }
 
 }  // namespace
-
-const std::vector<std::pair<std::string, std::string>>& sweep_metrics() {
-  static const std::vector<std::pair<std::string, std::string>> v = [] {
-    std::vector<std::pair<std::string, std::string>> o;
-    for (const auto& m : kMetrics)
-      o.emplace_back(m.name, m.unit);
-    return o;
-  }();
-  return v;
-}
 
 bool SweepSpec::includes(const std::string& group) const {
   return groups.empty() || std::find(groups.begin(), groups.end(), group) != groups.end();
@@ -385,15 +375,6 @@ struct Entry {
   Summary summary;
 };
 
-void write_file(const fs::path& p, const std::string& text) {
-  write_atomically(p, false, [&](const fs::path& tmp) {
-    std::ofstream f(tmp, std::ios::binary);
-    f << text;
-    f.close();
-    if (!f) throw OutputError(fmt::format("{}: write failed", p.string()));
-  });
-}
-
 std::string html_escape(const std::string& s) {
   std::string o;
   for (char c : s) {
@@ -529,7 +510,7 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
         e.map.name, e.label);
   }
   auto table = [&](const std::string& name, const std::string& body) {
-    write_file(dir.path() / name, preamble + body);
+    write_text_atomically(dir.path() / name, false, preamble + body);
     result.tables.push_back(name);
   };
   const std::size_t steps = entries.size() * (manifest.maps ? 2 : 1) + 2;
@@ -566,6 +547,7 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
         mo.z_min = manifest.map_range_um->first;
         mo.z_max = manifest.map_range_um->second;
       }
+      std::tie(mo.z_min, mo.z_max) = map_colour_range(e.map, mo);  // once for CSV and figures
       table("map_" + e.stem + ".csv", map_figure_csv(e.map, mo));
       figure("map_" + e.stem, [&](const fs::path& p) { render_map_figure(e.map, mo, p, false); });
       if (e.map.uncertainty_um) {
@@ -575,6 +557,7 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
         MapFigureOptions uo;
         uo.title = fmt::format("{}: 1σ uncertainty of the effective depth", e.label);
         uo.colour_label = "1σ uncertainty (µm)";
+        std::tie(uo.z_min, uo.z_max) = map_colour_range(u, uo);
         table("unc_" + e.stem + ".csv", map_figure_csv(u, uo));
         figure("unc_" + e.stem, [&](const fs::path& p) { render_map_figure(u, uo, p, false); });
       }
@@ -776,8 +759,8 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
       if (e.map.info.provenance.count(k)) in[k] = e.map.info.provenance.at(k);
     prov["inputs"].push_back(in);
   }
-  write_file(dir.path() / "provenance.json",
-             prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
+  write_text_atomically(dir.path() / "provenance.json", false,
+                        prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
 
   std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" +
                      html_escape(manifest.title) + "</title></head>\n<body>\n<h1>" +
@@ -825,7 +808,7 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
         fmt::format(" <a href=\"{0}.csv\">{0}.csv</a></figcaption></figure>\n", html_escape(stem));
   }
   html += "</body></html>\n";
-  write_file(dir.path() / "index.html", html);
+  write_text_atomically(dir.path() / "index.html", false, html);
   std::cerr << "\n";
   dir.commit();
   return result;

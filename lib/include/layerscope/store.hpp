@@ -32,6 +32,9 @@ namespace fs = std::filesystem;
 void write_atomically(const fs::path& target, bool force,
                       const std::function<void(const fs::path& tmp)>& writer);
 
+/// `text` to `target` through write_atomically (same refusals; a failed write is an OutputError).
+void write_text_atomically(const fs::path& target, bool force, const std::string& text);
+
 /// "sha256:<64 hex digits>" of a file's bytes (InputError if unreadable).
 std::string sha256_file(const fs::path& path);
 

@@ -80,9 +80,6 @@ struct StudyManifest {
 /// defaults for everything else: what `layerscope report MAP...` runs.
 StudyManifest study_of_maps(const std::vector<std::string>& refs, double pixel_size_um = 0);
 
-/// The metric names a sweep may plot, with their units ("mean_um" → "µm").
-const std::vector<std::pair<std::string, std::string>>& sweep_metrics();
-
 /// Reads and checks a manifest: unknown keys, wrong types, a missing file, a repeated format or a
 /// sweep parameter a layer lacks are ConfigErrors naming the file, the key and its line.
 StudyManifest load_study_manifest(const fs::path& file);
