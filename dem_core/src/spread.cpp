@@ -97,6 +97,9 @@ std::string first_difference(const std::string& a, const std::string& b) {
   return "identical";
 }
 
+/// Mixed into the seed for the lattice jitter, so it does not repeat the radii's stream.
+constexpr std::uint64_t kJitterSeedMix = 0x9e3779b97f4a7c15ULL;
+
 /// Particles on a jittered cubic lattice in the heap box, no two overlapping.
 Particles make_heap_particles(const SpreadConfig& c) {
   const std::size_t n = c.particle_count();
@@ -110,7 +113,7 @@ Particles make_heap_particles(const SpreadConfig& c) {
   if (nx < 1 || ny < 1) throw ConfigError("spread config: heap box narrower than one particle");
   const double ax = c.heap_length_m / static_cast<double>(nx),
                ay = c.width_m / static_cast<double>(ny);
-  std::mt19937_64 rng(c.seed ^ 0x9e3779b97f4a7c15ULL);
+  std::mt19937_64 rng(c.seed ^ kJitterSeedMix);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Particles p;
   for (std::size_t k = 0; k < n; ++k) {
@@ -356,6 +359,12 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
     CheckpointExtra e;
     e.texts["phase"] = phase;
     e.texts["heap_source"] = heap_source;
+    // The random-number state: every draw is made when the heap's particles are created (sizes,
+    // lattice jitter); stepping draws none, so the seed is the whole state a resumed run needs.
+    e.texts["rng"] = fmt::format(
+        "std::mt19937_64: radii seeded with {}, lattice jitter with {} (seed ^ {:#x}); all draws "
+        "made when the heap was created, none while stepping",
+        c.seed, c.seed ^ kJitterSeedMix, kJitterSeedMix);
     e.numbers["settle_time_s"] = settle_time;
     e.numbers["settle_steps"] = static_cast<double>(settle_steps);
     e.numbers["rest_since_s"] = rest_since;

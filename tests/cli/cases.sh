@@ -430,6 +430,12 @@ PY
   cp part.h5.checkpoint.h5 badsplit.h5.checkpoint.h5
   "$PY" - <<'PY' || fail "damaging the checkpoints"
 import h5py
+with h5py.File("part.h5.checkpoint.h5", "r") as f:  # the random-number state: the run's seed
+    txt = lambda v: v.decode() if isinstance(v, bytes) else v
+    rng, cfg = txt(f["scenario"].attrs["rng"]), txt(f.attrs["config"])
+    seed = int(cfg.split("seed = ", 1)[1].split()[0])
+    assert f"radii seeded with {seed}, lattice jitter with {seed ^ 0x9e3779b97f4a7c15} " in rng, rng
+    assert "none while stepping" in rng, rng
 with h5py.File("short.h5.checkpoint.h5", "r+") as f:
     y = f["particles/y"][()]
     del f["particles/y"]
