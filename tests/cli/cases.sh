@@ -422,6 +422,16 @@ PY
   err_has "particle-steps/s; pairs "
   expect_rc 4 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --surface-energy-mj-m2 0.5
   err_has "another configuration"
+  # The checkpoint's random-number state names the seed of the configuration it stores.
+  "$PY" - <<'PY' || fail "checkpoint random-number state"
+import h5py
+with h5py.File("part.h5.checkpoint.h5", "r") as f:
+    txt = lambda v: v.decode() if isinstance(v, bytes) else v
+    rng, cfg = txt(f["scenario"].attrs["rng"]), txt(f.attrs["config"])
+    seed = int(cfg.split("seed = ", 1)[1].split()[0])
+    assert f"radii seeded with {seed}, lattice jitter with {seed ^ 0x9e3779b97f4a7c15} " in rng, rng
+    assert "none while stepping" in rng, rng
+PY
   # Damaged copies: a short particle array, a pair naming a particle that is not there, a pair
   # listed twice, a split beyond the pair list.
   cp part.h5.checkpoint.h5 short.h5.checkpoint.h5
@@ -430,12 +440,6 @@ PY
   cp part.h5.checkpoint.h5 badsplit.h5.checkpoint.h5
   "$PY" - <<'PY' || fail "damaging the checkpoints"
 import h5py
-with h5py.File("part.h5.checkpoint.h5", "r") as f:  # the random-number state: the run's seed
-    txt = lambda v: v.decode() if isinstance(v, bytes) else v
-    rng, cfg = txt(f["scenario"].attrs["rng"]), txt(f.attrs["config"])
-    seed = int(cfg.split("seed = ", 1)[1].split()[0])
-    assert f"radii seeded with {seed}, lattice jitter with {seed ^ 0x9e3779b97f4a7c15} " in rng, rng
-    assert "none while stepping" in rng, rng
 with h5py.File("short.h5.checkpoint.h5", "r+") as f:
     y = f["particles/y"][()]
     del f["particles/y"]
