@@ -8,6 +8,11 @@ add_library(layerscope_dem
   src/roller.cpp
   src/walls.cpp
   src/simulation.cpp
+  src/neighbour_list.cpp
+  src/force_plan.cpp
+  src/pair_phase.cpp
+  src/wall_phase.cpp
+  src/integration.cpp
   src/pair_batch.cpp
   src/cell_pairs.cpp
   src/checkpoint.cpp
@@ -28,5 +33,7 @@ set_source_files_properties(src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS
   "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd;-mtune-ctrl=use_gather")
 # The neighbour build's candidate test: its AVX-512 form rounds as the scalar one.
 set_source_files_properties(src/cell_pairs.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
-# The skin check (simulation.cpp) rounds as the drift's lanes (pair_batch.cpp).
-set_source_files_properties(src/simulation.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# The simulation's phases round as written (the skin check as the drift's lanes in pair_batch.cpp;
+# the gathers and wall sums as the scalar kernel).
+set_source_files_properties(src/simulation.cpp src/neighbour_list.cpp src/force_plan.cpp
+  src/pair_phase.cpp src/wall_phase.cpp src/integration.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")

@@ -131,14 +131,14 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     std::vector<ContactHistory> hist;
     // In the engine's order (each chunk's pairs in contact at the last build first) with the
     // split points, so a resumed run sums in the same order.
-    for (std::size_t k = 0; k < pi_.size(); ++k)
-      ij.push_back(pi_[k]), ij.push_back(pj_[k]), hist.push_back(ph_.get(k));
+    for (std::size_t k = 0; k < pair_i_.size(); ++k)
+      ij.push_back(pair_i_[k]), ij.push_back(pair_j_[k]), hist.push_back(histories_.get(k));
     if (split_) {
       put(pg.id, "chunk_split", H5T_NATIVE_UINT32, H5T_STD_U32LE, chunk_split_.data(),
           chunk_split_.size());
       attr_d(pg.id, "chunk_particles", static_cast<double>(split_chunk_));
     }
-    put(pg.id, "ij", H5T_NATIVE_UINT32, H5T_STD_U32LE, ij.data(), pi_.size(), 2);
+    put(pg.id, "ij", H5T_NATIVE_UINT32, H5T_STD_U32LE, ij.data(), pair_i_.size(), 2);
     put_d(pg.id, "history", pack(hist), 8);
     Id wg{H5Gcreate2(f.id, "walls", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     std::vector<double> poses;
@@ -238,10 +238,10 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     }
   }
   const auto h = unpack(hist);
-  sim.pi_.resize(np), sim.pj_.resize(np);
-  sim.ph_.assign_fresh(np);
+  sim.pair_i_.resize(np), sim.pair_j_.resize(np);
+  sim.histories_.assign_fresh(np);
   for (std::size_t k = 0; k < np; ++k)
-    sim.pi_[k] = ij[2 * k], sim.pj_[k] = ij[2 * k + 1], sim.ph_.set(k, h[k]);
+    sim.pair_i_[k] = ij[2 * k], sim.pair_j_[k] = ij[2 * k + 1], sim.histories_.set(k, h[k]);
   if (H5Lexists(pg.id, "chunk_split", H5P_DEFAULT) > 0) {  // the saved evaluation order
     const std::size_t nc = length(pg.id, "chunk_split");
     get(pg.id, "chunk_split", H5T_NATIVE_UINT32, sim.chunk_split_, nc, 1, path);

@@ -95,10 +95,10 @@ LawConstants ContactLaw::constants() const {
   c.k_r = c.k_t;
   c.inv_k_t = 1.0 / c.k_t, c.inv_k_r = 1.0 / c.k_r;
   if (const auto* rc = std::get_if<RollingCoulomb>(&rolling); rc && rc->friction > 0.0) {
-    c.rolling = 1, c.mu_r = rc->friction;
+    c.rolling = RollingKind::coulomb, c.mu_r = rc->friction;
   } else if (const auto* rv = std::get_if<RollingViscous>(&rolling); rv && rv->friction > 0.0) {
     const double nu = tangential.poisson_ratio;
-    c.rolling = 2, c.mu_r = rv->friction;
+    c.rolling = RollingKind::viscous, c.mu_r = rv->friction;
     c.viscous_factor = rv->friction * (1.0 - normal.restitution) /
                        (1.15344 * std::pow(rv->young_modulus_pa / (1.0 - nu * nu), 0.4) *
                         std::pow(rv->max_velocity_m_s, 0.2));

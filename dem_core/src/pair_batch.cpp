@@ -583,7 +583,7 @@ template <bool Tangential, bool Rolling, bool Shifted>
 
 [[gnu::always_inline]] inline void walls_impl(WallBlock& w, int n, double dt,
                                               const ParticleArrays& p, const LawConstants& lc) {
-  const bool t = lc.mu_t > 0.0, r = lc.rolling == 1, sh = lc.shifted;
+  const bool t = lc.mu_t > 0.0, r = lc.rolling == RollingKind::coulomb, sh = lc.shifted;
   if (t && r) {
     sh ? wall_lanes<true, true, true>(w, n, dt, p, lc)
        : wall_lanes<true, true, false>(w, n, dt, p, lc);
@@ -603,7 +603,7 @@ template <bool Dense, int Aos = kArrays>
 [[gnu::always_inline]] inline void pairs_impl(const PairArrays& pr, std::uint32_t k0, int n,
                                               double dt, const ParticleArrays& p,
                                               const LawConstants& lc, BlockOut& o) {
-  const bool t = lc.mu_t > 0.0, r = lc.rolling == 1, sh = lc.shifted;
+  const bool t = lc.mu_t > 0.0, r = lc.rolling == RollingKind::coulomb, sh = lc.shifted;
   // Without damping regularisation (the default) the full law skips a division; the other
   // combinations keep the general form (fewer instantiations). Aos (the records, AVX-512 or AVX2):
   // the default law only.
@@ -672,10 +672,11 @@ template <int Kicks, bool Drift, bool Track>
 }
 
 [[gnu::always_inline]] inline void kick_dispatch(const KickArrays& a, std::size_t lo,
-                                                 std::size_t hi, double h, double dt, int kicks,
-                                                 bool drift, bool track, double& e) {
+                                                 std::size_t hi, double h, double dt,
+                                                 int half_kicks, bool drift, bool track,
+                                                 double& e) {
   if (!drift) return kick_impl<1, false, false>(a, lo, hi, h, dt, e);
-  if (kicks == 2) {
+  if (half_kicks == 2) {
     track ? kick_impl<2, true, true>(a, lo, hi, h, dt, e)
           : kick_impl<2, true, false>(a, lo, hi, h, dt, e);
   } else {
@@ -786,29 +787,29 @@ int wall_candidates(const WallScan& s, std::size_t lo, std::size_t hi, std::uint
 
 __attribute__((target("arch=x86-64-v4"))) static void kick_avx512(const KickArrays& a,
                                                                   std::size_t lo, std::size_t hi,
-                                                                  double h, double dt, int kicks,
-                                                                  bool drift, bool track,
-                                                                  double& e) {
-  kick_dispatch(a, lo, hi, h, dt, kicks, drift, track, e);
+                                                                  double h, double dt,
+                                                                  int half_kicks, bool drift,
+                                                                  bool track, double& e) {
+  kick_dispatch(a, lo, hi, h, dt, half_kicks, drift, track, e);
 }
 __attribute__((target("arch=x86-64-v3"))) static void kick_avx2(const KickArrays& a, std::size_t lo,
                                                                 std::size_t hi, double h, double dt,
-                                                                int kicks, bool drift, bool track,
-                                                                double& e) {
-  kick_dispatch(a, lo, hi, h, dt, kicks, drift, track, e);
+                                                                int half_kicks, bool drift,
+                                                                bool track, double& e) {
+  kick_dispatch(a, lo, hi, h, dt, half_kicks, drift, track, e);
 }
 
-void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double dt, int kicks,
+void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double dt, int half_kicks,
           bool drift, bool track, double& excess, Isa isa) {
   switch (isa) {
     case Isa::avx512:
-      return kick_avx512(a, lo, hi, h, dt, kicks, drift, track, excess);
+      return kick_avx512(a, lo, hi, h, dt, half_kicks, drift, track, excess);
     case Isa::avx2:
-      return kick_avx2(a, lo, hi, h, dt, kicks, drift, track, excess);
+      return kick_avx2(a, lo, hi, h, dt, half_kicks, drift, track, excess);
     case Isa::baseline:
       break;
   }
-  kick_dispatch(a, lo, hi, h, dt, kicks, drift, track, excess);
+  kick_dispatch(a, lo, hi, h, dt, half_kicks, drift, track, excess);
 }
 
 void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, double* pos4,
@@ -826,7 +827,7 @@ void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, doub
 bool supports(const LawConstants& lc) {
   // Not viscous rolling, and no range without adhesion (the law never gives one: an adhesion
   // model with zero surface energy has no range).
-  return lc.rolling != 2 && (lc.adhesion || lc.range == 0.0);
+  return lc.rolling != RollingKind::viscous && (lc.adhesion || lc.range == 0.0);
 }
 
 // One function per instruction set (the same inline code; the attribute lets the compiler use

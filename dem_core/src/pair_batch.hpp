@@ -178,10 +178,10 @@ struct KickArrays {
   double* mot8 = nullptr;
 };
 
-/// Particles [lo, hi): `kicks` (1 or 2) half kicks v += (h F / m), ω += (h τ / I) with the same
-/// forces, then, with `drift`, x += dt v, the records (when pos4 is set) and, with `track`, the
-/// largest skin excess into `excess` (a maximum with its value on entry).
-void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double dt, int kicks,
+/// Particles [lo, hi): `half_kicks` (1 or 2) half kicks v += (h F / m), ω += (h τ / I) with the
+/// same forces, then, with `drift`, x += dt v, the records (when pos4 is set) and, with `track`,
+/// the largest skin excess into `excess` (a maximum with its value on entry).
+void kick(const KickArrays& a, std::size_t lo, std::size_t hi, double h, double dt, int half_kicks,
           bool drift, bool track, double& excess, Isa isa = best_isa());
 
 }  // namespace layerscope::dem::batch

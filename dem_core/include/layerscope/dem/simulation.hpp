@@ -24,8 +24,9 @@
 namespace layerscope::dem {
 
 namespace batch {
-struct KickArrays;  // the integrator's arrays (pair_batch.hpp)
-}
+struct KickArrays;      // the integrator's arrays (pair_batch.hpp)
+struct ParticleArrays;  // the pair lanes' particle arrays (pair_batch.hpp)
+}  // namespace batch
 
 /// Plane wall through `point` with unit `normal` pointing into the domain; prescribed velocity.
 struct PlaneWall {
@@ -137,7 +138,7 @@ class Simulation {
   const ContactLaw& law() const { return law_; }
   /// The listed pairs (i < j, sorted) with their histories (a copy, for tests and tools).
   std::vector<PairContact> pairs() const;
-  std::size_t pair_count() const { return pi_.size(); }
+  std::size_t pair_count() const { return pair_i_.size(); }
   std::size_t neighbour_builds() const { return builds_; }
   /// Force plans re-split between builds (contacts made since the last split moved to the dense
   /// lanes; after a build of a bed at rest, all of them).
@@ -174,10 +175,20 @@ class Simulation {
                                     const std::optional<Blade>& blade = std::nullopt);
 
  private:
-  /// compute_forces, then block by block `kicks` (0: none; 1: the second half kick of a step;
-  /// 2: that, the next step's first half kick and the drift), as in run().
-  void forces(int kicks);
+  /// The kicks forces() does block by block after the forces (run()): none; the second half
+  /// kick of a step; that, the next step's first half kick and its drift.
+  enum class Kicks { none, second_half, fused_with_next_step };
+  /// One force evaluation as its phases: neighbour update when the skin is exceeded, pair phase,
+  /// walls phase (gather, wall contacts, guard, `kicks`), re-split of the force plan.
+  void forces(Kicks kicks);
+  void update_neighbours();  // build_neighbours() when skin_exceeded()
+  /// Gravity and the pair forces into acc_ (pair_phase.cpp); returns the sparse parts' contacts.
+  std::size_t pair_phase(bool drift_records, std::size_t resorts);
+  /// acc_ gathered into the force arrays, wall contacts, guard and kicks (wall_phase.cpp).
+  void wall_phase(Kicks kicks);
+  void resplit_if_many_sparse_contacts(std::size_t sparse_contacts);
   batch::KickArrays kick_arrays(bool drift);  // the integrator's arrays (records when drift)
+  batch::ParticleArrays particle_arrays();    // the lanes' particle arrays (records when used)
   void build_neighbours();
   void build_force_plan(const std::vector<std::uint32_t>* src = nullptr);
   void plan_targets();  // build_force_plan's slots and prefetch span for the current order
@@ -187,7 +198,7 @@ class Simulation {
   /// The pair list and its histories in the order ord (pair k takes pair ord[k]'s place).
   void permute_pairs(const std::vector<std::uint32_t>& ord);
   std::uint64_t pair_key(std::uint32_t q) const {  // pair q's place in (i, j) order
-    return (static_cast<std::uint64_t>(pi_[q]) << 32) | pj_[q];
+    return (static_cast<std::uint64_t>(pair_i_[q]) << 32) | pair_j_[q];
   }
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
   void key_order(std::vector<std::uint32_t>& ord) const;  // the same into ord
@@ -200,9 +211,9 @@ class Simulation {
 
   Particles p_;
   ContactLaw law_;
-  LawConstants lc_;
-  Domain dom_;
-  SimulationSettings set_;
+  LawConstants constants_;
+  Domain domain_;
+  SimulationSettings settings_;
   std::vector<PlaneWall> walls_;
   std::vector<std::vector<ContactHistory>> wall_history_;  // [wall][particle]
   std::optional<Roller> roller_;
@@ -217,8 +228,8 @@ class Simulation {
   std::vector<std::uint32_t> touch_;
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
-  std::vector<std::uint32_t> pi_, pj_;  // the pair list (order: chunk_split_)
-  PairHistories ph_, ph_spare_;         // the spare receives the next build's histories
+  std::vector<std::uint32_t> pair_i_, pair_j_;  // the pair list (order: chunk_split_)
+  PairHistories histories_, spare_histories_;   // the spare receives the next build's histories
   static constexpr std::uint32_t kFresh = UINT32_MAX;  // a new pair's history source (none)
   // Per pair: 0 when its history is fresh for certain (reset and not in contact since), so the
   // sparse lanes neither read nor rewrite it; 1 when it may be in use.

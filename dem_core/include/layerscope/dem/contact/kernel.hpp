@@ -97,7 +97,7 @@ namespace layerscope::dem::kernel {
   }
 
   // Rolling resistance (A.5).
-  if (lc.rolling == 1) {
+  if (lc.rolling == RollingKind::coulomb) {
     const double r_r =
         g.wall ? g.r_i + g.gap
                : (g.r_i + 0.5 * g.gap) * (g.r_j + 0.5 * g.gap) / (g.r_i + g.r_j + g.gap);
@@ -107,7 +107,7 @@ namespace layerscope::dem::kernel {
     const Vec3 m_r = r_r * cross(f_r, n);
     c.torque_i += m_r;
     c.torque_j -= m_r;
-  } else if (lc.rolling == 2) {
+  } else if (lc.rolling == RollingKind::viscous) {
     const double r_r = g.wall ? g.r_i : g.r_i * g.r_j / (g.r_i + g.r_j);
     const Vec3 v_r = cross(k.w_i, n) + (g.wall ? Vec3{} : cross(n, k.w_j));
     const double d_r = lc.viscous_factor * std::pow(0.5 * r_r, -0.2);

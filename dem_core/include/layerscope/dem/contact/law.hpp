@@ -92,6 +92,9 @@ struct ContactContribution {
   bool in_contact = false;
 };
 
+/// The rolling-resistance sub-model the kernels evaluate (ContactLaw::rolling's alternative).
+enum class RollingKind : int { none, coulomb, viscous };
+
 /// Constants of the kernels derived once from a law's parameters (ContactLaw::constants()), so
 /// the per-contact work has no logarithm, power or variant dispatch.
 struct LawConstants {
@@ -99,7 +102,7 @@ struct LawConstants {
   double damping_reg_factor = 0;
   bool tension_cutoff = true;
   double k_t = 0, mu_t = 0;
-  int rolling = 0;  ///< 0 none, 1 Coulomb, 2 viscous
+  RollingKind rolling = RollingKind::none;
   double k_r = 0, mu_r = 0;
   double inv_k_t = 0, inv_k_r = 0;  ///< 1/k_T, 1/k_R (the slip update multiplies)
   double viscous_factor = 0;        ///< viscous: d_R = viscous_factor · (r_R / 2)^−0.2
