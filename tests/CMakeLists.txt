@@ -5,15 +5,22 @@ add_executable(layerscope_lib_tests
   lib/test_stats.cpp
   lib/test_psd.cpp
   lib/test_washboard.cpp
-  lib/test_store.cpp
-  regression/test_regressions.cpp)
-target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope::dem layerscope_warnings
+  lib/test_store.cpp)
+target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope_warnings
                       GTest::gtest_main fmt::fmt PkgConfig::FFTW3 TIFF::TIFF hdf5::hdf5
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 target_include_directories(layerscope_lib_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(layerscope_lib_tests PRIVATE
   LAYERSCOPE_FIXTURES="${PROJECT_SOURCE_DIR}/fixtures")
 gtest_discover_tests(layerscope_lib_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+
+# One test per fixed bug, library and DEM engine alike (regression/test_regressions.cpp).
+add_executable(layerscope_regression_tests regression/test_regressions.cpp)
+target_link_libraries(layerscope_regression_tests PRIVATE layerscope::core layerscope::dem
+                      layerscope_warnings GTest::gtest_main TIFF::TIFF)
+target_include_directories(layerscope_regression_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+gtest_discover_tests(layerscope_regression_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
 add_executable(layerscope_xray_tests xray/test_xray.cpp)
@@ -25,7 +32,21 @@ target_compile_definitions(layerscope_xray_tests PRIVATE
 gtest_discover_tests(layerscope_xray_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
-add_executable(layerscope_dem_tests dem/test_dem.cpp dem/test_depth.cpp dem/test_pair_batch.cpp)
+# The DEM engine by subject; dem_test_util.hpp holds the helpers they share.
+add_executable(layerscope_dem_tests
+  dem/test_contact_law.cpp
+  dem/test_time_step.cpp
+  dem/test_size_distribution.cpp
+  dem/test_bulk.cpp
+  dem/test_threads.cpp
+  dem/test_guard.cpp
+  dem/test_walls.cpp
+  dem/test_neighbours.cpp
+  dem/test_force_plan.cpp
+  dem/test_checkpoint.cpp
+  dem/test_vtk.cpp
+  dem/test_depth.cpp
+  dem/test_pair_batch.cpp)
 # The vectorised pair kernels are internal to dem_core; their test includes the header directly.
 target_include_directories(layerscope_dem_tests PRIVATE ${PROJECT_SOURCE_DIR}/dem_core/src)
 target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::core layerscope_warnings
