@@ -153,6 +153,10 @@ struct ForceHistory {
             {"force_y_n", &fy},    {"force_z_n", &fz},   {"torque_x_n_m", &tx},
             {"torque_y_n_m", &ty}, {"torque_z_n_m", &tz}};
   }
+  std::vector<std::pair<std::string, const std::vector<double>*>> columns() const {
+    const auto cols = const_cast<ForceHistory*>(this)->columns();  // (the same, read-only)
+    return {cols.begin(), cols.end()};
+  }
 };
 
 struct Geometry {
@@ -218,414 +222,511 @@ std::vector<PlaneWall> settle_walls(const SpreadConfig& c) {
           PlaneWall{{c.heap_length_m, 0, 0}, {-1, 0, 0}, {}, "heap_front"}};
 }
 
-}  // namespace
+/// The driver's state beside the simulation: exactly what a checkpoint's /scenario group saves
+/// (to_extra) and a resume restores (from_extra, where a missing key is an error naming it).
+struct SpreadState {
+  std::string phase = "settle";  // "settle" or "spread"
+  std::string heap_source;       // the reused heap file and its SHA-256, or empty
+  double settle_time_s = 0, rest_since_s = -1, next_snapshot_s = 0;
+  std::uint64_t settle_steps = 0;
+  std::size_t lost = 0, initial = 0, snapshot_count = 0;
+  bool heap_reused = false, settled = true;
+  ForceHistory forces;
+  PvdSeries pvd;                     // the snapshots written so far
+  std::optional<HeapExtent> extent;  // fixed when spreading starts
 
-SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
-                        const SpreadCallbacks& cb) {
-  SpreadConfig c = config;
-  c.resolve();
-  const auto wall_start = Clock::now();
-  const std::string config_toml = c.to_toml();
-  const std::string heap_toml = c.heap_toml();
-  const std::string ckpt = opt.checkpoint.empty() ? opt.output + ".checkpoint.h5" : opt.checkpoint;
-  const std::string snap_dir = opt.snapshot_dir.empty()
-                                   ? (fs::path(opt.output).parent_path() /
-                                      (fs::path(opt.output).stem().string() + "_snapshots"))
-                                         .string()
-                                   : opt.snapshot_dir;
-  if (opt.output.empty()) throw ConfigError("dem spread: no output file");
-  if (fs::exists(opt.output) && !opt.force) {
-    throw OutputError(fmt::format("{} exists; use --force to replace it", opt.output));
+  CheckpointExtra to_extra(const SpreadConfig& c, const std::optional<Geometry>& geo) const;
+  static SpreadState from_extra(const CheckpointExtra& e, const std::string& file);
+};
+
+CheckpointExtra SpreadState::to_extra(const SpreadConfig& c,
+                                      const std::optional<Geometry>& geo) const {
+  CheckpointExtra e;
+  e.texts["phase"] = phase;
+  e.texts["heap_source"] = heap_source;
+  // The random-number state: every draw is made when the heap's particles are created (sizes,
+  // lattice jitter); stepping draws none, so the seed is the whole state a resumed run needs.
+  e.texts["rng"] = fmt::format(
+      "std::mt19937_64: radii seeded with {}, lattice jitter with {} (seed ^ {:#x}); all draws "
+      "made when the heap was created, none while stepping",
+      c.seed, c.seed ^ kJitterSeedMix, kJitterSeedMix);
+  e.numbers["settle_time_s"] = settle_time_s;
+  e.numbers["settle_steps"] = static_cast<double>(settle_steps);
+  e.numbers["rest_since_s"] = rest_since_s;
+  e.numbers["lost"] = static_cast<double>(lost);
+  e.numbers["initial"] = static_cast<double>(initial);
+  e.numbers["snapshot_count"] = static_cast<double>(snapshot_count);
+  e.numbers["next_snapshot_s"] = next_snapshot_s;
+  e.numbers["heap_reused"] = heap_reused ? 1 : 0;
+  e.numbers["settled"] = settled ? 1 : 0;
+  for (auto& [name, v] : forces.columns())
+    e.arrays["force_" + name] = *v;
+  std::vector<double> st;
+  for (const auto& en : pvd.entries)
+    st.push_back(en.first);
+  e.arrays["snapshot_times"] = st;
+  if (extent) e.arrays["heap_extent"] = {extent->xmin, extent->top, extent->rmax};
+  if (geo) {  // for progress estimates outside (bench/spread_seed.sh); not read back
+    e.numbers["spreader_start_x_m"] =
+        c.spreader == "roller" ? geo->roller.centre_x0_m : geo->blade.x_max_m;
+    e.numbers["spread_end_s"] = geo->spread_end_s;
   }
-  if (!opt.resume && fs::exists(ckpt) && !opt.force) {
+  return e;
+}
+
+SpreadState SpreadState::from_extra(const CheckpointExtra& e, const std::string& file) {
+  const auto missing = [&](const std::string& kind, const std::string& key) {
+    return InputError(fmt::format("{}: checkpoint /scenario has no {} '{}'", file, kind, key));
+  };
+  const auto number = [&](const std::string& key) {
+    const auto it = e.numbers.find(key);
+    if (it == e.numbers.end()) throw missing("attribute", key);
+    return it->second;
+  };
+  const auto text = [&](const std::string& key) {
+    const auto it = e.texts.find(key);
+    if (it == e.texts.end()) throw missing("attribute", key);
+    return it->second;
+  };
+  const auto array = [&](const std::string& key, std::size_t at_least) {
+    const auto it = e.arrays.find(key);
+    if (it == e.arrays.end()) throw missing("dataset", key);
+    if (it->second.size() < at_least) {
+      throw InputError(fmt::format("{}: checkpoint dataset '{}' holds {} values, {} needed", file,
+                                   key, it->second.size(), at_least));
+    }
+    return it->second;
+  };
+  SpreadState s;
+  s.phase = text("phase");
+  if (s.phase != "settle" && s.phase != "spread")
+    throw InputError(
+        fmt::format("{}: checkpoint phase '{}' is neither settle nor spread", file, s.phase));
+  s.heap_source = text("heap_source");
+  s.settle_time_s = number("settle_time_s");
+  s.settle_steps = static_cast<std::uint64_t>(number("settle_steps"));
+  s.rest_since_s = number("rest_since_s");
+  s.lost = static_cast<std::size_t>(number("lost"));
+  s.initial = static_cast<std::size_t>(number("initial"));
+  s.snapshot_count = static_cast<std::size_t>(number("snapshot_count"));
+  s.next_snapshot_s = number("next_snapshot_s");
+  s.heap_reused = number("heap_reused") != 0;
+  s.settled = number("settled") != 0;
+  for (auto& [name, v] : s.forces.columns())
+    *v = array("force_" + name, 0);
+  const auto times = array("snapshot_times", s.snapshot_count);
+  for (std::size_t k = 0; k < s.snapshot_count; ++k)
+    s.pvd.entries.emplace_back(times[k], fmt::format("snap_{:05d}.vtp", k));
+  if (s.phase == "spread") {
+    const auto hx = array("heap_extent", 3);
+    s.extent = HeapExtent{hx[0], hx[1], hx[2]};
+  }
+  return s;
+}
+
+/// One invocation of the scenario as its stages (run()): preflight, start (resume, reuse a heap
+/// or make one), settle, spread, effective depth, output.
+class SpreadRun {
+ public:
+  SpreadRun(const SpreadConfig& config, const SpreadOptions& opt, const SpreadCallbacks& cb);
+  SpreadResult run();
+
+ private:
+  void preflight() const;
+  void resume_from_checkpoint();
+  void reuse_heap();
+  void make_heap();
+  void settle();
+  void save_heap(const Particles& heap);
+  void start_spreading();
+  void spread();
+  void snapshot();
+  void remove_lost_particles(double t);
+  /// The rms speed of the bed's particles away from the parked spreader.
+  double bed_rms_speed(double t) const;
+  LayerMap depth_map(DepthGridSpec& spec, SpreadResult& res) const;
+  void write_output(const LayerMap& layer, const DepthGridSpec& spec,
+                    const SpreadResult& res) const;
+  void run_batch(std::uint64_t steps);
+  void between_batches();  // checkpoint on time, stop on request
+  void report(double end_estimate) const;
+  double run_seconds() const {
+    return std::chrono::duration<double>(Clock::now() - t_run_).count();
+  }
+  double throughput() const {
+    const double s = run_seconds();
+    return s > 0 ? particle_steps_ / s : 0.0;
+  }
+  Simulation& sim() { return *sim_; }
+  const Simulation& sim() const { return *sim_; }
+
+  SpreadConfig c_;
+  const SpreadOptions& opt_;
+  const SpreadCallbacks& cb_;
+  Clock::time_point wall_start_;
+  std::string config_toml_, heap_toml_, ckpt_, snap_dir_;
+  Domain domain_;
+  SimulationSettings settings_;
+  SpreadState st_;
+  std::optional<Simulation> sim_;
+  std::optional<Geometry> geo_;
+  Clock::time_point last_ckpt_, t_run_;
+  std::uint64_t steps_this_run_ = 0;
+  double particle_steps_ = 0;
+  bool at_rest_ = true;
+};
+
+SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
+                     const SpreadCallbacks& cb)
+    : c_(config), opt_(opt), cb_(cb) {
+  c_.resolve();
+  wall_start_ = Clock::now();
+  config_toml_ = c_.to_toml();
+  heap_toml_ = c_.heap_toml();
+  ckpt_ = opt.checkpoint.empty() ? opt.output + ".checkpoint.h5" : opt.checkpoint;
+  snap_dir_ = opt.snapshot_dir.empty() ? (fs::path(opt.output).parent_path() /
+                                          (fs::path(opt.output).stem().string() + "_snapshots"))
+                                             .string()
+                                       : opt.snapshot_dir;
+  domain_.period_y_m = c_.width_m;
+  settings_.dt_s = c_.time_step_s();
+  settings_.skin_m = c_.skin_m;
+  settings_.skin_max_factor = c_.skin_max_factor;
+  settings_.skin_lookahead_steps = c_.skin_lookahead_steps;
+  settings_.overlap_limit_fraction = c_.overlap_limit_fraction;
+}
+
+void SpreadRun::preflight() const {
+  if (opt_.output.empty()) throw ConfigError("dem spread: no output file");
+  if (fs::exists(opt_.output) && !opt_.force) {
+    throw OutputError(fmt::format("{} exists; use --force to replace it", opt_.output));
+  }
+  if (!opt_.resume && fs::exists(ckpt_) && !opt_.force) {
     throw OutputError(fmt::format(
         "{} holds the checkpoint of an unfinished run: continue it with --resume, or discard it "
         "with --force",
-        ckpt));
+        ckpt_));
   }
-  if (opt.resume && !fs::exists(ckpt)) {
-    throw InputError(fmt::format("--resume: no checkpoint {}", ckpt));
+  if (opt_.resume && !fs::exists(ckpt_)) {
+    throw InputError(fmt::format("--resume: no checkpoint {}", ckpt_));
   }
-  if (c.snapshot_interval_s > 0 && !opt.resume && fs::exists(snap_dir) && !fs::is_empty(snap_dir) &&
-      !opt.force) {
-    throw OutputError(fmt::format("snapshot directory {} is not empty; use --force", snap_dir));
+  if (c_.snapshot_interval_s > 0 && !opt_.resume && fs::exists(snap_dir_) &&
+      !fs::is_empty(snap_dir_) && !opt_.force) {
+    throw OutputError(fmt::format("snapshot directory {} is not empty; use --force", snap_dir_));
   }
-  const auto parent = fs::path(opt.output).parent_path();
+  const auto parent = fs::path(opt_.output).parent_path();
   if (!parent.empty() && !fs::is_directory(parent)) {
-    throw OutputError(fmt::format("{}: directory {} does not exist", opt.output, parent.string()));
+    throw OutputError(fmt::format("{}: directory {} does not exist", opt_.output, parent.string()));
   }
+}
 
-  Domain dom;
-  dom.period_y_m = c.width_m;
-  SimulationSettings set;
-  set.dt_s = c.time_step_s();
-  set.skin_m = c.skin_m;
-  set.skin_max_factor = c.skin_max_factor;
-  set.skin_lookahead_steps = c.skin_lookahead_steps;
-  set.overlap_limit_fraction = c.overlap_limit_fraction;
-
-  SpreadResult res;
-  ForceHistory forces;
-  std::string phase = "settle";
-  double settle_time = 0, rest_since = -1;
-  std::uint64_t settle_steps = 0;
-  std::size_t lost = 0, initial = 0, snapshot_count = 0;
-  double next_snapshot = 0;
-  bool heap_reused = false, settled = true;
-  std::string heap_source;
-  PvdSeries pvd;
-
-  std::optional<Simulation> sim;
-  std::optional<HeapExtent> extent;  // fixed when spreading starts; kept in checkpoints
-  std::optional<Geometry> geo;
-  if (opt.resume) {
-    const std::string saved = Simulation::read_checkpoint_config(ckpt);
-    if (saved != config_toml) {
-      throw ConfigError(fmt::format("--resume: {} was written with another configuration ({})",
-                                    ckpt, first_difference(saved, config_toml)));
-    }
-    auto extra = Simulation::read_checkpoint_extra(ckpt);
-    phase = extra.texts["phase"];
-    settle_time = extra.numbers["settle_time_s"];
-    settle_steps = static_cast<std::uint64_t>(extra.numbers["settle_steps"]);
-    rest_since = extra.numbers["rest_since_s"];
-    lost = static_cast<std::size_t>(extra.numbers["lost"]);
-    initial = static_cast<std::size_t>(extra.numbers["initial"]);
-    snapshot_count = static_cast<std::size_t>(extra.numbers["snapshot_count"]);
-    next_snapshot = extra.numbers["next_snapshot_s"];
-    heap_reused = extra.numbers["heap_reused"] != 0;
-    settled = extra.numbers["settled"] != 0;
-    heap_source = extra.texts["heap_source"];
-    for (auto& [name, v] : forces.columns())
-      *v = extra.arrays["force_" + name];
-    for (std::size_t k = 0; k < snapshot_count; ++k) {
-      pvd.entries.emplace_back(extra.arrays["snapshot_times"].at(k),
-                               fmt::format("snap_{:05d}.vtp", k));
-    }
-    if (phase == "settle") {
-      sim.emplace(
-          Simulation::load_checkpoint(ckpt, c.law, dom, set, settle_walls(c), std::nullopt));
-    } else {
-      const auto& hx = extra.arrays["heap_extent"];
-      extent = HeapExtent{hx.at(0), hx.at(1), hx.at(2)};
-      geo = spreader_geometry(c, *extent);
-      std::optional<Roller> ro;
-      std::optional<Blade> bl;
-      if (c.spreader == "roller")
-        ro = geo->roller;
-      else
-        bl = geo->blade;
-      sim.emplace(Simulation::load_checkpoint(
-          ckpt, c.law, dom, set, {PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}}, ro, bl));
-    }
-    spdlog::info("resuming {} at t = {:.6g} s (step {})", ckpt, sim->time_s(), sim->steps_done());
-  } else if (!opt.heap.empty() && fs::exists(opt.heap)) {
-    std::string made_with;
-    Particles heap = read_particles_group(opt.heap, made_with);
-    if (made_with != heap_toml) {
-      throw ConfigError(
-          fmt::format("{}: this settled heap was made with another configuration ({})", opt.heap,
-                      first_difference(made_with, heap_toml)));
-    }
-    heap_reused = true;
-    heap_source = opt.heap + " (" + sha256_file(opt.heap) + ")";
-    initial = heap.size();
-    phase = "spread";
-    sim.emplace(std::move(heap), c.law, dom, set);
-    spdlog::info("reusing the settled heap {} ({} particles)", opt.heap, initial);
+void SpreadRun::resume_from_checkpoint() {
+  const std::string saved = Simulation::read_checkpoint_config(ckpt_);
+  if (saved != config_toml_) {
+    throw ConfigError(fmt::format("--resume: {} was written with another configuration ({})", ckpt_,
+                                  first_difference(saved, config_toml_)));
+  }
+  st_ = SpreadState::from_extra(Simulation::read_checkpoint_extra(ckpt_), ckpt_);
+  if (st_.phase == "settle") {
+    sim_.emplace(Simulation::load_checkpoint(ckpt_, c_.law, domain_, settings_, settle_walls(c_),
+                                             std::nullopt));
   } else {
-    Particles p = make_heap_particles(c);
-    initial = p.size();
-    sim.emplace(std::move(p), c.law, dom, set);
-    for (const auto& w : settle_walls(c))
-      sim->add_wall(w);
-    spdlog::info("settling {} particles in a {:.3g} mm heap box (dt {:.3g} µs)", initial,
-                 c.heap_length_m * 1e3, sim->dt_s() * 1e6);
-  }
-  const double dt = sim->dt_s();
-  const auto chunk = static_cast<std::uint64_t>(std::max(1.0, std::round(c.force_sample_s / dt)));
-  auto last_ckpt = Clock::now();
-  std::uint64_t steps_this_run = 0;
-  const auto t_run = Clock::now();
-  double particle_steps = 0;
-  // This invocation's wall time and throughput so far.
-  auto run_seconds = [&]() { return std::chrono::duration<double>(Clock::now() - t_run).count(); };
-  auto throughput = [&]() {
-    const double s = run_seconds();
-    return s > 0 ? particle_steps / s : 0.0;
-  };
-
-  auto extra_state = [&]() {
-    CheckpointExtra e;
-    e.texts["phase"] = phase;
-    e.texts["heap_source"] = heap_source;
-    // The random-number state: every draw is made when the heap's particles are created (sizes,
-    // lattice jitter); stepping draws none, so the seed is the whole state a resumed run needs.
-    e.texts["rng"] = fmt::format(
-        "std::mt19937_64: radii seeded with {}, lattice jitter with {} (seed ^ {:#x}); all draws "
-        "made when the heap was created, none while stepping",
-        c.seed, c.seed ^ kJitterSeedMix, kJitterSeedMix);
-    e.numbers["settle_time_s"] = settle_time;
-    e.numbers["settle_steps"] = static_cast<double>(settle_steps);
-    e.numbers["rest_since_s"] = rest_since;
-    e.numbers["lost"] = static_cast<double>(lost);
-    e.numbers["initial"] = static_cast<double>(initial);
-    e.numbers["snapshot_count"] = static_cast<double>(snapshot_count);
-    e.numbers["next_snapshot_s"] = next_snapshot;
-    e.numbers["heap_reused"] = heap_reused ? 1 : 0;
-    e.numbers["settled"] = settled ? 1 : 0;
-    for (auto& [name, v] : forces.columns())
-      e.arrays["force_" + name] = *v;
-    std::vector<double> st;
-    for (const auto& en : pvd.entries)
-      st.push_back(en.first);
-    e.arrays["snapshot_times"] = st;
-    if (extent) e.arrays["heap_extent"] = {extent->xmin, extent->top, extent->rmax};
-    if (geo) {  // for progress estimates outside (bench/spread_seed.sh); not read back
-      e.numbers["spreader_start_x_m"] =
-          c.spreader == "roller" ? geo->roller.centre_x0_m : geo->blade.x_max_m;
-      e.numbers["spread_end_s"] = geo->spread_end_s;
-    }
-    return e;
-  };
-  // Between step batches: checkpoint on time, stop on request.
-  auto between_batches = [&]() {
-    const bool stop_steps = opt.stop_after_steps > 0 && steps_this_run >= opt.stop_after_steps;
-    const double wall_min = std::chrono::duration<double>(Clock::now() - wall_start).count() / 60;
-    const bool stop_wall = opt.walltime_minutes > 0 && wall_min >= opt.walltime_minutes;
-    const bool stop_signal = cb.stop_requested && cb.stop_requested();
-    const bool due = std::chrono::duration<double>(Clock::now() - last_ckpt).count() >=
-                     60 * c.checkpoint_minutes;
-    if (due || stop_steps || stop_wall || stop_signal) {
-      sim->save_checkpoint(ckpt, config_toml, true, extra_state());
-      last_ckpt = Clock::now();
-    }
-    if (stop_steps || stop_wall || stop_signal) {
-      // What this invocation did, for batch jobs that stop and resume (the whole run's figures
-      // go to /run at the end).
-      const auto& pt = sim->phase_times();
-      spdlog::info(
-          "this invocation: {} steps in {:.1f} s, {:.3g} particle-steps/s; pairs {:.1f} s, "
-          "gather + walls {:.1f} s, neighbour builds {:.1f} s, integration {:.1f} s",
-          steps_this_run, run_seconds(), throughput(), pt.pairs, pt.walls, pt.neighbours,
-          pt.integration);
-      throw Interrupted(fmt::format(
-          "stopped at t = {:.6g} s (step {}) after writing the checkpoint {}; continue with the "
-          "same command and --resume",
-          sim->time_s(), sim->steps_done(), ckpt));
-    }
-  };
-  auto report = [&](double end_estimate) {
-    if (!cb.progress) return;
-    SpreadProgress pr;
-    pr.phase = phase == "settle" ? "settling" : "spreading";
-    pr.time_s = sim->time_s();
-    pr.end_estimate_s = end_estimate;
-    pr.steps = sim->steps_done();
-    pr.particles = sim->particles().size();
-    pr.particle_steps_per_s = throughput();
-    cb.progress(pr);
-  };
-  auto run_batch = [&](std::uint64_t steps) {
-    sim->run(steps);
-    steps_this_run += steps;
-    particle_steps += static_cast<double>(steps) * static_cast<double>(sim->particles().size());
-  };
-
-  // 1. settling ---------------------------------------------------------------------------
-  if (phase == "settle") {
-    const auto check = static_cast<std::uint64_t>(std::max(1.0, std::round(0.5e-3 / dt)));
-    while (true) {
-      run_batch(check);
-      const double v = rms_speed(sim->particles(), [](std::size_t) { return true; });
-      report(c.settle_max_time_s);
-      if (sim->time_s() >= c.settle_min_time_s && v < c.settle_rms_speed_m_s) break;
-      if (sim->time_s() >= c.settle_max_time_s) {
-        settled = false;
-        spdlog::warn("the heap did not settle within {:.4g} ms (rms speed {:.3g} mm/s); going on",
-                     c.settle_max_time_s * 1e3, v * 1e3);
-        break;
-      }
-      between_batches();
-    }
-    settle_time = sim->time_s();
-    settle_steps = sim->steps_done();
-    Particles heap = sim->particles();
-    if (!opt.heap.empty()) {
-      write_atomically(opt.heap, opt.force, [&](const fs::path& tmp) {
-        H5 f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
-        if (f.id < 0) throw OutputError(fmt::format("{}: cannot create", opt.heap));
-        h5::write_attr(f.id, "format", std::string("layerscope-dem-heap/1"));
-        h5::write_attr(f.id, "layerscope_version", fmt::format("{} ({})", kVersion, kGitRevision));
-        h5::write_attr(f.id, "heap_config", heap_toml);
-        h5::write_attr(f.id, "settle_time_s", settle_time);
-        h5::write_attr(f.id, "surface_energy_mj_m2", c.surface_energy_mj_m2);
-        write_particles_group(f.id, "particles", heap, {{"period_y_m", c.width_m}});
-      });
-      heap_source = opt.heap + " (made by this run)";
-      spdlog::info("settled heap saved to {}", opt.heap);
-    }
-    phase = "spread";
-    sim.emplace(std::move(heap), c.law, dom, set);
-  }
-
-  // 2. spreading ---------------------------------------------------------------------------
-  if (!geo) {
-    extent = heap_extent(sim->particles());
-    geo = spreader_geometry(c, *extent);
-    sim->add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
-    if (c.spreader == "roller")
-      sim->set_roller(geo->roller);
+    geo_ = spreader_geometry(c_, *st_.extent);
+    std::optional<Roller> ro;
+    std::optional<Blade> bl;
+    if (c_.spreader == "roller")
+      ro = geo_->roller;
     else
-      sim->set_blade(geo->blade);
+      bl = geo_->blade;
+    sim_.emplace(Simulation::load_checkpoint(ckpt_, c_.law, domain_, settings_,
+                                             {PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}}, ro,
+                                             bl));
   }
-  const double R = 0.5 * c.roller_diameter_m;
-  const double rmax = c.radii.max_m;
-  const auto snapshot = [&]() {
-    fs::create_directories(snap_dir);
-    const std::string base = fmt::format("snap_{:05d}", snapshot_count);
-    write_vtp((fs::path(snap_dir) / (base + ".vtp")).string(), sim->particles(), sim->time_s(),
-              true);
-    write_atomically(fs::path(snap_dir) / (base + ".h5"), true, [&](const fs::path& tmp) {
-      H5 f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
-      write_particles_group(f.id, "particles", sim->particles(),
-                            {{"time_s", sim->time_s()}, {"period_y_m", c.width_m}});
-    });
-    pvd.entries.emplace_back(sim->time_s(), base + ".vtp");
-    pvd.write((fs::path(snap_dir) / "snapshots.pvd").string(), true);
-    ++snapshot_count;
-    next_snapshot += c.snapshot_interval_s;
-  };
-  bool at_rest = true;
+  spdlog::info("resuming {} at t = {:.6g} s (step {})", ckpt_, sim().time_s(), sim().steps_done());
+}
+
+void SpreadRun::reuse_heap() {
+  std::string made_with;
+  Particles heap = read_particles_group(opt_.heap, made_with);
+  if (made_with != heap_toml_) {
+    throw ConfigError(fmt::format("{}: this settled heap was made with another configuration ({})",
+                                  opt_.heap, first_difference(made_with, heap_toml_)));
+  }
+  st_.heap_reused = true;
+  st_.heap_source = opt_.heap + " (" + sha256_file(opt_.heap) + ")";
+  st_.initial = heap.size();
+  st_.phase = "spread";
+  sim_.emplace(std::move(heap), c_.law, domain_, settings_);
+  spdlog::info("reusing the settled heap {} ({} particles)", opt_.heap, st_.initial);
+}
+
+void SpreadRun::make_heap() {
+  Particles p = make_heap_particles(c_);
+  st_.initial = p.size();
+  sim_.emplace(std::move(p), c_.law, domain_, settings_);
+  for (const auto& w : settle_walls(c_))
+    sim().add_wall(w);
+  spdlog::info("settling {} particles in a {:.3g} mm heap box (dt {:.3g} µs)", st_.initial,
+               c_.heap_length_m * 1e3, sim().dt_s() * 1e6);
+}
+
+void SpreadRun::run_batch(std::uint64_t steps) {
+  sim().run(steps);
+  steps_this_run_ += steps;
+  particle_steps_ += static_cast<double>(steps) * static_cast<double>(sim().particles().size());
+}
+
+void SpreadRun::between_batches() {
+  const bool stop_steps = opt_.stop_after_steps > 0 && steps_this_run_ >= opt_.stop_after_steps;
+  const double wall_min = std::chrono::duration<double>(Clock::now() - wall_start_).count() / 60;
+  const bool stop_wall = opt_.walltime_minutes > 0 && wall_min >= opt_.walltime_minutes;
+  const bool stop_signal = cb_.stop_requested && cb_.stop_requested();
+  const bool due = std::chrono::duration<double>(Clock::now() - last_ckpt_).count() >=
+                   60 * c_.checkpoint_minutes;
+  if (due || stop_steps || stop_wall || stop_signal) {
+    sim().save_checkpoint(ckpt_, config_toml_, true, st_.to_extra(c_, geo_));
+    last_ckpt_ = Clock::now();
+  }
+  if (stop_steps || stop_wall || stop_signal) {
+    // What this invocation did, for batch jobs that stop and resume (the whole run's figures
+    // go to /run at the end).
+    const auto& pt = sim().phase_times();
+    spdlog::info(
+        "this invocation: {} steps in {:.1f} s, {:.3g} particle-steps/s; pairs {:.1f} s, "
+        "gather + walls {:.1f} s, neighbour builds {:.1f} s, integration {:.1f} s",
+        steps_this_run_, run_seconds(), throughput(), pt.pairs, pt.walls, pt.neighbours,
+        pt.integration);
+    throw Interrupted(fmt::format(
+        "stopped at t = {:.6g} s (step {}) after writing the checkpoint {}; continue with the "
+        "same command and --resume",
+        sim().time_s(), sim().steps_done(), ckpt_));
+  }
+}
+
+void SpreadRun::report(double end_estimate) const {
+  if (!cb_.progress) return;
+  SpreadProgress pr;
+  pr.phase = st_.phase == "settle" ? "settling" : "spreading";
+  pr.time_s = sim().time_s();
+  pr.end_estimate_s = end_estimate;
+  pr.steps = sim().steps_done();
+  pr.particles = sim().particles().size();
+  pr.particle_steps_per_s = throughput();
+  cb_.progress(pr);
+}
+
+void SpreadRun::settle() {
+  const double dt = sim().dt_s();
+  const auto check = static_cast<std::uint64_t>(std::max(1.0, std::round(0.5e-3 / dt)));
   while (true) {
-    if (c.snapshot_interval_s > 0 && sim->time_s() + 0.5 * dt >= next_snapshot) snapshot();
+    run_batch(check);
+    const double v = rms_speed(sim().particles(), [](std::size_t) { return true; });
+    report(c_.settle_max_time_s);
+    if (sim().time_s() >= c_.settle_min_time_s && v < c_.settle_rms_speed_m_s) break;
+    if (sim().time_s() >= c_.settle_max_time_s) {
+      st_.settled = false;
+      spdlog::warn("the heap did not settle within {:.4g} ms (rms speed {:.3g} mm/s); going on",
+                   c_.settle_max_time_s * 1e3, v * 1e3);
+      break;
+    }
+    between_batches();
+  }
+  st_.settle_time_s = sim().time_s();
+  st_.settle_steps = sim().steps_done();
+  Particles heap = sim().particles();
+  if (!opt_.heap.empty()) save_heap(heap);
+  st_.phase = "spread";
+  sim_.emplace(std::move(heap), c_.law, domain_, settings_);
+}
+
+void SpreadRun::save_heap(const Particles& heap) {
+  write_atomically(opt_.heap, opt_.force, [&](const fs::path& tmp) {
+    H5 f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
+    if (f.id < 0) throw OutputError(fmt::format("{}: cannot create", opt_.heap));
+    h5::write_attr(f.id, "format", std::string("layerscope-dem-heap/1"));
+    h5::write_attr(f.id, "layerscope_version", fmt::format("{} ({})", kVersion, kGitRevision));
+    h5::write_attr(f.id, "heap_config", heap_toml_);
+    h5::write_attr(f.id, "settle_time_s", st_.settle_time_s);
+    h5::write_attr(f.id, "surface_energy_mj_m2", c_.surface_energy_mj_m2);
+    write_particles_group(f.id, "particles", heap, {{"period_y_m", c_.width_m}});
+  });
+  st_.heap_source = opt_.heap + " (made by this run)";
+  spdlog::info("settled heap saved to {}", opt_.heap);
+}
+
+void SpreadRun::start_spreading() {
+  if (geo_) return;  // (resumed while spreading)
+  st_.extent = heap_extent(sim().particles());
+  geo_ = spreader_geometry(c_, *st_.extent);
+  sim().add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  if (c_.spreader == "roller")
+    sim().set_roller(geo_->roller);
+  else
+    sim().set_blade(geo_->blade);
+}
+
+void SpreadRun::snapshot() {
+  fs::create_directories(snap_dir_);
+  const std::string base = fmt::format("snap_{:05d}", st_.snapshot_count);
+  write_vtp((fs::path(snap_dir_) / (base + ".vtp")).string(), sim().particles(), sim().time_s(),
+            true);
+  write_atomically(fs::path(snap_dir_) / (base + ".h5"), true, [&](const fs::path& tmp) {
+    H5 f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
+    write_particles_group(f.id, "particles", sim().particles(),
+                          {{"time_s", sim().time_s()}, {"period_y_m", c_.width_m}});
+  });
+  st_.pvd.entries.emplace_back(sim().time_s(), base + ".vtp");
+  st_.pvd.write((fs::path(snap_dir_) / "snapshots.pvd").string(), true);
+  ++st_.snapshot_count;
+  st_.next_snapshot_s += c_.snapshot_interval_s;
+}
+
+void SpreadRun::remove_lost_particles(double t) {
+  // Lost particles: outside the domain box; counted and removed.
+  const auto& p = sim().particles();
+  std::vector<std::uint8_t> keep(p.size(), 1);
+  bool any = false;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.x[i] < geo_->x_lost_lo || p.x[i] > geo_->x_lost_hi || p.z[i] < geo_->z_lost_lo ||
+        p.z[i] > geo_->z_lost_hi) {
+      keep[i] = 0, any = true;
+    }
+  }
+  if (any) {
+    const std::size_t k = sim().remove_particles(keep);
+    st_.lost += k;
+    spdlog::debug("t = {:.6g} s: {} particle(s) left the domain ({} in all)", t, k, st_.lost);
+  }
+}
+
+double SpreadRun::bed_rms_speed(double t) const {
+  const double R = 0.5 * c_.roller_diameter_m;
+  const double rmax = c_.radii.max_m;
+  const Vec3 rc = geo_->roller.centre(t);
+  return rms_speed(sim().particles(), [&](std::size_t i) {
+    const auto& q = sim().particles();
+    if (q.x[i] >= c_.bed_length_m) return false;
+    if (c_.spreader == "roller") {
+      const double dx = q.x[i] - rc.x, dz = q.z[i] - rc.z;
+      return dx * dx + dz * dz > (R + 2 * rmax + 50e-6) * (R + 2 * rmax + 50e-6);
+    }
+    return true;
+  });
+}
+
+void SpreadRun::spread() {
+  const double dt = sim().dt_s();
+  const auto chunk = static_cast<std::uint64_t>(std::max(1.0, std::round(c_.force_sample_s / dt)));
+  while (true) {
+    if (c_.snapshot_interval_s > 0 && sim().time_s() + 0.5 * dt >= st_.next_snapshot_s) snapshot();
     run_batch(chunk);
-    const double t = sim->time_s();
-    const Vec3 centre = c.spreader == "roller"
-                            ? geo->roller.centre(t)
-                            : Vec3{geo->blade.x_max_m + geo->blade.shift(t), 0, 0};
-    forces.add(t, centre.x, sim->roller_force(), sim->roller_torque());
-    // Lost particles: outside the domain box; counted and removed.
-    const auto& p = sim->particles();
-    std::vector<std::uint8_t> keep(p.size(), 1);
-    bool any = false;
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      if (p.x[i] < geo->x_lost_lo || p.x[i] > geo->x_lost_hi || p.z[i] < geo->z_lost_lo ||
-          p.z[i] > geo->z_lost_hi) {
-        keep[i] = 0, any = true;
-      }
-    }
-    if (any) {
-      const std::size_t k = sim->remove_particles(keep);
-      lost += k;
-      spdlog::debug("t = {:.6g} s: {} particle(s) left the domain ({} in all)", t, k, lost);
-    }
-    report(geo->spread_end_s + 0.2 * c.rest_max_time_s);
-    if (t >= geo->spread_end_s) {
-      // Rest: rms speed of the bed particles away from the parked spreader.
-      const Vec3 rc = geo->roller.centre(t);
-      const double v = rms_speed(sim->particles(), [&](std::size_t i) {
-        const auto& q = sim->particles();
-        if (q.x[i] >= c.bed_length_m) return false;
-        if (c.spreader == "roller") {
-          const double dx = q.x[i] - rc.x, dz = q.z[i] - rc.z;
-          return dx * dx + dz * dz > (R + 2 * rmax + 50e-6) * (R + 2 * rmax + 50e-6);
-        }
-        return true;
-      });
-      if (rest_since < 0) rest_since = t;
-      if (v < c.rest_rms_speed_m_s) break;
-      if (t - rest_since >= c.rest_max_time_s) {
-        at_rest = false;
+    const double t = sim().time_s();
+    const Vec3 centre = c_.spreader == "roller"
+                            ? geo_->roller.centre(t)
+                            : Vec3{geo_->blade.x_max_m + geo_->blade.shift(t), 0, 0};
+    st_.forces.add(t, centre.x, sim().roller_force(), sim().roller_torque());
+    remove_lost_particles(t);
+    report(geo_->spread_end_s + 0.2 * c_.rest_max_time_s);
+    if (t >= geo_->spread_end_s) {
+      const double v = bed_rms_speed(t);
+      if (st_.rest_since_s < 0) st_.rest_since_s = t;
+      if (v < c_.rest_rms_speed_m_s) break;
+      if (t - st_.rest_since_s >= c_.rest_max_time_s) {
+        at_rest_ = false;
         spdlog::warn("the layer was not at rest {:.4g} ms after the pass (rms {:.3g} mm/s)",
-                     c.rest_max_time_s * 1e3, v * 1e3);
+                     c_.rest_max_time_s * 1e3, v * 1e3);
         break;
       }
     }
     between_batches();
   }
-  if (c.snapshot_interval_s > 0) snapshot();
+  if (c_.snapshot_interval_s > 0) snapshot();
+}
 
-  // 3. effective depth --------------------------------------------------------------------
-  const auto& p = sim->particles();
+LayerMap SpreadRun::depth_map(DepthGridSpec& spec, SpreadResult& res) const {
+  const auto& p = sim().particles();
   SphereSet spheres;
   for (std::size_t i = 0; i < p.size(); ++i)
     spheres.add(p.x[i], p.y[i], p.z[i], p.radius[i]);
-  DepthGridSpec spec;
-  spec.pixel_m = c.pixel_m;
-  spec.subsample = c.subsample;
-  spec.x0_m = 0.5 * (c.bed_length_m - c.window_m);
-  spec.length_x_m = c.window_m;
+  spec.pixel_m = c_.pixel_m;
+  spec.subsample = c_.subsample;
+  spec.x0_m = 0.5 * (c_.bed_length_m - c_.window_m);
+  spec.length_x_m = c_.window_m;
   spec.y0_m = 0;
-  spec.length_y_m = c.width_m;
-  spec.period_y_m = c.width_m;
+  spec.length_y_m = c_.width_m;
+  spec.period_y_m = c_.width_m;
   LayerMap layer = effective_depth_map(spheres, spec);
-  layer.name = c.layer_name;
+  layer.name = c_.layer_name;
   layer.info.source = LayerSource::dem;
-  layer.info.material = c.material;
-  layer.info.nominal_thickness_um = c.gap_m * 1e6;
-  layer.info.traverse_mm_s = c.traverse_m_s * 1e3;
-  if (c.spreader == "roller") {
-    layer.info.roller_rpm = c.counter_rotation ? c.rpm : -c.rpm;
-    layer.info.roller_diameter_mm = c.roller_diameter_m * 1e3;
+  layer.info.material = c_.material;
+  layer.info.nominal_thickness_um = c_.gap_m * 1e6;
+  layer.info.traverse_mm_s = c_.traverse_m_s * 1e3;
+  if (c_.spreader == "roller") {
+    layer.info.roller_rpm = c_.counter_rotation ? c_.rpm : -c_.rpm;
+    layer.info.roller_diameter_mm = c_.roller_diameter_m * 1e3;
     layer.info.runout_um = 0.0;
   }
   res.in_heap = 0, res.in_bed = 0;
   for (std::size_t i = 0; i < p.size(); ++i)
-    (p.x[i] < c.bed_length_m ? res.in_bed : res.in_heap) += 1;
-  res.initial = initial;
-  res.lost = lost;
-  res.settle_steps = settle_steps;
-  res.settle_time_s = settle_time;
-  res.spread_steps = sim->steps_done();
-  res.spread_time_s = sim->time_s();
-  res.dt_s = dt;
-  res.heap_reused = heap_reused;
-  res.settled = settled;
-  res.at_rest = at_rest;
-  res.neighbour_builds = sim->neighbour_builds();
-  res.plan_resplits = sim->plan_resplits();
-  res.wall_s = std::chrono::duration<double>(Clock::now() - wall_start).count();
+    (p.x[i] < c_.bed_length_m ? res.in_bed : res.in_heap) += 1;
+  res.initial = st_.initial;
+  res.lost = st_.lost;
+  res.settle_steps = st_.settle_steps;
+  res.settle_time_s = st_.settle_time_s;
+  res.spread_steps = sim().steps_done();
+  res.spread_time_s = sim().time_s();
+  res.dt_s = sim().dt_s();
+  res.heap_reused = st_.heap_reused;
+  res.settled = st_.settled;
+  res.at_rest = at_rest_;
+  res.neighbour_builds = sim().neighbour_builds();
+  res.plan_resplits = sim().plan_resplits();
+  res.wall_s = std::chrono::duration<double>(Clock::now() - wall_start_).count();
   res.particle_steps_per_s = throughput();
   auto& prov = layer.info.provenance;
-  for (const auto& [k, v] : opt.provenance)
+  for (const auto& [k, v] : opt_.provenance)
     prov[k] = v;
-  prov["config"] = config_toml;
-  prov["seed"] = std::to_string(c.seed);
+  prov["config"] = config_toml_;
+  prov["seed"] = std::to_string(c_.seed);
   prov["layerscope_version"] = fmt::format("{} ({})", kVersion, kGitRevision);
   prov["window_x_mm"] =
       fmt::format("{:.9g} {:.9g}", spec.x0_m * 1e3,
-                  (spec.x0_m + static_cast<double>(spec.pixels_x()) * c.pixel_m) * 1e3);
+                  (spec.x0_m + static_cast<double>(spec.pixels_x()) * c_.pixel_m) * 1e3);
   prov["window_y_mm"] =
-      fmt::format("0 {:.9g}", static_cast<double>(spec.pixels_y()) * c.pixel_m * 1e3);
+      fmt::format("0 {:.9g}", static_cast<double>(spec.pixels_y()) * c_.pixel_m * 1e3);
   prov["periodic_y_mm"] = fmt::format("{:.9g}", spec.period_y_m * 1e3);
   prov["subsample"] = std::to_string(spec.subsample);
   prov["particles"] = fmt::format("initial {}, in bed {}, in heap beyond the bed {}, lost {}",
-                                  initial, res.in_bed, res.in_heap, lost);
-  prov["heap"] = heap_source.empty() ? "settled in this run" : heap_source;
-  prov["settled"] = settled ? "true" : "false";
-  prov["at_rest"] = at_rest ? "true" : "false";
+                                  st_.initial, res.in_bed, res.in_heap, st_.lost);
+  prov["heap"] = st_.heap_source.empty() ? "settled in this run" : st_.heap_source;
+  prov["settled"] = st_.settled ? "true" : "false";
+  prov["at_rest"] = at_rest_ ? "true" : "false";
+  return layer;
+}
 
-  // 4. output ------------------------------------------------------------------------------
-  write_atomically(opt.output, opt.force, [&](const fs::path& tmp) {
+void SpreadRun::write_output(const LayerMap& layer, const DepthGridSpec& spec,
+                             const SpreadResult& res) const {
+  const auto& p = sim().particles();
+  const auto& prov = layer.info.provenance;
+  write_atomically(opt_.output, opt_.force, [&](const fs::path& tmp) {
     write_layers_h5(tmp, {layer}, true);
     H5 f{H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose};
     if (f.id < 0) throw OutputError(fmt::format("{}: cannot reopen", tmp.string()));
-    h5::write_attr(f.id, "config", config_toml);
+    h5::write_attr(f.id, "config", config_toml_);
     write_particles_group(
         f.id, "particles", p,
-        {{"period_y_m", c.width_m},
+        {{"period_y_m", c_.width_m},
          {"window_x0_m", spec.x0_m},
-         {"window_x1_m", spec.x0_m + static_cast<double>(spec.pixels_x()) * c.pixel_m},
-         {"time_s", sim->time_s()}});
+         {"window_x1_m", spec.x0_m + static_cast<double>(spec.pixels_x()) * c_.pixel_m},
+         {"time_s", sim().time_s()}});
     {
       H5 g{H5Gcreate2(f.id, "roller_forces", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
       h5::write_attr(
           g.id, "description",
           std::string("force and torque (about the spreader centre) exerted by the particles "
                       "on the spreader, sampled every output.force_sample_us"));
-      h5::write_attr(g.id, "spreader", c.spreader);
-      for (auto& [name, v] : forces.columns()) {
+      h5::write_attr(g.id, "spreader", c_.spreader);
+      for (auto& [name, v] : st_.forces.columns()) {
         const char* u = name == "time_s"              ? "s"
                         : name == "centre_x_m"        ? "m"
                         : name.rfind("force", 0) == 0 ? "N"
@@ -635,32 +736,32 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
     }
     {
       H5 g{H5Gcreate2(f.id, "run", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
-      h5::write_attr(g.id, "particles_initial", static_cast<double>(initial));
+      h5::write_attr(g.id, "particles_initial", static_cast<double>(st_.initial));
       h5::write_attr(g.id, "particles_in_bed", static_cast<double>(res.in_bed));
       h5::write_attr(g.id, "particles_in_heap", static_cast<double>(res.in_heap));
-      h5::write_attr(g.id, "particles_lost", static_cast<double>(lost));
-      h5::write_attr(g.id, "settle_time_s", settle_time);
-      h5::write_attr(g.id, "settle_steps", static_cast<double>(settle_steps));
-      h5::write_attr(g.id, "spread_time_s", sim->time_s());
-      h5::write_attr(g.id, "spread_steps", static_cast<double>(sim->steps_done()));
-      h5::write_attr(g.id, "dt_s", dt);
+      h5::write_attr(g.id, "particles_lost", static_cast<double>(st_.lost));
+      h5::write_attr(g.id, "settle_time_s", st_.settle_time_s);
+      h5::write_attr(g.id, "settle_steps", static_cast<double>(st_.settle_steps));
+      h5::write_attr(g.id, "spread_time_s", sim().time_s());
+      h5::write_attr(g.id, "spread_steps", static_cast<double>(sim().steps_done()));
+      h5::write_attr(g.id, "dt_s", sim().dt_s());
       h5::write_attr(g.id, "neighbour_builds", static_cast<double>(res.neighbour_builds));
       h5::write_attr(g.id, "plan_resplits", static_cast<double>(res.plan_resplits));
-      const auto& pt = sim->phase_times();
+      const auto& pt = sim().phase_times();
       h5::write_attr(g.id, "time_pairs_s", pt.pairs);
       h5::write_attr(g.id, "time_gather_walls_s", pt.walls);
       h5::write_attr(g.id, "time_neighbours_s", pt.neighbours);
       h5::write_attr(g.id, "time_integration_s", pt.integration);
       h5::write_attr(g.id, "wall_time_s", res.wall_s);
       h5::write_attr(g.id, "particle_steps_per_s", res.particle_steps_per_s);
-      h5::write_attr(g.id, "heap", prov["heap"]);
-      h5::write_attr(g.id, "settled", settled ? 1.0 : 0.0);
-      h5::write_attr(g.id, "at_rest", at_rest ? 1.0 : 0.0);
+      h5::write_attr(g.id, "heap", prov.at("heap"));
+      h5::write_attr(g.id, "settled", st_.settled ? 1.0 : 0.0);
+      h5::write_attr(g.id, "at_rest", at_rest_ ? 1.0 : 0.0);
     }
-    if (snapshot_count > 0) {
+    if (st_.snapshot_count > 0) {
       H5 g{H5Gcreate2(f.id, "snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
-      for (std::size_t k = 0; k < snapshot_count; ++k) {
-        const auto src = fs::path(snap_dir) / fmt::format("snap_{:05d}.h5", k);
+      for (std::size_t k = 0; k < st_.snapshot_count; ++k) {
+        const auto src = fs::path(snap_dir_) / fmt::format("snap_{:05d}.h5", k);
         H5 sf{H5Fopen(src.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
         if (sf.id < 0) throw InputError(fmt::format("{}: snapshot missing", src.string()));
         if (H5Ocopy(sf.id, "particles", g.id, fmt::format("{:05d}", k).c_str(), H5P_DEFAULT,
@@ -669,10 +770,36 @@ SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
       }
     }
   });
+}
+
+SpreadResult SpreadRun::run() {
+  preflight();
+  if (opt_.resume) {
+    resume_from_checkpoint();
+  } else if (!opt_.heap.empty() && fs::exists(opt_.heap)) {
+    reuse_heap();
+  } else {
+    make_heap();
+  }
+  last_ckpt_ = Clock::now();
+  t_run_ = Clock::now();
+  if (st_.phase == "settle") settle();
+  start_spreading();
+  spread();
+  SpreadResult res;
+  DepthGridSpec spec;
+  LayerMap layer = depth_map(spec, res);
+  write_output(layer, spec, res);
   std::error_code ec;
-  fs::remove(ckpt, ec);  // the run is complete
+  fs::remove(ckpt_, ec);  // the run is complete
   res.layer = std::move(layer);
   return res;
+}
+}  // namespace
+
+SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
+                        const SpreadCallbacks& cb) {
+  return SpreadRun(config, opt, cb).run();
 }
 
 }  // namespace layerscope::dem

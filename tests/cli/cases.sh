@@ -438,6 +438,7 @@ PY
   cp part.h5.checkpoint.h5 badpair.h5.checkpoint.h5
   cp part.h5.checkpoint.h5 duppair.h5.checkpoint.h5
   cp part.h5.checkpoint.h5 badsplit.h5.checkpoint.h5
+  cp part.h5.checkpoint.h5 nokey.h5.checkpoint.h5
   "$PY" - <<'PY' || fail "damaging the checkpoints"
 import h5py
 with h5py.File("short.h5.checkpoint.h5", "r+") as f:
@@ -453,6 +454,8 @@ with h5py.File("duppair.h5.checkpoint.h5", "r+") as f:
     ij[3] = ij[1]
 with h5py.File("badsplit.h5.checkpoint.h5", "r+") as f:
     f["pairs/chunk_split"][0] = f["pairs/ij"].shape[0] + 100
+with h5py.File("nokey.h5.checkpoint.h5", "r+") as f:
+    del f["scenario"].attrs["lost"]
 PY
   expect_rc 3 "${ls_[@]}" dem spread -c "$cfg" -o short.h5 --resume
   err_has "short.h5.checkpoint.h5"; err_has "dataset 'y'"; no_file short.h5
@@ -463,6 +466,8 @@ PY
   no_file duppair.h5
   expect_rc 3 "${ls_[@]}" dem spread -c "$cfg" -o badsplit.h5 --resume
   err_has "badsplit.h5.checkpoint.h5"; err_has "chunk_split[0]"; no_file badsplit.h5
+  expect_rc 3 "${ls_[@]}" dem spread -c "$cfg" -o nokey.h5 --resume
+  err_has "nokey.h5.checkpoint.h5"; err_has "no attribute 'lost'"; no_file nokey.h5
   OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume
   no_file part.h5.checkpoint.h5
   "$PY" - <<'PY' || fail "resumed run differs"
