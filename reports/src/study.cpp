@@ -431,13 +431,94 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
 
 namespace {
 
-StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
-                         const ordered_json& version_block, const std::string& command) {
-  const ordered_json version = version_block.is_object() ? version_block : ordered_json::object();
-  StudyOutputs result;
+/// What the writers share: the manifest and the directory, the loaded layers with their
+/// statistics, the CSV preamble, the rows of the tables built across layers, the files written so
+/// far (for the index, in order) and the progress count.
+struct Study {
+  Study(const StudyManifest& study_manifest, OutputDirectory& out,
+        const ordered_json& version_block, const std::string& command_line)
+      : manifest(study_manifest),
+        dir(out),
+        version(version_block.is_object() ? version_block : ordered_json::object()),
+        command(command_line) {}
 
-  // Layers, labelled and checked for clashing labels before anything is drawn.
+  const StudyManifest& manifest;
+  OutputDirectory& dir;
+  const ordered_json version;
+  const std::string& command;
   std::vector<Entry> entries;
+  std::vector<std::string> groups;  ///< in order of first appearance
+  std::string preamble;             ///< the header of every CSV
+  std::string spectra_rows;         ///< spectra.csv after its header
+  std::string washboard_rows;       ///< washboard.csv after its header
+  std::size_t washboard_count = 0;
+  StudyOutputs result;
+  std::size_t steps = 0, done = 0;
+
+  /// Writes a table (the preamble, then `body`) and lists it for the index.
+  void table(const std::string& name, const std::string& body) {
+    write_text_atomically(dir.path() / name, false, preamble + body);
+    result.tables.push_back(name);
+  }
+  /// Draws `stem` in every format of the manifest and lists the files for the index.
+  template <class Draw>
+  void figure(const std::string& stem, Draw&& draw) {
+    for (Format f : manifest.formats) {
+      const std::string name = stem + "." + to_string(f);
+      draw(dir.path() / name);
+      result.figures.push_back(name);
+    }
+  }
+  /// Counts a step of the progress line (on stderr).
+  void progress(const std::string& what) {
+    ++done;
+    std::cerr << fmt::format("\rreport: {:>3}/{} {:<40}", done, steps, what.substr(0, 40))
+              << std::flush;
+  }
+};
+
+/// Refuses a layer whose label or group gives the file names of an earlier one, a group mixing
+/// map shapes or pixel sizes, and a packing-fraction sweep over a layer without nominal thickness.
+void check_entry(const Study& st, const Entry& e, const std::string& where) {
+  for (const auto& o : st.entries) {
+    if (o.stem == e.stem) {
+      throw ConfigError(fmt::format(
+          "{}: label '{}' gives the same file names as '{}'; give each layer its own label", where,
+          e.label, o.label));
+    }
+    // The same test as the layer-set statistics (summarize_set), made before any drawing.
+    const bool same_pixel =
+        std::abs(o.map.pixel_size_um - e.map.pixel_size_um) <= 1e-9 * std::abs(o.map.pixel_size_um);
+    if (o.group == e.group &&
+        (o.map.rows() != e.map.rows() || o.map.cols() != e.map.cols() || !same_pixel)) {
+      throw ConfigError(fmt::format(
+          "{}: '{}' ({} × {} px of {:.9g} µm) and '{}' ({} × {} px of {:.9g} µm) are both in "
+          "group '{}'; a group's CDF band needs one map shape and pixel size: give them "
+          "different groups (or TIFF maps their pixel size)",
+          where, e.label, e.map.cols(), e.map.rows(), e.map.pixel_size_um, o.label, o.map.cols(),
+          o.map.rows(), o.map.pixel_size_um, e.group));
+    }
+    if (o.group != e.group && file_stem(o.group) == file_stem(e.group)) {
+      throw ConfigError(fmt::format("{}: groups '{}' and '{}' give the same file names", where,
+                                    e.group, o.group));
+    }
+  }
+  const auto& sweep = st.manifest.sweep;
+  if (sweep && sweep->includes(e.group) &&
+      std::find(sweep->metrics.begin(), sweep->metrics.end(), "packing_fraction") !=
+          sweep->metrics.end() &&
+      !e.map.info.nominal_thickness_um) {
+    throw ConfigError(fmt::format(
+        "{}: layer '{}' has no nominal thickness, so the sweep's packing_fraction has no "
+        "value for it",
+        where, e.label));
+  }
+}
+
+/// Loads every layer of the manifest, labelled and checked (check_entry) before anything is
+/// drawn, and lists the groups; writes nothing.
+void load_layers(Study& st) {
+  const StudyManifest& manifest = st.manifest;
   for (std::size_t i = 0; i < manifest.layers.size(); ++i) {
     const StudyLayer& l = manifest.layers[i];
     // Where the layer was named: its manifest entry, or its place on the command line.
@@ -462,319 +543,339 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
       e.group = l.group;
       e.params = l.params;
       e.map = std::move(m);
-      for (const auto& o : entries) {
-        if (o.stem == e.stem) {
-          throw ConfigError(fmt::format(
-              "{}: label '{}' gives the same file names as '{}'; give each layer its own label",
-              where, e.label, o.label));
-        }
-        // The same test as the layer-set statistics (summarize_set), made before any drawing.
-        const bool same_pixel = std::abs(o.map.pixel_size_um - e.map.pixel_size_um) <=
-                                1e-9 * std::abs(o.map.pixel_size_um);
-        if (o.group == e.group &&
-            (o.map.rows() != e.map.rows() || o.map.cols() != e.map.cols() || !same_pixel)) {
-          throw ConfigError(fmt::format(
-              "{}: '{}' ({} × {} px of {:.9g} µm) and '{}' ({} × {} px of {:.9g} µm) are both in "
-              "group '{}'; a group's CDF band needs one map shape and pixel size: give them "
-              "different groups (or TIFF maps their pixel size)",
-              where, e.label, e.map.cols(), e.map.rows(), e.map.pixel_size_um, o.label,
-              o.map.cols(), o.map.rows(), o.map.pixel_size_um, e.group));
-        }
-        if (o.group != e.group && file_stem(o.group) == file_stem(e.group)) {
-          throw ConfigError(fmt::format("{}: groups '{}' and '{}' give the same file names", where,
-                                        e.group, o.group));
-        }
-      }
-      if (manifest.sweep && manifest.sweep->includes(e.group) &&
-          std::find(manifest.sweep->metrics.begin(), manifest.sweep->metrics.end(),
-                    "packing_fraction") != manifest.sweep->metrics.end() &&
-          !e.map.info.nominal_thickness_um) {
-        throw ConfigError(fmt::format(
-            "{}: layer '{}' has no nominal thickness, so the sweep's packing_fraction has no "
-            "value for it",
-            where, e.label));
-      }
-      entries.push_back(std::move(e));
+      check_entry(st, e, where);
+      st.entries.push_back(std::move(e));
     }
   }
-  result.layers = entries.size();
-
-  std::string preamble = fmt::format("# layerscope {} ({})\n", version.value("version", ""),
-                                     version.value("git_revision", ""));
-  preamble += fmt::format("# command: {}\n# manifest: {}\n", command, manifest.shown_file.string());
-  for (const auto& e : entries) {
-    preamble += fmt::format(
-        "# input: {} {} layer={} label={}\n",
-        e.map.info.provenance.count("input_sha256") ? e.map.info.provenance.at("input_sha256") : "",
-        e.map.info.provenance.count("input_file") ? e.map.info.provenance.at("input_file") : "",
-        e.map.name, e.label);
+  st.result.layers = st.entries.size();
+  for (const auto& e : st.entries) {
+    if (std::find(st.groups.begin(), st.groups.end(), e.group) == st.groups.end())
+      st.groups.push_back(e.group);
   }
-  auto table = [&](const std::string& name, const std::string& body) {
-    write_text_atomically(dir.path() / name, false, preamble + body);
-    result.tables.push_back(name);
-  };
-  const std::size_t steps = entries.size() * (manifest.maps ? 2 : 1) + 2;
-  std::size_t done = 0;
-  auto progress = [&](const std::string& what) {
-    ++done;
-    std::cerr << fmt::format("\rreport: {:>3}/{} {:<40}", done, steps, what.substr(0, 40))
-              << std::flush;
-  };
-  auto figure = [&](const std::string& stem, auto&& draw) {
-    for (Format f : manifest.formats) {
-      const std::string name = stem + "." + to_string(f);
-      draw(dir.path() / name);
-      result.figures.push_back(name);
-    }
-  };
+  st.steps = st.entries.size() * (manifest.maps ? 2 : 1) + 2;
+}
 
-  // Summary table of every layer.
+/// The header of every CSV: version, command line, manifest and one line per input layer.
+std::string csv_preamble(const Study& st) {
+  std::string preamble = fmt::format("# layerscope {} ({})\n", st.version.value("version", ""),
+                                     st.version.value("git_revision", ""));
+  preamble +=
+      fmt::format("# command: {}\n# manifest: {}\n", st.command, st.manifest.shown_file.string());
+  for (const auto& e : st.entries) {
+    const auto& prov = e.map.info.provenance;
+    preamble +=
+        fmt::format("# input: {} {} layer={} label={}\n",
+                    prov.count("input_sha256") ? prov.at("input_sha256") : "",
+                    prov.count("input_file") ? prov.at("input_file") : "", e.map.name, e.label);
+  }
+  return preamble;
+}
+
+/// Computes every layer's summary statistics (kept for the later writers) and writes
+/// summary.csv.
+void write_summary_table(Study& st) {
   std::vector<std::string> labels;
   std::vector<Summary> sums;
-  for (auto& e : entries) {
+  for (auto& e : st.entries) {
     e.summary = summarize(e.map);
     labels.push_back(e.label);
     sums.push_back(e.summary);
   }
-  table("summary.csv", summary_csv(labels, sums, nullptr));
+  st.table("summary.csv", summary_csv(labels, sums, nullptr));
+}
 
-  // Maps.
-  if (manifest.maps) {
-    for (const auto& e : entries) {
-      MapFigureOptions mo;
-      mo.title = fmt::format("{}: effective depth, mean {} µm", e.label, sig(e.summary.mean_um, 4));
-      if (manifest.map_range_um) {
-        mo.z_min = manifest.map_range_um->first;
-        mo.z_max = manifest.map_range_um->second;
-      }
-      std::tie(mo.z_min, mo.z_max) = map_colour_range(e.map, mo);  // once for CSV and figures
-      table("map_" + e.stem + ".csv", map_figure_csv(e.map, mo));
-      figure("map_" + e.stem, [&](const fs::path& p) { render_map_figure(e.map, mo, p, false); });
-      if (e.map.uncertainty_um) {
-        // The per-pixel 1σ uncertainty (X-ray inversions), drawn the same way.
-        LayerMap u = e.map;
-        u.depth_um = *e.map.uncertainty_um;
-        MapFigureOptions uo;
-        uo.title = fmt::format("{}: 1σ uncertainty of the effective depth", e.label);
-        uo.colour_label = "1σ uncertainty (µm)";
-        std::tie(uo.z_min, uo.z_max) = map_colour_range(u, uo);
-        table("unc_" + e.stem + ".csv", map_figure_csv(u, uo));
-        figure("unc_" + e.stem, [&](const fs::path& p) { render_map_figure(u, uo, p, false); });
-      }
-      progress("map " + e.label);
+/// Writes <stem>.csv and the figures <stem>.<format> of one map, with one colour range for both
+/// (`o`'s own range if it sets one, otherwise the map's).
+void write_map_figure(Study& st, const std::string& stem, const LayerMap& map, MapFigureOptions o) {
+  std::tie(o.z_min, o.z_max) = map_colour_range(map, o);
+  st.table(stem + ".csv", map_figure_csv(map, o));
+  st.figure(stem, [&](const fs::path& p) { render_map_figure(map, o, p, false); });
+}
+
+/// Writes unc_<label>.csv and its figures: the per-pixel 1σ uncertainty of an X-ray inversion,
+/// drawn like the depth map.
+void write_uncertainty_figure(Study& st, const Entry& e) {
+  LayerMap u = e.map;
+  u.depth_um = *e.map.uncertainty_um;
+  MapFigureOptions uo;
+  uo.title = fmt::format("{}: 1σ uncertainty of the effective depth", e.label);
+  uo.colour_label = "1σ uncertainty (µm)";
+  write_map_figure(st, "unc_" + e.stem, u, uo);
+}
+
+/// Writes map_<label>.csv and its figures for every layer, each followed by unc_<label>.* when
+/// the layer has an uncertainty grid; nothing when the manifest turns the maps off.
+void write_map_figures(Study& st) {
+  if (!st.manifest.maps) return;
+  for (const auto& e : st.entries) {
+    MapFigureOptions mo;
+    mo.title = fmt::format("{}: effective depth, mean {} µm", e.label, sig(e.summary.mean_um, 4));
+    if (st.manifest.map_range_um) {
+      mo.z_min = st.manifest.map_range_um->first;
+      mo.z_max = st.manifest.map_range_um->second;
     }
+    write_map_figure(st, "map_" + e.stem, e.map, mo);
+    if (e.map.uncertainty_um) write_uncertainty_figure(st, e);
+    st.progress("map " + e.label);
   }
+}
 
-  // CDF per group: every layer's empirical CDF and, for two or more layers, the mean with its
-  // ±band_sigma band (sample sd across layers at fixed depth).
-  std::vector<std::string> groups;
-  for (const auto& e : entries)
-    if (std::find(groups.begin(), groups.end(), e.group) == groups.end()) groups.push_back(e.group);
-  for (const auto& g : groups) {
+/// Writes <stem>.csv (what the figure plots) and the figures <stem>.<format> of a line figure.
+void write_line_figure(Study& st, const std::string& stem, const LineFigure& fig) {
+  st.table(stem + ".csv", line_figure_csv(fig));
+  st.figure(stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
+}
+
+/// The CDF figure of group `g`: every layer's empirical CDF and, for two or more layers, the mean
+/// with its ±band_sigma band (sample sd across layers at fixed depth).
+LineFigure cdf_figure(const std::string& g, const std::vector<LayerMap>& gm,
+                      const std::vector<std::string>& gn, const LayerSetStats& set) {
+  LineFigure fig;
+  fig.title = fmt::format("CDF of effective depth, group {} ({} layer{})", g, gm.size(),
+                          gm.size() == 1 ? "" : "s");
+  fig.x_label = "effective depth t (µm)";
+  fig.y_label = "F(t), fraction of pixels ≤ t";
+  fig.y_min = 0.0;
+  fig.y_max = 1.0;
+  std::vector<double> t(set.grid.count);
+  for (std::size_t i = 0; i < t.size(); ++i)
+    t[i] = set.grid.at(i);
+  if (gm.size() >= 2) {
+    Series s;
+    s.label = gm.size() > kMaxLegendLayers
+                  ? fmt::format("mean ± {:g}σ, J = {}", set.band_sigma, gm.size())
+                  : fmt::format("mean ± {:g}σ", set.band_sigma);
+    s.x = t;
+    s.y = set.cdf_mean;
+    s.lower = set.cdf_lower;
+    s.upper = set.cdf_upper;
+    fig.series.push_back(std::move(s));
+  }
+  for (std::size_t k = 0; k < gm.size(); ++k) {
+    Series s;
+    s.label = gn[k];
+    s.x = t;
+    s.y = empirical_cdf(gm[k], set.grid);
+    s.dashed = gm.size() >= 2;
+    s.muted = gm.size() > kMaxLegendLayers;  // many layers: grey curves, the band in the legend
+    fig.series.push_back(std::move(s));
+  }
+  fig.notes.push_back(fmt::format(
+      "grid: start {} um, step {} um, {} points; band: mean ± {} "
+      "sample sd (J - 1) across layers, clipped to [0, 1]",
+      num(set.grid.start_um), num(set.grid.step_um), set.grid.count, num(set.band_sigma)));
+  return fig;
+}
+
+/// Per group: writes set_<group>.csv (the layer-set statistics), then cdf_<group>.csv and its
+/// figures.
+void write_cdf_figures(Study& st) {
+  for (const auto& g : st.groups) {
     std::vector<LayerMap> gm;
     std::vector<std::string> gn;
-    for (const auto& e : entries) {
+    for (const auto& e : st.entries) {
       if (e.group != g) continue;
       gm.push_back(e.map);
       gn.push_back(e.label);
     }
     LayerSetOptions so;
-    so.band_sigma = manifest.band_sigma;
+    so.band_sigma = st.manifest.band_sigma;
     const LayerSetStats set = summarize_set(gm, gn, so);
-    const std::string stem = "cdf_" + file_stem(g);
-    table("set_" + file_stem(g) + ".csv", summary_csv(gn, set.layers, &set));
-    LineFigure fig;
-    fig.title = fmt::format("CDF of effective depth, group {} ({} layer{})", g, gm.size(),
-                            gm.size() == 1 ? "" : "s");
-    fig.x_label = "effective depth t (µm)";
-    fig.y_label = "F(t), fraction of pixels ≤ t";
-    fig.y_min = 0.0;
-    fig.y_max = 1.0;
-    std::vector<double> t(set.grid.count);
-    for (std::size_t i = 0; i < t.size(); ++i)
-      t[i] = set.grid.at(i);
-    if (gm.size() >= 2) {
-      Series s;
-      s.label = gm.size() > kMaxLegendLayers
-                    ? fmt::format("mean ± {:g}σ, J = {}", set.band_sigma, gm.size())
-                    : fmt::format("mean ± {:g}σ", set.band_sigma);
-      s.x = t;
-      s.y = set.cdf_mean;
-      s.lower = set.cdf_lower;
-      s.upper = set.cdf_upper;
-      fig.series.push_back(std::move(s));
-    }
-    for (std::size_t k = 0; k < gm.size(); ++k) {
-      Series s;
-      s.label = gn[k];
-      s.x = t;
-      s.y = empirical_cdf(gm[k], set.grid);
-      s.dashed = gm.size() >= 2;
-      s.muted = gm.size() > kMaxLegendLayers;  // many layers: grey curves, the band in the legend
-      fig.series.push_back(std::move(s));
-    }
-    fig.notes.push_back(fmt::format(
-        "grid: start {} um, step {} um, {} points; band: mean ± {} "
-        "sample sd (J - 1) across layers, clipped to [0, 1]",
-        num(set.grid.start_um), num(set.grid.step_um), set.grid.count, num(set.band_sigma)));
-    table(stem + ".csv", line_figure_csv(fig));
-    figure(stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
+    st.table("set_" + file_stem(g) + ".csv", summary_csv(gn, set.layers, &set));
+    write_line_figure(st, "cdf_" + file_stem(g), cdf_figure(g, gm, gn, set));
   }
-  progress("CDF");
+  st.progress("CDF");
+}
 
-  // Spectra: one table for all layers, one figure per layer (radial and both wedges, and the
-  // washboard frequency predicted from the layer's traverse speed and roller speed); the
-  // washboard table for the layers that also state their runout and nominal thickness.
-  std::string spectra = spectra_csv_header();
-  std::string washboard =
-      join_csv({"layer", "traverse_mm_s", "rpm", "runout_um", "packing_fraction", "f0_per_mm",
-                "period_mm", "predicted_variance_um2", "resolvable", "band_lo_per_mm",
-                "band_hi_per_mm", "band_variance_um2", "band_noise_variance_um2",
-                "ratio_measured_to_predicted", "implied_runout_um", "note"});
-  std::size_t washboard_rows = 0;
+/// The layer's traverse and roller speeds as a washboard input (φ = 1, no runout), when both are
+/// stated and finite, the traverse positive and the roller turning.
+std::optional<WashboardInput> washboard_speeds(const LayerInfo& info) {
+  if (info.traverse_mm_s && info.roller_rpm && std::isfinite(*info.traverse_mm_s) &&
+      std::isfinite(*info.roller_rpm) && *info.roller_rpm != 0.0 && *info.traverse_mm_s > 0.0) {
+    return WashboardInput{*info.traverse_mm_s, *info.roller_rpm, 0.0, 1.0, 3};
+  }
+  return std::nullopt;
+}
+
+/// Adds the washboard frequency f0 = (rpm / 60) / traverse speed (PHYSICS.md D.5) to a PSD figure:
+/// a vertical line spanning the spectra's positive densities, if there are any.
+void add_washboard_line(LineFigure& fig, const WashboardInput& speeds) {
+  const double f0_per_mm = predict_washboard(speeds).frequency_per_mm;
+  double lo = std::numeric_limits<double>::infinity(), hi = 0;
+  for (const auto& ser : fig.series)
+    for (double y : ser.y)
+      if (y > 0 && std::isfinite(y)) lo = std::min(lo, y), hi = std::max(hi, y);
+  if (hi > 0) {
+    Series f0;
+    f0.label = "washboard f₀";
+    fig.notes.push_back(
+        fmt::format("washboard f0 = (rpm / 60) / traverse = {} 1/mm ({} rpm, {} mm/s): the series "
+                    "'washboard f₀' is a vertical line there",
+                    num(f0_per_mm), num(speeds.rpm), num(speeds.traverse_mm_s)));
+    f0.x = {f0_per_mm, f0_per_mm};
+    f0.y = {lo, hi};
+    fig.series.push_back(std::move(f0));
+  }
+}
+
+/// Adds the layer's row to washboard.csv (predicted and detected washboard) when it also states
+/// its runout (≥ 0) and has a packing fraction in (0, 1].
+void add_washboard_row(Study& st, const Entry& e, const Psd2D& psd, const WashboardInput& speeds) {
+  const LayerInfo& info = e.map.info;
+  const auto pf = e.summary.packing_fraction;
+  if (!(info.runout_um && std::isfinite(*info.runout_um) && *info.runout_um >= 0 && pf && *pf > 0 &&
+        *pf <= 1)) {
+    return;
+  }
+  const WashboardInput in{speeds.traverse_mm_s, speeds.rpm, *info.runout_um, *pf, 3};
+  const auto pred = predict_washboard(in);
+  const auto det = detect_washboard(psd, in, st.manifest.wedge_half_angle_deg);
+  st.washboard_rows +=
+      join_csv({e.label, num(in.traverse_mm_s), num(in.rpm), num(in.runout_um), num(*pf),
+                num(pred.frequency_per_mm), num(pred.period_mm), num(pred.variance_um2),
+                det.resolvable ? "true" : "false", num(det.band_lo_per_mm), num(det.band_hi_per_mm),
+                num(det.band_variance_um2), num(det.band_noise_variance_um2),
+                num(det.ratio_measured_to_predicted), num(det.implied_runout_um), det.note});
+  ++st.washboard_count;
+}
+
+/// The PSD figure of one layer: the radial spectrum and both wedges.
+LineFigure psd_figure(const StudyManifest& manifest, const Entry& e, const Psd2D& psd,
+                      const PsdSpectra& sp) {
+  LineFigure fig;
+  fig.title = fmt::format("{}: PSD, variance {} µm²", e.label, sig(psd.variance_um2, 4));
+  fig.x_label = "spatial frequency f (1/mm)";
+  fig.y_label = "PSD density (µm²·mm)";
+  fig.log_x = fig.log_y = true;
+  const std::pair<const Spectrum1D*, std::string> parts[3] = {
+      {&sp.radial, "radial"},
+      {&sp.spreading, fmt::format("spreading ±{:g}°", manifest.wedge_half_angle_deg)},
+      {&sp.transverse, fmt::format("transverse ±{:g}°", manifest.wedge_half_angle_deg)}};
+  for (const auto& [spec, label] : parts) {
+    Series s;
+    s.label = label;
+    for (const auto& b : spec->bins) {
+      s.x.push_back(b.f_centre_per_mm);
+      s.y.push_back(b.density_um2_mm);
+    }
+    s.dashed = spec != &sp.radial;
+    fig.series.push_back(std::move(s));
+  }
+  return fig;
+}
+
+/// Writes psd_<label>.csv and its figures for every layer (radial and both wedges, and the
+/// washboard frequency predicted from the layer's speeds); keeps the rows of spectra.csv and
+/// washboard.csv for write_spectra_table and write_washboard_table.
+void write_psd_figures(Study& st) {
+  const StudyManifest& manifest = st.manifest;
   PsdOptions po;
   po.window = manifest.window;
-  for (const auto& e : entries) {
+  for (const auto& e : st.entries) {
     const Psd2D psd = psd_2d(e.map, po);
     const PsdSpectra sp = psd_spectra(psd, log_bins(psd, manifest.psd_bins_per_decade),
                                       manifest.wedge_half_angle_deg);
-    spectra += spectra_csv_rows(e.label, sp);
-    LineFigure fig;
-    fig.title = fmt::format("{}: PSD, variance {} µm²", e.label, sig(psd.variance_um2, 4));
-    fig.x_label = "spatial frequency f (1/mm)";
-    fig.y_label = "PSD density (µm²·mm)";
-    fig.log_x = fig.log_y = true;
-    const std::pair<const Spectrum1D*, std::string> parts[3] = {
-        {&sp.radial, "radial"},
-        {&sp.spreading, fmt::format("spreading ±{:g}°", manifest.wedge_half_angle_deg)},
-        {&sp.transverse, fmt::format("transverse ±{:g}°", manifest.wedge_half_angle_deg)}};
-    for (const auto& [spec, label] : parts) {
-      Series s;
-      s.label = label;
-      for (const auto& b : spec->bins) {
-        s.x.push_back(b.f_centre_per_mm);
-        s.y.push_back(b.density_um2_mm);
-      }
-      s.dashed = spec != &sp.radial;
-      fig.series.push_back(std::move(s));
-    }
-    const LayerInfo& info = e.map.info;
-    if (info.traverse_mm_s && info.roller_rpm && std::isfinite(*info.traverse_mm_s) &&
-        std::isfinite(*info.roller_rpm) && *info.roller_rpm != 0.0 && *info.traverse_mm_s > 0.0) {
-      // f0 = (rpm / 60) / traverse speed (PHYSICS.md D.5) needs the two speeds only (φ = 1 and no
-      // runout for the line); drawn as a vertical line spanning the spectra's positive densities.
-      const WashboardInput speeds{*info.traverse_mm_s, *info.roller_rpm, 0.0, 1.0, 3};
-      const double f0_per_mm = predict_washboard(speeds).frequency_per_mm;
-      double lo = std::numeric_limits<double>::infinity(), hi = 0;
-      for (const auto& ser : fig.series)
-        for (double y : ser.y)
-          if (y > 0 && std::isfinite(y)) lo = std::min(lo, y), hi = std::max(hi, y);
-      if (hi > 0) {
-        Series f0;
-        f0.label = "washboard f₀";
-        fig.notes.push_back(fmt::format(
-            "washboard f0 = (rpm / 60) / traverse = {} 1/mm ({} rpm, {} mm/s): the series "
-            "'washboard f₀' is a vertical line there",
-            num(f0_per_mm), num(speeds.rpm), num(speeds.traverse_mm_s)));
-        f0.x = {f0_per_mm, f0_per_mm};
-        f0.y = {lo, hi};
-        fig.series.push_back(std::move(f0));
-      }
-      // The variance needs the runout (≥ 0) and a packing fraction in (0, 1].
-      const auto pf = e.summary.packing_fraction;
-      if (info.runout_um && std::isfinite(*info.runout_um) && *info.runout_um >= 0 && pf &&
-          *pf > 0 && *pf <= 1) {
-        const WashboardInput in{speeds.traverse_mm_s, speeds.rpm, *info.runout_um, *pf, 3};
-        const auto pred = predict_washboard(in);
-        const auto det = detect_washboard(psd, in, manifest.wedge_half_angle_deg);
-        washboard += join_csv(
-            {e.label, num(in.traverse_mm_s), num(in.rpm), num(in.runout_um), num(*pf),
-             num(pred.frequency_per_mm), num(pred.period_mm), num(pred.variance_um2),
-             det.resolvable ? "true" : "false", num(det.band_lo_per_mm), num(det.band_hi_per_mm),
-             num(det.band_variance_um2), num(det.band_noise_variance_um2),
-             num(det.ratio_measured_to_predicted), num(det.implied_runout_um), det.note});
-        ++washboard_rows;
-      }
+    st.spectra_rows += spectra_csv_rows(e.label, sp);
+    LineFigure fig = psd_figure(manifest, e, psd, sp);
+    if (const auto speeds = washboard_speeds(e.map.info)) {
+      add_washboard_line(fig, *speeds);
+      add_washboard_row(st, e, psd, *speeds);
     }
     fig.notes.push_back(fmt::format(
         "density = binned variance / bin width; bins {} per decade; detrend {}, window {}",
         manifest.psd_bins_per_decade, to_string(psd.detrend), to_string(psd.window)));
-    table("psd_" + e.stem + ".csv", line_figure_csv(fig));
-    figure("psd_" + e.stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
-    progress("PSD " + e.label);
+    write_line_figure(st, "psd_" + e.stem, fig);
+    st.progress("PSD " + e.label);
   }
-  table("spectra.csv", spectra);
-  if (washboard_rows > 0) table("washboard.csv", washboard);
+}
 
-  // Sweep: each metric against the parameter, per group; layers sharing a value give the mean
-  // and its sample sd (J − 1) as error bar.
-  if (manifest.sweep) {
-    const SweepSpec& sw = *manifest.sweep;
+/// Writes spectra.csv: the radial and wedge spectra of every layer in one table.
+void write_spectra_table(Study& st) {
+  st.table("spectra.csv", spectra_csv_header() + st.spectra_rows);
+}
+
+/// Writes washboard.csv, predicted against detected washboard, when a layer states its speeds,
+/// runout and nominal thickness.
+void write_washboard_table(Study& st) {
+  if (st.washboard_count == 0) return;
+  st.table("washboard.csv",
+           join_csv({"layer", "traverse_mm_s", "rpm", "runout_um", "packing_fraction", "f0_per_mm",
+                     "period_mm", "predicted_variance_um2", "resolvable", "band_lo_per_mm",
+                     "band_hi_per_mm", "band_variance_um2", "band_noise_variance_um2",
+                     "ratio_measured_to_predicted", "implied_runout_um", "note"}) +
+               st.washboard_rows);
+}
+
+/// One series of a sweep figure: metric `mt` of group `g`'s layers against the parameter; layers
+/// sharing a value give the mean and its sample sd (J − 1) as error bar.
+Series sweep_series(const Study& st, const std::string& g, const Metric& mt) {
+  const SweepSpec& sw = *st.manifest.sweep;
+  std::map<double, std::vector<double>> by;
+  for (const auto& e : st.entries)
+    if (e.group == g) by[e.params.at(sw.parameter)].push_back(mt.get(e.summary));
+  Series s;
+  s.label = g;
+  s.markers = true;
+  for (const auto& [x, ys] : by) {
+    double mean = 0;
+    for (double y : ys)
+      mean += y;
+    mean /= static_cast<double>(ys.size());
+    double ss = 0;
+    for (double y : ys)
+      ss += (y - mean) * (y - mean);
+    s.x.push_back(x);
+    s.y.push_back(mean);
+    s.error.push_back(ys.size() > 1 ? std::sqrt(ss / static_cast<double>(ys.size() - 1)) : 0.0);
+  }
+  return s;
+}
+
+/// Writes sweep_<metric>.csv and its figures for every metric of the sweep (one series per
+/// group), if the manifest has a sweep.
+void write_sweep_figures(Study& st) {
+  if (st.manifest.sweep) {
+    const SweepSpec& sw = *st.manifest.sweep;
     for (const auto& mname : sw.metrics) {
       const Metric& mt = metric(mname);
       LineFigure fig;
       fig.title = fmt::format("{} against {}", mt.title, sw.axis_label);
       fig.x_label = sw.axis_label;
       fig.y_label = fmt::format("{} ({})", mt.title, mt.unit);
-      for (const auto& g : groups) {
-        if (!sw.includes(g)) continue;
-        std::map<double, std::vector<double>> by;
-        for (const auto& e : entries)
-          if (e.group == g) by[e.params.at(sw.parameter)].push_back(mt.get(e.summary));
-        Series s;
-        s.label = g;
-        s.markers = true;
-        for (const auto& [x, ys] : by) {
-          double mean = 0;
-          for (double y : ys)
-            mean += y;
-          mean /= static_cast<double>(ys.size());
-          double ss = 0;
-          for (double y : ys)
-            ss += (y - mean) * (y - mean);
-          s.x.push_back(x);
-          s.y.push_back(mean);
-          s.error.push_back(ys.size() > 1 ? std::sqrt(ss / static_cast<double>(ys.size() - 1))
-                                          : 0.0);
-        }
-        fig.series.push_back(std::move(s));
-      }
+      for (const auto& g : st.groups)
+        if (sw.includes(g)) fig.series.push_back(sweep_series(st, g, mt));
       fig.notes.push_back(
           "y: mean over the group's layers at each parameter value; error: their sample sd "
           "(J - 1), 0 for a single layer");
-      const std::string stem = "sweep_" + file_stem(mname);
-      table(stem + ".csv", line_figure_csv(fig));
-      figure(stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
+      write_line_figure(st, "sweep_" + file_stem(mname), fig);
     }
   }
-  progress("sweep");
+  st.progress("sweep");
+}
 
-  // Provenance and index.
-  ordered_json prov = {
-      {"layerscope", version}, {"command_line", command}, {"manifest", manifest.to_json()}};
+/// Writes provenance.json: version, command line, the resolved manifest and every input layer.
+void write_provenance(const Study& st) {
+  ordered_json prov = {{"layerscope", st.version},
+                       {"command_line", st.command},
+                       {"manifest", st.manifest.to_json()}};
   prov["inputs"] = ordered_json::array();
-  for (const auto& e : entries) {
+  for (const auto& e : st.entries) {
     ordered_json in = {{"label", e.label}, {"layer", e.map.name}, {"group", e.group}};
     for (const char* k : {"input_file", "input_sha256"})
       if (e.map.info.provenance.count(k)) in[k] = e.map.info.provenance.at(k);
     prov["inputs"].push_back(in);
   }
-  write_text_atomically(dir.path() / "provenance.json", false,
+  write_text_atomically(st.dir.path() / "provenance.json", false,
                         prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
+}
 
-  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" +
-                     html_escape(manifest.title) + "</title></head>\n<body>\n<h1>" +
-                     html_escape(manifest.title) + "</h1>\n";
-  html += fmt::format(
-      "<p>layerscope {} ({}); manifest <code>{}</code>; provenance: <a "
-      "href=\"provenance.json\">provenance.json</a></p>\n",
-      html_escape(version.value("version", "")), html_escape(version.value("git_revision", "")),
-      html_escape(manifest.shown_file.string()));
-  html +=
+/// The index's table of layers and their summary statistics.
+std::string index_layers_html(const Study& st) {
+  std::string html =
       "<h2>Layers</h2>\n<table border=\"1\" cellpadding=\"3\">\n<tr><th>label</th><th>group"
       "</th><th>size (px)</th><th>mean (µm)</th><th>variance (µm²)</th><th>skewness</th><th>"
       "coverage</th><th>packing fraction</th></tr>\n";
-  for (const auto& e : entries) {
+  for (const auto& e : st.entries) {
     html += fmt::format(
         "<tr><td>{}</td><td>{}</td><td>{} × {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
         "<td>{}</td></tr>\n",
@@ -782,17 +883,22 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
         sig(e.summary.mean_um, 5), sig(e.summary.variance_um2, 5), sig(e.summary.skewness_g1, 4),
         sig(e.summary.coverage, 4), sig(e.summary.packing_fraction, 4));
   }
-  html += "</table>\n<h2>Tables</h2>\n<ul>\n";
-  for (const auto& t : result.tables)
-    html += fmt::format("<li><a href=\"{0}\">{0}</a></li>\n", html_escape(t));
-  html += "</ul>\n<h2>Figures</h2>\n";
-  for (std::size_t i = 0; i < result.figures.size(); i += manifest.formats.size()) {
-    const fs::path first = result.figures[i];
+  return html + "</table>\n";
+}
+
+/// The index's figures, in the order written: the first PNG or SVG shown, every format and the
+/// figure's CSV linked.
+std::string index_figures_html(const Study& st) {
+  const std::vector<std::string>& figures = st.result.figures;
+  const std::size_t formats = st.manifest.formats.size();
+  std::string html = "<h2>Figures</h2>\n";
+  for (std::size_t i = 0; i < figures.size(); i += formats) {
+    const fs::path first = figures[i];
     const std::string stem = first.stem().string();
     html += "<figure>";
     bool shown = false;
-    for (std::size_t k = 0; k < manifest.formats.size(); ++k) {
-      const std::string& f = result.figures[i + k];
+    for (std::size_t k = 0; k < formats; ++k) {
+      const std::string& f = figures[i + k];
       if (!shown && (fs::path(f).extension() == ".png" || fs::path(f).extension() == ".svg")) {
         html += fmt::format("<img src=\"{}\" alt=\"{}\" style=\"max-width:100%\">", html_escape(f),
                             html_escape(stem));
@@ -800,18 +906,56 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
       }
     }
     html += "<figcaption>" + html_escape(stem) + ":";
-    for (std::size_t k = 0; k < manifest.formats.size(); ++k) {
-      const std::string& f = result.figures[i + k];
+    for (std::size_t k = 0; k < formats; ++k) {
+      const std::string& f = figures[i + k];
       html += fmt::format(" <a href=\"{0}\">{0}</a>", html_escape(f));
     }
     html +=
         fmt::format(" <a href=\"{0}.csv\">{0}.csv</a></figcaption></figure>\n", html_escape(stem));
   }
+  return html;
+}
+
+/// Writes index.html: title, version, the layers table, then links to every table and figure
+/// written before it.
+void write_index_html(const Study& st) {
+  const StudyManifest& manifest = st.manifest;
+  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" +
+                     html_escape(manifest.title) + "</title></head>\n<body>\n<h1>" +
+                     html_escape(manifest.title) + "</h1>\n";
+  html += fmt::format(
+      "<p>layerscope {} ({}); manifest <code>{}</code>; provenance: <a "
+      "href=\"provenance.json\">provenance.json</a></p>\n",
+      html_escape(st.version.value("version", "")),
+      html_escape(st.version.value("git_revision", "")), html_escape(manifest.shown_file.string()));
+  html += index_layers_html(st);
+  html += "<h2>Tables</h2>\n<ul>\n";
+  for (const auto& t : st.result.tables)
+    html += fmt::format("<li><a href=\"{0}\">{0}</a></li>\n", html_escape(t));
+  html += "</ul>\n";
+  html += index_figures_html(st);
   html += "</body></html>\n";
-  write_text_atomically(dir.path() / "index.html", false, html);
+  write_text_atomically(st.dir.path() / "index.html", false, html);
+}
+
+/// Writes the whole report into `dir`, then moves it into place.
+StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
+                         const ordered_json& version_block, const std::string& command) {
+  Study st(manifest, dir, version_block, command);
+  load_layers(st);
+  st.preamble = csv_preamble(st);
+  write_summary_table(st);
+  write_map_figures(st);
+  write_cdf_figures(st);
+  write_psd_figures(st);
+  write_spectra_table(st);
+  write_washboard_table(st);
+  write_sweep_figures(st);
+  write_provenance(st);
+  write_index_html(st);
   std::cerr << "\n";
   dir.commit();
-  return result;
+  return std::move(st.result);
 }
 
 }  // namespace

@@ -71,66 +71,142 @@ std::vector<std::size_t> match_darks(const std::vector<StackSums>& darks,
   return m;
 }
 
-LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, InversionReport& rep,
-                       const std::function<void(std::size_t, std::size_t)>& progress) {
-  if (in.dark.empty() || in.baseline.empty() || in.sample.empty()) {
-    throw InputError("xray invert needs at least one dark, one baseline and one sample stack");
+namespace {
+
+using Progress = std::function<void(std::size_t, std::size_t)>;
+
+/// Why a pixel is masked, in order of precedence: a pixel is counted under its first reason.
+enum MaskReason : std::uint8_t {
+  kGood = 0,
+  kSaturated,
+  kHotDark,
+  kNoisyDark,
+  kDead,
+  kBaselineLeDark,
+  kTransmissionOutOfRange,
+  kBeyondDepthTable,
+  kMaskReasons
+};
+const char* const kMaskNames[kMaskReasons] = {"",
+                                              "saturated",
+                                              "hot_dark",
+                                              "noisy_dark",
+                                              "dead",
+                                              "baseline_le_dark",
+                                              "transmission_out_of_range",
+                                              "beyond_depth_table"};
+
+/// The summed blocks of each kind, the dark block matched to each baseline and sample block, and
+/// the frame counts.
+struct Stacks {
+  std::vector<StackSums> darks, bases, samples;
+  std::vector<std::size_t> base_dark, sample_dark;  ///< index into darks, per block
+  std::size_t nd = 0, nb = 0, ns = 0;
+};
+
+/// Pooled dark mean and within-block temporal variance per pixel; `dof` degrees of freedom.
+struct DarkStats {
+  std::vector<double> mean, var;
+  std::size_t dof = 0;
+};
+
+/// The mask reason of every pixel and the good pixels (reason 0) as of the last refresh().
+struct Masks {
+  std::vector<std::uint8_t> reason, good;
+  void refresh() {
+    for (std::size_t i = 0; i < reason.size(); ++i)
+      good[i] = reason[i] == 0;
   }
-  // Checksums of every input file run beside the reading (second core).
+};
+
+/// First-order σ²(ln T) of the dark-corrected means: shot noise (gain K), read noise σ_D² per
+/// frame, and the dark correction, shared when a sample and a baseline block use the same dark.
+struct NoiseModel {
+  double K = 0, read_var = 0;
+  double Ns = 0, Nb = 0;                 ///< sample and baseline frames
+  double cs = 0.0, cb = 0.0, csb = 0.0;  // dark-correction variance coefficients (× σ_D²)
+  double var_log_t(double s, double b) const {
+    const double vs = (K * s + read_var) / Ns + read_var * cs;
+    const double vb = (K * b + read_var) / Nb + read_var * cb;
+    return vs / (s * s) + vb / (b * b) - 2.0 * read_var * csb / (s * b);
+  }
+};
+
+/// Starts the SHA-256 of every input file on a second thread, beside the reading: the text of the
+/// provenance's input_checksums.
+std::future<std::string> start_checksums(const InversionInputs& in) {
   std::vector<std::string> all_files;
   for (const auto* list : {&in.dark, &in.baseline, &in.sample}) {
     for (const auto& spec : *list)
       for (const auto& f : stack_files(spec))
         all_files.push_back(f);
   }
-  auto checksums = std::async(std::launch::async, [all_files, on = in.checksums] {
+  return std::async(std::launch::async, [all_files, on = in.checksums] {
     std::string out;
     if (!on) return std::string("not computed (--no-checksums)");
     for (const auto& f : all_files)
       out += sha256_file(f) + "  " + f + "\n";
     return out;
   });
+}
 
-  // The forward model and its table first: a bad configuration fails before any frame is read.
-  const Spectrum beam = beam_spectrum(c);
-  const ForwardModel model(beam, c.detector, c.powder);
-  const DepthLut lut(model, c.inversion.depth_step_um, c.inversion.depth_max_um);
-  rep.mean_energy_kev = model.mean_energy_kev();
-  rep.mu_eff_at_0_per_um = model.effective_attenuation_per_um(0.0);
+/// Frames in every input stack, the total of the progress.
+std::size_t count_input_frames(const InversionInputs& in) {
+  std::size_t total = 0;
+  for (const auto* list : {&in.dark, &in.baseline, &in.sample}) {
+    for (const auto& spec : *list)
+      total += count_frames(spec, "input");
+  }
+  return total;
+}
 
+/// Reads and sums the blocks of one role ("dark[1]" in messages when there are several).
+/// Temporal variance: every dark frame (read noise, noisy pixels), the first 64 frames of each
+/// baseline block (photon-transfer gain: averaged over all pixels, 64 frames are plenty), none of
+/// the sample.
+std::vector<StackSums> read_blocks(const std::vector<std::string>& specs, const std::string& role,
+                                   AccumulateOptions ao, const Progress& progress,
+                                   std::size_t& done_before, std::size_t total) {
+  ao.variance_frames = role == "dark" ? static_cast<std::size_t>(-1) : role == "baseline" ? 64 : 0;
+  std::vector<StackSums> out;
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    const std::string r = specs.size() > 1 ? fmt::format("{}[{}]", role, i) : role;
+    if (progress)
+      ao.progress = [&](std::size_t k, std::size_t) { progress(done_before + k, total); };
+    out.push_back(accumulate_stack(specs[i], r, ao));
+    done_before += out.back().frames;
+  }
+  return out;
+}
+
+/// Frames in all the blocks.
+std::size_t frames_of(const std::vector<StackSums>& blocks) {
+  std::size_t n = 0;
+  for (const auto& b : blocks)
+    n += b.frames;
+  return n;
+}
+
+/// Reads the dark, baseline and sample blocks (cropped and binned) and counts their frames.
+Stacks read_stacks(const XrayConfig& c, const InversionInputs& in, const Progress& progress) {
   AccumulateOptions ao;
   ao.crop = c.frames.crop;
   ao.binning = c.frames.binning;
   ao.saturation_dn = c.detector.saturation_dn;
-  std::size_t total = 0, done_before = 0;
-  if (progress) {
-    for (const auto* list : {&in.dark, &in.baseline, &in.sample}) {
-      for (const auto& spec : *list)
-        total += count_frames(spec, "input");
-    }
-  }
-  // Temporal variance: every dark frame (read noise, noisy pixels), the first 64 frames of each
-  // baseline block (photon-transfer gain: averaged over all pixels, 64 frames are plenty), none of
-  // the sample.
-  auto read_all = [&](const std::vector<std::string>& specs, const std::string& role) {
-    ao.variance_frames = role == "dark"       ? static_cast<std::size_t>(-1)
-                         : role == "baseline" ? 64
-                                              : 0;
-    std::vector<StackSums> out;
-    for (std::size_t i = 0; i < specs.size(); ++i) {
-      const std::string r = specs.size() > 1 ? fmt::format("{}[{}]", role, i) : role;
-      if (progress)
-        ao.progress = [&](std::size_t k, std::size_t) { progress(done_before + k, total); };
-      out.push_back(accumulate_stack(specs[i], r, ao));
-      done_before += out.back().frames;
-    }
-    return out;
-  };
-  const auto darks = read_all(in.dark, "dark");
-  const auto bases = read_all(in.baseline, "baseline");
-  const auto samples = read_all(in.sample, "sample");
-  const StackSums& ref = darks.front();
-  for (const auto* group : {&darks, &bases, &samples}) {
+  const std::size_t total = progress ? count_input_frames(in) : 0;
+  std::size_t done_before = 0;
+  Stacks st;
+  st.darks = read_blocks(in.dark, "dark", ao, progress, done_before, total);
+  st.bases = read_blocks(in.baseline, "baseline", ao, progress, done_before, total);
+  st.samples = read_blocks(in.sample, "sample", ao, progress, done_before, total);
+  st.nd = frames_of(st.darks), st.nb = frames_of(st.bases), st.ns = frames_of(st.samples);
+  return st;
+}
+
+/// Refuses blocks whose frames differ in size or bit depth from the (first) dark block's.
+void check_formats(const Stacks& st) {
+  const StackSums& ref = st.darks.front();
+  for (const auto* group : {&st.darks, &st.bases, &st.samples}) {
     for (const auto& s : *group) {
       if (!(s.format == ref.format)) {
         throw InputError(fmt::format(
@@ -140,207 +216,241 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
       }
     }
   }
-  const auto mb = match_darks(darks, bases), ms = match_darks(darks, samples);
-  for (std::size_t i = 0; i < mb.size(); ++i)
-    rep.dark_match.push_back(fmt::format("baseline[{}] -> dark[{}]", i, mb[i]));
-  for (std::size_t i = 0; i < ms.size(); ++i)
-    rep.dark_match.push_back(fmt::format("sample[{}] -> dark[{}]", i, ms[i]));
+}
 
-  const std::size_t n = ref.sum.size();
-  const unsigned W = ref.width, H = ref.height;
-  std::size_t nd = 0, nb = 0, ns = 0;
-  for (const auto& d : darks)
-    nd += d.frames;
-  for (const auto& b : bases)
-    nb += b.frames;
-  for (const auto& s : samples)
-    ns += s.frames;
-  rep.dark_frames = nd, rep.baseline_frames = nb, rep.sample_frames = ns;
+/// Matches a dark block to every baseline and sample block (match_darks) and reports the frames.
+void match_blocks(Stacks& st, InversionReport& rep) {
+  st.base_dark = match_darks(st.darks, st.bases);
+  st.sample_dark = match_darks(st.darks, st.samples);
+  for (std::size_t i = 0; i < st.base_dark.size(); ++i)
+    rep.dark_match.push_back(fmt::format("baseline[{}] -> dark[{}]", i, st.base_dark[i]));
+  for (std::size_t i = 0; i < st.sample_dark.size(); ++i)
+    rep.dark_match.push_back(fmt::format("sample[{}] -> dark[{}]", i, st.sample_dark[i]));
+  rep.dark_frames = st.nd, rep.baseline_frames = st.nb, rep.sample_frames = st.ns;
+}
 
-  // Pooled dark mean and within-block temporal variance per pixel.
-  std::vector<double> dark_mean(n, 0.0), dark_var(n, 0.0);
-  std::size_t dof = 0;
-  for (const auto& d : darks)
-    dof += d.frames - 1;
+/// D̄ and the dark's temporal variance per pixel, pooled over the dark blocks.
+DarkStats dark_statistics(const Stacks& st) {
+  const std::size_t n = st.darks.front().sum.size();
+  DarkStats dk;
+  dk.mean.assign(n, 0.0);
+  dk.var.assign(n, 0.0);
+  for (const auto& d : st.darks)
+    dk.dof += d.frames - 1;
   for (std::size_t i = 0; i < n; ++i) {
     double m = 0.0, v = 0.0;
-    for (const auto& d : darks) {
+    for (const auto& d : st.darks) {
       m += d.sum[i];
       v += d.variance(i) * static_cast<double>(d.variance_frames > 0 ? d.variance_frames - 1 : 0);
     }
-    dark_mean[i] = m / static_cast<double>(nd);
-    dark_var[i] = dof ? v / static_cast<double>(dof) : 0.0;
+    dk.mean[i] = m / static_cast<double>(st.nd);
+    dk.var[i] = dk.dof ? v / static_cast<double>(dk.dof) : 0.0;
   }
-  // Dark-corrected mean signals (each block with its matched dark).
-  auto corrected = [&](const std::vector<StackSums>& blocks, const std::vector<std::size_t>& match,
-                       std::size_t frames) {
-    std::vector<double> out(n, 0.0);
-    for (std::size_t b = 0; b < blocks.size(); ++b) {
-      const auto& d = darks[match[b]];
-      const double nbk = static_cast<double>(blocks[b].frames), ndk = static_cast<double>(d.frames);
-      for (std::size_t i = 0; i < n; ++i)
-        out[i] += blocks[b].sum[i] - nbk * d.sum[i] / ndk;
-    }
-    for (double& v : out)
-      v /= static_cast<double>(frames);
-    return out;
-  };
-  const auto bsig = corrected(bases, mb, nb), ssig = corrected(samples, ms, ns);
+  return dk;
+}
 
-  // Masks, in order of precedence; every pixel is counted under its first reason.
-  std::vector<std::uint8_t> reason(n, 0);  // 0 = good
-  const char* names[] = {"",
-                         "saturated",
-                         "hot_dark",
-                         "noisy_dark",
-                         "dead",
-                         "baseline_le_dark",
-                         "transmission_out_of_range",
-                         "beyond_depth_table"};
+/// The dark-corrected mean signal per pixel (S̄ − D̄ or B̄ − D̄), each block corrected with its
+/// matched dark; `frames` in all blocks.
+std::vector<double> corrected_mean(const std::vector<StackSums>& blocks,
+                                   const std::vector<std::size_t>& match,
+                                   const std::vector<StackSums>& darks, std::size_t frames) {
+  std::vector<double> out(darks.front().sum.size(), 0.0);
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto& d = darks[match[b]];
+    const double nbk = static_cast<double>(blocks[b].frames), ndk = static_cast<double>(d.frames);
+    for (std::size_t i = 0; i < out.size(); ++i)
+      out[i] += blocks[b].sum[i] - nbk * d.sum[i] / ndk;
+  }
+  for (double& v : out)
+    v /= static_cast<double>(frames);
+  return out;
+}
+
+/// Masks (as `code`) the unmasked pixels of `v` above median + k·1.4826·MAD over the good pixels.
+void mask_above(const std::vector<double>& v, double k, MaskReason code, Masks& mk) {
+  const auto [med, mad] = robust(v, mk.good);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (!mk.reason[i] && mad > 0 && v[i] > med + k * mad) mk.reason[i] = code;
+  }
+}
+
+/// The masks known before the inversion, in order: saturated in any frame of any block, hot and
+/// noisy dark pixels, baseline ≤ dark, dead (baseline below a fraction of its median).
+Masks mask_pixels(const XrayConfig& c, const Stacks& st, const DarkStats& dk,
+                  const std::vector<double>& bsig) {
+  const std::size_t n = bsig.size();
+  Masks mk{std::vector<std::uint8_t>(n, 0), std::vector<std::uint8_t>(n)};
   for (std::size_t i = 0; i < n; ++i) {
     bool sat = false;
-    for (const auto* g : {&darks, &bases, &samples})
+    for (const auto* g : {&st.darks, &st.bases, &st.samples})
       for (const auto& s : *g)
         sat = sat || s.saturated[i];
-    if (sat) reason[i] = 1;
+    if (sat) mk.reason[i] = kSaturated;
   }
-  std::vector<std::uint8_t> good(n);
-  auto refresh = [&] {
-    for (std::size_t i = 0; i < n; ++i)
-      good[i] = reason[i] == 0;
-  };
-  refresh();
-  {
-    const auto [med, mad] = robust(dark_mean, good);
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!reason[i] && mad > 0 && dark_mean[i] > med + c.masks.hot_dark_mad * mad) reason[i] = 2;
-    }
-    if (dof > 0) {
-      const auto [vmed, vmad] = robust(dark_var, good);
-      for (std::size_t i = 0; i < n; ++i) {
-        if (!reason[i] && vmad > 0 && dark_var[i] > vmed + c.masks.noisy_dark_mad * vmad)
-          reason[i] = 3;
-      }
-    }
-    refresh();
-    const double bmed = robust(bsig, good).first;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (reason[i]) continue;
-      if (!(bsig[i] > 0.0))
-        reason[i] = 5;
-      else if (bsig[i] < c.masks.dead_flat_fraction * bmed)
-        reason[i] = 4;
-    }
-    refresh();
+  mk.refresh();
+  mask_above(dk.mean, c.masks.hot_dark_mad, kHotDark, mk);
+  if (dk.dof > 0) mask_above(dk.var, c.masks.noisy_dark_mad, kNoisyDark, mk);
+  mk.refresh();
+  const double bmed = robust(bsig, mk.good).first;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (mk.reason[i]) continue;
+    if (!(bsig[i] > 0.0))
+      mk.reason[i] = kBaselineLeDark;
+    else if (bsig[i] < c.masks.dead_flat_fraction * bmed)
+      mk.reason[i] = kDead;
   }
+  mk.refresh();
+  return mk;
+}
 
-  // Noise model.
+/// Read-noise variance σ_D² per binned pixel and frame: from the configuration, or the dark's
+/// mean temporal variance over the good pixels.
+double read_variance(const XrayConfig& c, const DarkStats& dk,
+                     const std::vector<std::uint8_t>& good) {
   const double binsq = static_cast<double>(c.frames.binning) * c.frames.binning;
-  double read_var = 0.0;
-  if (c.noise.read_noise_dn > 0) {
-    read_var = binsq * c.noise.read_noise_dn * c.noise.read_noise_dn;
-  } else {
-    if (dof == 0) {
-      throw ConfigError(
-          "cannot estimate the read noise from a single dark frame; give ≥ 2 dark frames "
-          "or set noise.read_noise_dn");
-    }
-    double acc = 0.0;
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < n; ++i)
-      if (good[i]) acc += dark_var[i], ++k;
-    read_var = k ? acc / static_cast<double>(k) : 0.0;
+  if (c.noise.read_noise_dn > 0) return binsq * c.noise.read_noise_dn * c.noise.read_noise_dn;
+  if (dk.dof == 0) {
+    throw ConfigError(
+        "cannot estimate the read noise from a single dark frame; give ≥ 2 dark frames "
+        "or set noise.read_noise_dn");
   }
-  rep.read_noise_dn = std::sqrt(read_var);
+  double acc = 0.0;
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < good.size(); ++i)
+    if (good[i]) acc += dk.var[i], ++k;
+  return k ? acc / static_cast<double>(k) : 0.0;
+}
+
+/// Gain K into the report: from the configuration, or by photon transfer from the first baseline
+/// block with ≥ 2 variance frames and its matched dark.
+void estimate_gain(const XrayConfig& c, const Stacks& st, const std::vector<std::uint8_t>& good,
+                   InversionReport& rep) {
   if (c.noise.gain_dn_per_quantum > 0) {
     rep.gain_dn_per_quantum = c.noise.gain_dn_per_quantum;
     rep.gain_source = "config";
-  } else {
-    const StackSums* blk = nullptr;
-    std::size_t bi = 0;
-    for (std::size_t b = 0; b < bases.size(); ++b) {
-      if (bases[b].variance_frames >= 2) {
-        blk = &bases[b];
-        bi = b;
-        break;
-      }
-    }
-    if (!blk) {
-      throw ConfigError(
-          "cannot estimate the detector gain: every baseline block has one frame; set "
-          "noise.gain_dn_per_quantum (e.g. from `layerscope xray gain`)");
-    }
-    rep.gain_dn_per_quantum = gain_from_stacks(darks[mb[bi]], *blk, good);
-    rep.gain_source = fmt::format("baseline stack {} (photon transfer, {} frames)",
-                                  blk->files.front(), blk->variance_frames);
+    return;
   }
-  const double K = rep.gain_dn_per_quantum;
-  const double Ns = static_cast<double>(ns), Nb = static_cast<double>(nb);
-  double cs = 0.0, cb = 0.0, csb = 0.0;  // dark-correction variance coefficients (× σ_D²)
-  for (std::size_t b = 0; b < samples.size(); ++b) {
-    const double w = static_cast<double>(samples[b].frames) / Ns;
-    cs += w * w / static_cast<double>(darks[ms[b]].frames);
-    for (std::size_t q = 0; q < bases.size(); ++q) {
-      if (mb[q] == ms[b]) {
-        csb += w * (static_cast<double>(bases[q].frames) / Nb) /
-               static_cast<double>(darks[ms[b]].frames);
-      }
+  const StackSums* blk = nullptr;
+  std::size_t bi = 0;
+  for (std::size_t b = 0; b < st.bases.size(); ++b) {
+    if (st.bases[b].variance_frames >= 2) {
+      blk = &st.bases[b];
+      bi = b;
+      break;
     }
   }
-  for (std::size_t q = 0; q < bases.size(); ++q) {
-    const double w = static_cast<double>(bases[q].frames) / Nb;
-    cb += w * w / static_cast<double>(darks[mb[q]].frames);
+  if (!blk) {
+    throw ConfigError(
+        "cannot estimate the detector gain: every baseline block has one frame; set "
+        "noise.gain_dn_per_quantum (e.g. from `layerscope xray gain`)");
   }
+  rep.gain_dn_per_quantum = gain_from_stacks(st.darks[st.base_dark[bi]], *blk, good);
+  rep.gain_source = fmt::format("baseline stack {} (photon transfer, {} frames)",
+                                blk->files.front(), blk->variance_frames);
+}
 
+/// The noise model: read noise and gain (both into the report), and the variance coefficients of
+/// the dark correction, from each block's weight and its matched dark's frames.
+NoiseModel noise_model(const XrayConfig& c, const Stacks& st, const DarkStats& dk,
+                       const std::vector<std::uint8_t>& good, InversionReport& rep) {
+  NoiseModel nm;
+  nm.read_var = read_variance(c, dk, good);
+  rep.read_noise_dn = std::sqrt(nm.read_var);
+  estimate_gain(c, st, good, rep);
+  nm.K = rep.gain_dn_per_quantum;
+  nm.Ns = static_cast<double>(st.ns), nm.Nb = static_cast<double>(st.nb);
+  for (std::size_t b = 0; b < st.samples.size(); ++b) {
+    const double w = static_cast<double>(st.samples[b].frames) / nm.Ns;
+    const double dark_frames = static_cast<double>(st.darks[st.sample_dark[b]].frames);
+    nm.cs += w * w / dark_frames;
+    for (std::size_t q = 0; q < st.bases.size(); ++q) {
+      if (st.base_dark[q] == st.sample_dark[b])
+        nm.csb += w * (static_cast<double>(st.bases[q].frames) / nm.Nb) / dark_frames;
+    }
+  }
+  for (std::size_t q = 0; q < st.bases.size(); ++q) {
+    const double w = static_cast<double>(st.bases[q].frames) / nm.Nb;
+    nm.cb += w * w / static_cast<double>(st.darks[st.base_dark[q]].frames);
+  }
+  return nm;
+}
+
+/// σ_t = σ(ln T) / (−d ln R/dt)(t) at depth t for the dark-corrected means s and b.
+double depth_uncertainty(const NoiseModel& nm, const DepthLut& lut, double s, double b, double t) {
+  return std::sqrt(std::max(nm.var_log_t(s, b), 0.0)) / lut.slope_per_um(t);
+}
+
+/// One unmasked pixel: T = s / b, t = R⁻¹(T) through the table and its uncertainty into `depth`
+/// and `sigma`; returns the mask reason (T outside (0, tmax], T beyond the table) or kGood.
+MaskReason invert_pixel(double s, double b, double tmax, const DepthLut& lut, const NoiseModel& nm,
+                        float& depth, float& sigma) {
+  const double T = s / b;
+  if (!(T > 0.0) || T > tmax) return kTransmissionOutOfRange;
+  bool beyond = false;
+  const double t = lut.depth_um(T, &beyond);
+  if (beyond) return kBeyondDepthTable;
+  depth = static_cast<float>(t);
+  sigma = static_cast<float>(depth_uncertainty(nm, lut, s, b, t));
+  return kGood;
+}
+
+/// An H × W map of NaN depth and uncertainty, nothing valid, at the binned pixel size.
+LayerMap empty_layer_map(const XrayConfig& c, unsigned H, unsigned W) {
   LayerMap m;
   m.name = "layer";
   m.depth_um = DepthGrid::Constant(H, W, std::numeric_limits<float>::quiet_NaN());
   m.uncertainty_um = DepthGrid::Constant(H, W, std::numeric_limits<float>::quiet_NaN());
   m.valid = MaskGrid::Zero(H, W);
   m.pixel_size_um = c.frames.pixel_size_um * c.frames.binning;
+  return m;
+}
+
+/// Inverts every pixel not yet masked (invert_pixel, in parallel) into `m`; a pixel that fails
+/// gets its mask reason.
+void invert_pixels(const XrayConfig& c, const DepthLut& lut, const NoiseModel& nm,
+                   const std::vector<double>& ssig, const std::vector<double>& bsig,
+                   std::vector<std::uint8_t>& reason, LayerMap& m) {
   const double tmax = c.inversion.transmission_max;
   float* depth = m.depth_um.data();
   float* sigma = m.uncertainty_um->data();
   std::uint8_t* valid = m.valid.data();
-  const auto nn = static_cast<std::ptrdiff_t>(n);
+  const auto nn = static_cast<std::ptrdiff_t>(reason.size());
 #pragma omp parallel for schedule(static)
   for (std::ptrdiff_t ii = 0; ii < nn; ++ii) {
     const auto i = static_cast<std::size_t>(ii);
     if (reason[i]) continue;
-    const double s = ssig[i], b = bsig[i];
-    const double T = s / b;
-    if (!(T > 0.0) || T > tmax) {
-      reason[i] = 6;
-      continue;
-    }
-    bool beyond = false;
-    const double t = lut.depth_um(T, &beyond);
-    if (beyond) {
-      reason[i] = 7;
-      continue;
-    }
-    const double vs = (K * s + read_var) / Ns + read_var * cs;
-    const double vb = (K * b + read_var) / Nb + read_var * cb;
-    const double vl = vs / (s * s) + vb / (b * b) - 2.0 * read_var * csb / (s * b);
-    depth[i] = static_cast<float>(t);
-    sigma[i] = static_cast<float>(std::sqrt(std::max(vl, 0.0)) / lut.slope_per_um(t));
-    valid[i] = 1;
+    reason[i] = invert_pixel(ssig[i], bsig[i], tmax, lut, nm, depth[i], sigma[i]);
+    if (!reason[i]) valid[i] = 1;
   }
+}
+
+/// Pixel counts (valid, each mask reason) and the median uncertainty into the report; an
+/// AnalysisError when no pixel is valid.
+void count_pixels(const std::vector<std::uint8_t>& reason, const LayerMap& m,
+                  InversionReport& rep) {
+  const std::size_t n = reason.size();
   rep.total_pixels = n;
   rep.valid_pixels = static_cast<std::size_t>((m.valid != 0).count());
-  for (std::size_t r = 1; r < 8; ++r)
-    rep.masked[names[r]] = 0;
+  for (std::size_t r = 1; r < kMaskReasons; ++r)
+    rep.masked[kMaskNames[r]] = 0;
   for (std::size_t i = 0; i < n; ++i)
-    if (reason[i]) ++rep.masked[names[reason[i]]];
+    if (reason[i]) ++rep.masked[kMaskNames[reason[i]]];
   if (rep.valid_pixels == 0) {
     throw AnalysisError(
         "no valid pixel after masking: check the stacks (all saturated, dark ≥ baseline?)");
   }
+  const float* sigma = m.uncertainty_um->data();
+  const std::uint8_t* valid = m.valid.data();
   std::vector<double> sig;
   for (std::size_t i = 0; i < n; ++i)
     if (valid[i]) sig.push_back(sigma[i]);
   rep.median_uncertainty_um = median_of(sig);
+}
 
+/// The layer's attributes: material and process parameters from the configuration, and the
+/// provenance (configuration, version, frames, masks, noise model, dark matching).
+void set_layer_attributes(const XrayConfig& c, const Stacks& st, const InversionReport& rep,
+                          LayerMap& m) {
   m.info.source = LayerSource::xray;
   m.info.material = c.powder.name;
   m.info.nominal_thickness_um = c.layer.nominal_thickness_um;
@@ -351,12 +461,12 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
   auto& p = m.info.provenance;
   p["config"] = c.to_toml();
   p["layerscope_version"] = fmt::format("{} ({})", kVersion, kGitRevision);
-  p["frames"] = fmt::format("dark {}, baseline {}, sample {}", nd, nb, ns);
+  p["frames"] = fmt::format("dark {}, baseline {}, sample {}", st.nd, st.nb, st.ns);
   std::string masked;
   for (const auto& [k, v] : rep.masked)
     masked += fmt::format("{}{}={}", masked.empty() ? "" : ", ", k, v);
   p["masked_pixels"] = masked;
-  p["gain_dn_per_quantum"] = fmt::format("{} ({})", K, rep.gain_source);
+  p["gain_dn_per_quantum"] = fmt::format("{} ({})", rep.gain_dn_per_quantum, rep.gain_source);
   p["read_noise_dn"] = fmt::format("{}", rep.read_noise_dn);
   p["median_uncertainty_um"] = fmt::format("{}", rep.median_uncertainty_um);
   p["mean_energy_kev"] = fmt::format("{}", rep.mean_energy_kev);
@@ -364,7 +474,38 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
   for (const auto& s : rep.dark_match)
     match += s + "; ";
   p["dark_matching"] = match;
-  p["input_checksums"] = checksums.get();
+}
+
+}  // namespace
+
+LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, InversionReport& rep,
+                       const std::function<void(std::size_t, std::size_t)>& progress) {
+  if (in.dark.empty() || in.baseline.empty() || in.sample.empty()) {
+    throw InputError("xray invert needs at least one dark, one baseline and one sample stack");
+  }
+  auto checksums = start_checksums(in);  // runs beside the reading (second core)
+
+  // The forward model and its table first: a bad configuration fails before any frame is read.
+  const Spectrum beam = beam_spectrum(c);
+  const ForwardModel model(beam, c.detector, c.powder);
+  const DepthLut lut(model, c.inversion.depth_step_um, c.inversion.depth_max_um);
+  rep.mean_energy_kev = model.mean_energy_kev();
+  rep.mu_eff_at_0_per_um = model.effective_attenuation_per_um(0.0);
+
+  Stacks st = read_stacks(c, in, progress);
+  check_formats(st);
+  match_blocks(st, rep);
+  const DarkStats dk = dark_statistics(st);
+  const auto bsig = corrected_mean(st.bases, st.base_dark, st.darks, st.nb);
+  const auto ssig = corrected_mean(st.samples, st.sample_dark, st.darks, st.ns);
+  Masks mk = mask_pixels(c, st, dk, bsig);
+  const NoiseModel nm = noise_model(c, st, dk, mk.good, rep);
+
+  LayerMap m = empty_layer_map(c, st.darks.front().height, st.darks.front().width);
+  invert_pixels(c, lut, nm, ssig, bsig, mk.reason, m);
+  count_pixels(mk.reason, m, rep);
+  set_layer_attributes(c, st, rep, m);
+  m.info.provenance["input_checksums"] = checksums.get();
   return m;
 }
 
