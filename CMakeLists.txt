@@ -19,12 +19,17 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(warnings)
 include(dependencies)
 include(version)
+include(packaging)
 
 add_subdirectory(lib)
 add_subdirectory(xray_core)
 add_subdirectory(dem_core)
 add_subdirectory(reports)
+add_subdirectory(studies)
 add_subdirectory(cli)
+
+# The CMake package of the libraries that called layerscope_install_library (cmake/packaging.cmake).
+layerscope_install_package()
 
 if(LAYERSCOPE_BUILD_BENCH)
   add_subdirectory(bench)

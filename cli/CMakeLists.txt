@@ -1,3 +1,5 @@
+# cli: the `layerscope` executable, one file per command under commands/ (options, progress,
+# printing). It may include every room; nothing includes it.
 add_executable(layerscope
   main.cpp
   commands/common.cpp
@@ -9,7 +11,7 @@ add_executable(layerscope
   commands/dem.cpp
   commands/report.cpp)
 target_include_directories(layerscope PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::dem layerscope::reports layerscope_warnings
+target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::dem layerscope::reports layerscope::studies layerscope_warnings
                                          CLI11::CLI11 fmt::fmt spdlog::spdlog
                                          nlohmann_json::nlohmann_json)
 install(TARGETS layerscope RUNTIME DESTINATION bin)

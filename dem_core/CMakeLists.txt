@@ -1,6 +1,7 @@
-# Embedded DEM engine and the spreading scenario (PHYSICS.md A, B): particles, size distributions,
+# Embedded DEM engine and the spreading scenario (docs/physics.md A, B): particles, size distributions,
 # composed contact law, walls (plane, tessellated roller, blade), cell lists with a Verlet skin,
 # velocity Verlet, checkpoints, VTK output, effective-depth ray casting, particle readers, spreading.
+# It may include lib only.
 add_library(layerscope_dem
   src/law.cpp
   src/particles.cpp
@@ -22,11 +23,14 @@ add_library(layerscope_dem
   src/spread_config.cpp
   src/spread.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)
-target_include_directories(layerscope_dem PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_include_directories(layerscope_dem
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(layerscope_dem
   PUBLIC layerscope::core
-  PRIVATE layerscope_warnings fmt::fmt GSL::gsl hdf5::hdf5 PkgConfig::TOMLPP ZLIB::ZLIB spdlog::spdlog
-          OpenMP::OpenMP_CXX)
+  PRIVATE $<BUILD_INTERFACE:layerscope_warnings> $<BUILD_INTERFACE:layerscope_config_reader>
+          PkgConfig::TOMLPP fmt::fmt GSL::gsl hdf5::hdf5 ZLIB::ZLIB spdlog::spdlog OpenMP::OpenMP_CXX)
+layerscope_install_library(layerscope_dem dem)
 # The vectorised pair kernel: conditional square roots and divisions may be vectorised, and no
 # multiply–add contraction, so every instruction-set clone rounds exactly as the scalar kernel.
 set_source_files_properties(src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS

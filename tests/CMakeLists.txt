@@ -89,3 +89,14 @@ set_tests_properties(cli.dem_depth_lammps PROPERTIES SKIP_RETURN_CODE 77)
 # each of these alone.
 set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_spread_resume cli.demo_writes_tables
                      PROPERTIES TIMEOUT 900 PROCESSORS 2)
+
+# The installed package: installs this build into a temporary prefix, then configures, builds and
+# runs tests/consumer against it (find_package(layerscope), a metric on a map made in memory).
+# Needs the libraries built (run after cmake --build).
+add_test(NAME consumer.find_package
+  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+          -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR} -DCONFIG=$<CONFIG>
+          "-DGENERATOR=${CMAKE_GENERATOR}" "-DCXX_COMPILER=${CMAKE_CXX_COMPILER}"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600)

@@ -1,3 +1,6 @@
+# xray_core (layerscope::xray): tube spectrum, attenuation (xraylib), detector, forward model T(d),
+# stack reading, noise and gain, the inversion to effective depth, synthetic stacks
+# (docs/physics.md C). It may include lib only.
 add_library(layerscope_xray
   src/material.cpp
   src/spectrum.cpp
@@ -9,8 +12,11 @@ add_library(layerscope_xray
   src/inversion.cpp
   src/synthesize.cpp)
 add_library(layerscope::xray ALIAS layerscope_xray)
-target_include_directories(layerscope_xray PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_include_directories(layerscope_xray
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(layerscope_xray
   PUBLIC layerscope::core
-  PRIVATE layerscope_warnings fmt::fmt PkgConfig::XRL GSL::gsl TIFF::TIFF PkgConfig::TOMLPP
-          OpenMP::OpenMP_CXX)
+  PRIVATE $<BUILD_INTERFACE:layerscope_warnings> $<BUILD_INTERFACE:layerscope_config_reader>
+          PkgConfig::TOMLPP fmt::fmt PkgConfig::XRL GSL::gsl TIFF::TIFF OpenMP::OpenMP_CXX)
+layerscope_install_library(layerscope_xray xray)

@@ -27,10 +27,6 @@ void set_command_line(int argc, char** argv) {
   }
 }
 
-ordered_json version_json() {
-  return {{"version", kVersion}, {"git_revision", kGitRevision}};
-}
-
 std::string display_name(const LayerMap& m) {
   auto f = m.info.provenance.find("input_file");
   auto k = m.info.provenance.find("input_format");
@@ -40,18 +36,7 @@ std::string display_name(const LayerMap& m) {
 }
 
 std::string csv_preamble(const ordered_json& config, const std::vector<LayerMap>& inputs) {
-  std::string s = fmt::format("# layerscope {} ({})\n", kVersion, kGitRevision);
-  s += fmt::format("# command: {}\n", command_line());
-  s += fmt::format("# config: {}\n",
-                   config.dump(-1, ' ', false, ordered_json::error_handler_t::replace));
-  for (const auto& m : inputs) {
-    auto f = m.info.provenance.find("input_file");
-    auto h = m.info.provenance.find("input_sha256");
-    if (f != m.info.provenance.end() && h != m.info.provenance.end()) {
-      s += fmt::format("# input: {} {} layer={}\n", h->second, f->second, m.name);
-    }
-  }
-  return s;
+  return reports::csv_preamble(config, inputs, command_line());
 }
 
 void preflight(const std::vector<std::string>& outputs, bool force) {

@@ -21,8 +21,7 @@ using reports::ordered_json;
 const std::string& command_line();
 void set_command_line(int argc, char** argv);
 
-/// Version block stored in every output.
-ordered_json version_json();
+using reports::version_json;  // the version block stored in every output
 
 /// "file:layer" for HDF5 layers, "file" for TIFF maps.
 std::string display_name(const LayerMap& m);
@@ -41,11 +40,11 @@ void emit(const std::string& path, bool force, const std::string& text);
 using reports::cdf_csv;
 using reports::detection_json;
 using reports::detection_text;
-using reports::jnum;
+using reports::format_number;
+using reports::format_significant;
 using reports::join_csv;
-using reports::num;
+using reports::json_number;
 using reports::set_json;
-using reports::sig;
 using reports::spectra_csv_header;
 using reports::spectra_csv_rows;
 using reports::summary_csv;

@@ -472,4 +472,56 @@ ParticleSnapshot read_particles(const std::vector<std::string>& files,
   return read_particle_csv(f0, *units);
 }
 
+DepthGridSpec resolve_depth_window(const ParticleSnapshot& snap, const DepthWindowRequest& r) {
+  DepthGridSpec spec;
+  spec.pixel_m = r.pixel_m;
+  spec.subsample = r.subsample;
+  // Extent in x and y: explicit, else the box (dumps), else the particles' extent.
+  double xlo = 1e300, xhi = -1e300, ylo = 1e300, yhi = -1e300;
+  for (std::size_t i = 0; i < snap.spheres.size(); ++i) {
+    xlo = std::min(xlo, snap.spheres.x[i] - snap.spheres.r[i]);
+    xhi = std::max(xhi, snap.spheres.x[i] + snap.spheres.r[i]);
+    ylo = std::min(ylo, snap.spheres.y[i] - snap.spheres.r[i]);
+    yhi = std::max(yhi, snap.spheres.y[i] + snap.spheres.r[i]);
+  }
+  bool periodic = false;
+  double period = 0;
+  if (snap.has_box) {
+    xlo = snap.box_lo[0], xhi = snap.box_hi[0], ylo = snap.box_lo[1], yhi = snap.box_hi[1];
+    periodic = snap.periodic[1];
+    period = yhi - ylo;
+  }
+  if (snap.nominal_period_y_m) ylo = 0, yhi = period = *snap.nominal_period_y_m, periodic = true;
+  if (!r.y_range_mm.empty()) {
+    if (r.y_range_mm.size() != 2 || !(r.y_range_mm[1] > r.y_range_mm[0]))
+      throw ConfigError("--y-range-mm: expected two increasing values, e.g. 0,1");
+    ylo = r.y_range_mm[0] * 1e-3, yhi = r.y_range_mm[1] * 1e-3;
+  }
+  if (r.periodic == "yes") {
+    periodic = true;
+    if (!(period > 0) || !r.y_range_mm.empty()) period = yhi - ylo;
+  } else if (r.periodic == "no") {
+    periodic = false;
+  } else if (r.periodic != "auto") {
+    throw ConfigError(fmt::format("--periodic-y {}: expected auto, yes or no", r.periodic));
+  }
+  if (!r.window_x_mm.empty()) {
+    if (r.window_x_mm.size() != 2 || !(r.window_x_mm[1] > r.window_x_mm[0]))
+      throw ConfigError("--window-x-mm: expected two increasing values, e.g. 2.5,9.5");
+    spec.x0_m = r.window_x_mm[0] * 1e-3;
+    spec.length_x_m = (r.window_x_mm[1] - r.window_x_mm[0]) * 1e-3;
+  } else if (snap.window_x_m) {
+    spec.x0_m = (*snap.window_x_m)[0];
+    spec.length_x_m = (*snap.window_x_m)[1] - (*snap.window_x_m)[0];
+  } else {
+    const double len = std::min(r.window_m, xhi - xlo);
+    spec.x0_m = 0.5 * (xlo + xhi - len);
+    spec.length_x_m = len;
+  }
+  spec.y0_m = ylo;
+  spec.length_y_m = yhi - ylo;
+  spec.period_y_m = periodic ? period : 0.0;
+  return spec;
+}
+
 }  // namespace layerscope::dem

@@ -90,7 +90,6 @@ bool Simulation::skin_exceeded(std::optional<double> largest) const {
   return above >= 2;  // e₁'s own particle and another
 }
 
-namespace {
 /// Cell grid of the neighbour search: cubic cells of side `reach` in x and z over the particles'
 /// extent, and ny ≥ 3 cells across the period in y (else one). Cells are numbered with x slowest
 /// and y fastest, so a range of cells (and of particles re-sorted by cell) is a slab across the
@@ -111,6 +110,7 @@ struct CellGrid {
   }
 };
 
+namespace {
 CellGrid make_grid(const Particles& p, double reach, double ly) {
   CellGrid g;
   double xmin = 1e300, xmax = -1e300, zmin = 1e300, zmax = -1e300;
@@ -182,31 +182,53 @@ void Simulation::sort_pairs_by_key() {
 }
 
 void Simulation::build_neighbours() {
+  check_finite_positions();
+  resort_if_due();
+  // The cells cover the largest pair cut-off.
+  const double s_max = assign_half_skins();
+  const CellGrid grid =
+      make_grid(p_, 2.0 * r_max_ + constants_.range + 2.0 * s_max, domain_.period_y_m);
+  find_pairs(grid, pack_by_cell(grid));
+  const std::size_t total = sort_found_pairs();
+  match_history_sources(total);
+  auto& sc = build_scratch_;
+  std::swap(pair_i_, sc.ni), std::swap(pair_j_, sc.nj);
+  split_ = false;  // the new list is in (i, j) order; build_force_plan splits it
+  x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
+  build_force_plan(&sc.src);
+  r_min_ = *std::min_element(p_.radius.begin(), p_.radius.end());
+  ++builds_;
+}
+
+void Simulation::check_finite_positions() const {
   // A non-finite position has no cell: stop with the particle named (the guard after the forces
   // catches what a step makes; this, what a state was given or a caller kept after a guard stop).
-  {
-    const auto sn = static_cast<std::ptrdiff_t>(p_.size());
-    std::ptrdiff_t bad = sn;
+  const auto sn = static_cast<std::ptrdiff_t>(p_.size());
+  std::ptrdiff_t bad = sn;
 #pragma omp parallel for schedule(static) reduction(min : bad)
-    for (std::ptrdiff_t ii = 0; ii < sn; ++ii) {
-      const auto i = static_cast<std::size_t>(ii);
-      if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i])) bad = std::min(bad, ii);
-    }
-    if (bad < sn) {
-      throw AnalysisError(fmt::format(
-          "DEM neighbour build at t = {:.6g} s (step {}): particle {} has a non-finite position",
-          time_, step_, p_.id[static_cast<std::size_t>(bad)]));
-    }
+  for (std::ptrdiff_t ii = 0; ii < sn; ++ii) {
+    const auto i = static_cast<std::size_t>(ii);
+    if (!std::isfinite(p_.x[i] + p_.y[i] + p_.z[i])) bad = std::min(bad, ii);
   }
+  if (bad < sn) {
+    throw AnalysisError(fmt::format(
+        "DEM neighbour build at t = {:.6g} s (step {}): particle {} has a non-finite position",
+        time_, step_, p_.id[static_cast<std::size_t>(bad)]));
+  }
+}
+
+void Simulation::resort_if_due() {
   const double reach = 2.0 * r_max_ + constants_.range + settings_.skin_m;
   if (settings_.resort_every_builds > 0 && p_.size() >= settings_.resort_min_particles &&
       builds_ > 0 && builds_ % static_cast<std::size_t>(settings_.resort_every_builds) == 0) {
     resort_by_cell(reach);
     ++resorts_;
   }
+}
+
+double Simulation::assign_half_skins() {
   const std::size_t n = p_.size();
-  // Each particle's half-skin from its speed (SimulationSettings::skin_lookahead_steps); the
-  // cells cover the largest pair cut-off.
+  // Each particle's half-skin from its speed (SimulationSettings::skin_lookahead_steps).
   const double h0 = 0.5 * settings_.skin_m, h_max = h0 * std::max(1.0, settings_.skin_max_factor);
   const double ahead = 1.5 * settings_.skin_lookahead_steps * dt_;
   half_skin_.resize(n);
@@ -220,8 +242,11 @@ void Simulation::build_neighbours() {
     half_skin_[i] = std::clamp(v, h0, h_max);
     s_max = std::max(s_max, half_skin_[i]);
   }
-  const CellGrid grid =
-      make_grid(p_, 2.0 * r_max_ + constants_.range + 2.0 * s_max, domain_.period_y_m);
+  return s_max;
+}
+
+batch::PackedCells Simulation::pack_by_cell(const CellGrid& grid) {
+  const std::size_t n = p_.size();
   const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
   const double ly = domain_.period_y_m;
   // Counting sort of the particles into cells, and a packed copy (x, y wrapped into the period
@@ -257,7 +282,16 @@ void Simulation::build_neighbours() {
     sc.py[k] = wrap_cells ? p_.y[i] - ly * std::floor(p_.y[i] / ly) : p_.y[i];
     sc.pr[k] = p_.radius[i] + half_skin_[i];  // r + s: the pair's cut-off
   }
-  const batch::PackedCells pk{sc.px.data(), sc.py.data(), sc.pz.data(), sc.pr.data(), order.data()};
+  return {sc.px.data(), sc.py.data(), sc.pz.data(), sc.pr.data(), order.data()};
+}
+
+void Simulation::find_pairs(const CellGrid& grid, const batch::PackedCells& pk) {
+  const long nx = grid.nx, ny = grid.ny, nz = grid.nz;
+  const double ly = domain_.period_y_m;
+  const auto ncell = static_cast<std::size_t>(nx * ny * nz);
+  auto& sc = build_scratch_;
+  const auto& head = sc.head;
+  const bool wrap_cells = ny > 1;
   // The candidate test in AVX-512 or AVX2 lanes where the processor has them (the same pairs).
   const batch::Isa isa = settings_.vectorised_pairs ? batch::best_isa() : batch::Isa::baseline;
   // Half stencil: each cell against itself (b after a) and the 13 neighbour cells whose offset
@@ -311,6 +345,12 @@ void Simulation::build_neighbours() {
     }
     out.resize(cnt);
   }
+}
+
+std::size_t Simulation::sort_found_pairs() {
+  const std::size_t n = p_.size();
+  auto& sc = build_scratch_;
+  const auto& found = sc.found;
   // The pair list sorted by (i, j): counted per i, scattered, each i's partners sorted. The set
   // of pairs does not depend on the threads, so neither does the list.
   auto& start = sc.start;
@@ -340,6 +380,13 @@ void Simulation::build_neighbours() {
     for (std::uint32_t k = start[i]; k < start[i + 1]; ++k)
       ni[k] = static_cast<std::uint32_t>(i), nj[k] = js[k];
   }
+  return total;
+}
+
+void Simulation::match_history_sources(std::size_t total) {
+  auto& sc = build_scratch_;
+  const auto &ni = sc.ni, &nj = sc.nj;
+  const int nthreads = omp_get_max_threads();
   // Each new pair's history source: the same pair in the old list (indices are stable between
   // builds; removals and re-sorting remap the old list first), found by a merge with the old
   // list read in (i, j) order, in parallel over blocks of pairs; kFresh if it is new. The
@@ -377,12 +424,6 @@ void Simulation::build_neighbours() {
       }
     }
   }
-  std::swap(pair_i_, ni), std::swap(pair_j_, nj);
-  split_ = false;  // the new list is in (i, j) order; build_force_plan splits it
-  x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
-  build_force_plan(&src);
-  r_min_ = *std::min_element(p_.radius.begin(), p_.radius.end());
-  ++builds_;
 }
 
 }  // namespace layerscope::dem

@@ -825,9 +825,11 @@ void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, doub
 }
 
 bool supports(const LawConstants& lc) {
-  // Not viscous rolling, and no range without adhesion (the law never gives one: an adhesion
-  // model with zero surface energy has no range).
-  return lc.rolling != RollingKind::viscous && (lc.adhesion || lc.range == 0.0);
+  // The rolling models the lanes implement (any other, such as viscous rolling, runs in the scalar
+  // kernel), and no range without adhesion (the law never gives one: an adhesion model with zero
+  // surface energy has no range).
+  const bool rolling = lc.rolling == RollingKind::none || lc.rolling == RollingKind::coulomb;
+  return rolling && (lc.adhesion || lc.range == 0.0);
 }
 
 // One function per instruction set (the same inline code; the attribute lets the compiler use

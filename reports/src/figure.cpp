@@ -294,12 +294,12 @@ std::string line_figure_csv(const LineFigure& fig) {
   out += join_csv(head);
   for (const auto& s : fig.series) {
     for (std::size_t i = 0; i < s.x.size(); ++i) {
-      std::vector<std::string> row = {s.label, num(s.x[i]), num(s.y[i])};
+      std::vector<std::string> row = {s.label, format_number(s.x[i]), format_number(s.y[i])};
       if (band) {
-        row.push_back(s.lower.empty() ? "" : num(s.lower[i]));
-        row.push_back(s.upper.empty() ? "" : num(s.upper[i]));
+        row.push_back(s.lower.empty() ? "" : format_number(s.lower[i]));
+        row.push_back(s.upper.empty() ? "" : format_number(s.upper[i]));
       }
-      if (err) row.push_back(s.error.empty() ? "" : num(s.error[i]));
+      if (err) row.push_back(s.error.empty() ? "" : format_number(s.error[i]));
       out += join_csv(row);
     }
   }
@@ -312,9 +312,9 @@ std::string map_figure_csv(const LayerMap& map, const MapFigureOptions& options)
   std::string out;
   out += fmt::format("# figure: {}\n", options.title);
   out += fmt::format("# map: {} ({} x {} px, pixel {} um)\n", map.name, map.cols(), map.rows(),
-                     num(map.pixel_size_um));
+                     format_number(map.pixel_size_um));
   out += fmt::format("# cells: {}; empty = invalid pixel\n", options.colour_label);
-  out += fmt::format("# colour range: {} to {} um\n", num(lo), num(hi));
+  out += fmt::format("# colour range: {} to {} um\n", format_number(lo), format_number(hi));
   out += "# first row: pixel centre x (mm); first column: pixel centre y (mm)\n";
   for (const auto& n : options.notes)
     out += "# " + n + "\n";
@@ -322,14 +322,14 @@ std::string map_figure_csv(const LayerMap& map, const MapFigureOptions& options)
   out += "y_mm\\x_mm";
   for (Eigen::Index c = 0; c < map.cols(); ++c) {
     out += ',';
-    out += num((static_cast<double>(c) + 0.5) * px_mm);
+    out += format_number((static_cast<double>(c) + 0.5) * px_mm);
   }
   out += "\n";
   for (Eigen::Index r = 0; r < map.rows(); ++r) {
-    out += num((static_cast<double>(r) + 0.5) * px_mm);
+    out += format_number((static_cast<double>(r) + 0.5) * px_mm);
     for (Eigen::Index c = 0; c < map.cols(); ++c) {
       out += ',';
-      if (map.is_valid(r, c)) out += num(static_cast<double>(map.depth_um(r, c)));
+      if (map.is_valid(r, c)) out += format_number(static_cast<double>(map.depth_um(r, c)));
     }
     out += "\n";
   }

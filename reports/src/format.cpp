@@ -4,54 +4,76 @@
 
 #include <cmath>
 
+#include "layerscope/version.hpp"
+
 namespace layerscope::reports {
 
-std::string num(double v) {
+ordered_json version_json() {
+  return {{"version", kVersion}, {"git_revision", kGitRevision}};
+}
+
+std::string csv_preamble(const ordered_json& config, const std::vector<LayerMap>& inputs,
+                         const std::string& command_line) {
+  std::string s = fmt::format("# layerscope {} ({})\n", kVersion, kGitRevision);
+  s += fmt::format("# command: {}\n", command_line);
+  s += fmt::format("# config: {}\n",
+                   config.dump(-1, ' ', false, ordered_json::error_handler_t::replace));
+  for (const auto& m : inputs) {
+    auto f = m.info.provenance.find("input_file");
+    auto h = m.info.provenance.find("input_sha256");
+    if (f != m.info.provenance.end() && h != m.info.provenance.end()) {
+      s += fmt::format("# input: {} {} layer={}\n", h->second, f->second, m.name);
+    }
+  }
+  return s;
+}
+
+std::string format_number(double v) {
   if (std::isnan(v)) return "nan";
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
   return fmt::format("{}", v);
 }
-std::string num(const std::optional<double>& v) {
-  return v ? num(*v) : "";
+std::string format_number(const std::optional<double>& v) {
+  return v ? format_number(*v) : "";
 }
-std::string sig(double v, int digits) {
-  if (!std::isfinite(v)) return num(v);
+std::string format_significant(double v, int digits) {
+  if (!std::isfinite(v)) return format_number(v);
   return fmt::format("{:.{}g}", v, digits);
 }
-std::string sig(const std::optional<double>& v, int digits) {
-  return v ? sig(*v, digits) : "-";
+std::string format_significant(const std::optional<double>& v, int digits) {
+  return v ? format_significant(*v, digits) : "-";
 }
 
-ordered_json jnum(double v) {
+ordered_json json_number(double v) {
   return std::isfinite(v) ? ordered_json(v) : ordered_json(nullptr);
 }
-ordered_json jnum(const std::optional<double>& v) {
-  return v ? jnum(*v) : ordered_json(nullptr);
+ordered_json json_number(const std::optional<double>& v) {
+  return v ? json_number(*v) : ordered_json(nullptr);
 }
 
 ordered_json summary_json(const std::string& name, const Summary& s) {
   ordered_json p = ordered_json::object();
   for (const auto& q : s.percentiles)
-    p[fmt::format("p{:g}", q.p)] = jnum(q.value_um);
+    p[fmt::format("p{:g}", q.p)] = json_number(q.value_um);
   return {{"map", name},
           {"valid_pixels", s.valid_pixels},
           {"total_pixels", s.total_pixels},
-          {"pixel_size_um", jnum(s.pixel_size_um)},
-          {"mean_um", jnum(s.mean_um)},
-          {"variance_um2", jnum(s.variance_um2)},
-          {"sample_variance_um2", jnum(s.sample_variance_um2)},
-          {"std_um", jnum(s.std_um)},
-          {"skewness_g1", jnum(s.skewness_g1)},
-          {"skewness_G1", jnum(s.skewness_G1)},
-          {"min_um", jnum(s.min_um)},
-          {"max_um", jnum(s.max_um)},
+          {"pixel_size_um", json_number(s.pixel_size_um)},
+          {"mean_um", json_number(s.mean_um)},
+          {"variance_um2", json_number(s.variance_um2)},
+          {"sample_variance_um2", json_number(s.sample_variance_um2)},
+          {"std_um", json_number(s.std_um)},
+          {"skewness_g1", json_number(s.skewness_g1)},
+          {"skewness_G1", json_number(s.skewness_G1)},
+          {"min_um", json_number(s.min_um)},
+          {"max_um", json_number(s.max_um)},
           {"percentiles_um", p},
-          {"coverage", jnum(s.coverage)},
-          {"coverage_threshold_um", jnum(s.coverage_threshold_um)},
+          {"coverage", json_number(s.coverage)},
+          {"coverage_threshold_um", json_number(s.coverage_threshold_um)},
           {"coverage_threshold_rule", s.coverage_threshold_rule},
-          {"median_uncertainty_um", jnum(s.median_uncertainty_um)},
-          {"nominal_thickness_um", jnum(s.nominal_thickness_um)},
-          {"packing_fraction", jnum(s.packing_fraction)}};
+          {"median_uncertainty_um", json_number(s.median_uncertainty_um)},
+          {"nominal_thickness_um", json_number(s.nominal_thickness_um)},
+          {"packing_fraction", json_number(s.packing_fraction)}};
 }
 
 std::vector<std::string> summary_csv_header(const Summary& example) {
@@ -80,23 +102,23 @@ std::vector<std::string> summary_csv_row(const std::string& name, const Summary&
   std::vector<std::string> r = {name,
                                 std::to_string(s.valid_pixels),
                                 std::to_string(s.total_pixels),
-                                num(s.pixel_size_um),
-                                num(s.mean_um),
-                                num(s.variance_um2),
-                                num(s.sample_variance_um2),
-                                num(s.std_um),
-                                num(s.skewness_g1),
-                                num(s.skewness_G1),
-                                num(s.min_um),
-                                num(s.max_um)};
+                                format_number(s.pixel_size_um),
+                                format_number(s.mean_um),
+                                format_number(s.variance_um2),
+                                format_number(s.sample_variance_um2),
+                                format_number(s.std_um),
+                                format_number(s.skewness_g1),
+                                format_number(s.skewness_G1),
+                                format_number(s.min_um),
+                                format_number(s.max_um)};
   for (const auto& q : s.percentiles)
-    r.push_back(num(q.value_um));
-  r.push_back(num(s.coverage));
-  r.push_back(num(s.coverage_threshold_um));
+    r.push_back(format_number(q.value_um));
+  r.push_back(format_number(s.coverage));
+  r.push_back(format_number(s.coverage_threshold_um));
   r.push_back(s.coverage_threshold_rule);
-  r.push_back(num(s.median_uncertainty_um));
-  r.push_back(num(s.nominal_thickness_um));
-  r.push_back(num(s.packing_fraction));
+  r.push_back(format_number(s.median_uncertainty_um));
+  r.push_back(format_number(s.nominal_thickness_um));
+  r.push_back(format_number(s.packing_fraction));
   return r;
 }
 

@@ -609,7 +609,8 @@ void write_map_figures(Study& st) {
   if (!st.manifest.maps) return;
   for (const auto& e : st.entries) {
     MapFigureOptions mo;
-    mo.title = fmt::format("{}: effective depth, mean {} µm", e.label, sig(e.summary.mean_um, 4));
+    mo.title = fmt::format("{}: effective depth, mean {} µm", e.label,
+                           format_significant(e.summary.mean_um, 4));
     if (st.manifest.map_range_um) {
       mo.z_min = st.manifest.map_range_um->first;
       mo.z_max = st.manifest.map_range_um->second;
@@ -660,10 +661,11 @@ LineFigure cdf_figure(const std::string& g, const std::vector<LayerMap>& gm,
     s.muted = gm.size() > kMaxLegendLayers;  // many layers: grey curves, the band in the legend
     fig.series.push_back(std::move(s));
   }
-  fig.notes.push_back(fmt::format(
-      "grid: start {} um, step {} um, {} points; band: mean ± {} "
-      "sample sd (J - 1) across layers, clipped to [0, 1]",
-      num(set.grid.start_um), num(set.grid.step_um), set.grid.count, num(set.band_sigma)));
+  fig.notes.push_back(
+      fmt::format("grid: start {} um, step {} um, {} points; band: mean ± {} "
+                  "sample sd (J - 1) across layers, clipped to [0, 1]",
+                  format_number(set.grid.start_um), format_number(set.grid.step_um), set.grid.count,
+                  format_number(set.band_sigma)));
   return fig;
 }
 
@@ -697,7 +699,7 @@ std::optional<WashboardInput> washboard_speeds(const LayerInfo& info) {
   return std::nullopt;
 }
 
-/// Adds the washboard frequency f0 = (rpm / 60) / traverse speed (PHYSICS.md D.5) to a PSD figure:
+/// Adds the washboard frequency f0 = (rpm / 60) / traverse speed (docs/physics.md D.5) to a PSD figure:
 /// a vertical line spanning the spectra's positive densities, if there are any.
 void add_washboard_line(LineFigure& fig, const WashboardInput& speeds) {
   const double f0_per_mm = predict_washboard(speeds).frequency_per_mm;
@@ -708,10 +710,10 @@ void add_washboard_line(LineFigure& fig, const WashboardInput& speeds) {
   if (hi > 0) {
     Series f0;
     f0.label = "washboard f₀";
-    fig.notes.push_back(
-        fmt::format("washboard f0 = (rpm / 60) / traverse = {} 1/mm ({} rpm, {} mm/s): the series "
-                    "'washboard f₀' is a vertical line there",
-                    num(f0_per_mm), num(speeds.rpm), num(speeds.traverse_mm_s)));
+    fig.notes.push_back(fmt::format(
+        "washboard f0 = (rpm / 60) / traverse = {} 1/mm ({} rpm, {} mm/s): the series "
+        "'washboard f₀' is a vertical line there",
+        format_number(f0_per_mm), format_number(speeds.rpm), format_number(speeds.traverse_mm_s)));
     f0.x = {f0_per_mm, f0_per_mm};
     f0.y = {lo, hi};
     fig.series.push_back(std::move(f0));
@@ -730,12 +732,14 @@ void add_washboard_row(Study& st, const Entry& e, const Psd2D& psd, const Washbo
   const WashboardInput in{speeds.traverse_mm_s, speeds.rpm, *info.runout_um, *pf, 3};
   const auto pred = predict_washboard(in);
   const auto det = detect_washboard(psd, in, st.manifest.wedge_half_angle_deg);
-  st.washboard_rows +=
-      join_csv({e.label, num(in.traverse_mm_s), num(in.rpm), num(in.runout_um), num(*pf),
-                num(pred.frequency_per_mm), num(pred.period_mm), num(pred.variance_um2),
-                det.resolvable ? "true" : "false", num(det.band_lo_per_mm), num(det.band_hi_per_mm),
-                num(det.band_variance_um2), num(det.band_noise_variance_um2),
-                num(det.ratio_measured_to_predicted), num(det.implied_runout_um), det.note});
+  st.washboard_rows += join_csv(
+      {e.label, format_number(in.traverse_mm_s), format_number(in.rpm), format_number(in.runout_um),
+       format_number(*pf), format_number(pred.frequency_per_mm), format_number(pred.period_mm),
+       format_number(pred.variance_um2), det.resolvable ? "true" : "false",
+       format_number(det.band_lo_per_mm), format_number(det.band_hi_per_mm),
+       format_number(det.band_variance_um2), format_number(det.band_noise_variance_um2),
+       format_number(det.ratio_measured_to_predicted), format_number(det.implied_runout_um),
+       det.note});
   ++st.washboard_count;
 }
 
@@ -743,7 +747,8 @@ void add_washboard_row(Study& st, const Entry& e, const Psd2D& psd, const Washbo
 LineFigure psd_figure(const StudyManifest& manifest, const Entry& e, const Psd2D& psd,
                       const PsdSpectra& sp) {
   LineFigure fig;
-  fig.title = fmt::format("{}: PSD, variance {} µm²", e.label, sig(psd.variance_um2, 4));
+  fig.title =
+      fmt::format("{}: PSD, variance {} µm²", e.label, format_significant(psd.variance_um2, 4));
   fig.x_label = "spatial frequency f (1/mm)";
   fig.y_label = "PSD density (µm²·mm)";
   fig.log_x = fig.log_y = true;
@@ -880,8 +885,9 @@ std::string index_layers_html(const Study& st) {
         "<tr><td>{}</td><td>{}</td><td>{} × {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
         "<td>{}</td></tr>\n",
         html_escape(e.label), html_escape(e.group), e.map.cols(), e.map.rows(),
-        sig(e.summary.mean_um, 5), sig(e.summary.variance_um2, 5), sig(e.summary.skewness_g1, 4),
-        sig(e.summary.coverage, 4), sig(e.summary.packing_fraction, 4));
+        format_significant(e.summary.mean_um, 5), format_significant(e.summary.variance_um2, 5),
+        format_significant(e.summary.skewness_g1, 4), format_significant(e.summary.coverage, 4),
+        format_significant(e.summary.packing_fraction, 4));
   }
   return html + "</table>\n";
 }

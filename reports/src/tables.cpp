@@ -53,29 +53,36 @@ std::string summary_table(const std::vector<std::string>& names, const std::vect
   };
   add("valid pixels", "-",
       [](const Summary& x) { return fmt::format("{}/{}", x.valid_pixels, x.total_pixels); });
-  add("pixel size", "um", [](const Summary& x) { return sig(x.pixel_size_um, 4); });
-  add("mean", "um", [](const Summary& x) { return sig(x.mean_um, 5); });
-  add("variance (population)", "um^2", [](const Summary& x) { return sig(x.variance_um2, 5); });
+  add("pixel size", "um", [](const Summary& x) { return format_significant(x.pixel_size_um, 4); });
+  add("mean", "um", [](const Summary& x) { return format_significant(x.mean_um, 5); });
+  add("variance (population)", "um^2",
+      [](const Summary& x) { return format_significant(x.variance_um2, 5); });
   add("variance (sample, N-1)", "um^2",
-      [](const Summary& x) { return sig(x.sample_variance_um2, 5); });
-  add("std deviation", "um", [](const Summary& x) { return sig(x.std_um, 5); });
-  add("skewness g1 (biased)", "-", [](const Summary& x) { return sig(x.skewness_g1, 4); });
-  add("skewness G1 (adjusted)", "-", [](const Summary& x) { return sig(x.skewness_G1, 4); });
-  add("min", "um", [](const Summary& x) { return sig(x.min_um, 5); });
-  add("max", "um", [](const Summary& x) { return sig(x.max_um, 5); });
+      [](const Summary& x) { return format_significant(x.sample_variance_um2, 5); });
+  add("std deviation", "um", [](const Summary& x) { return format_significant(x.std_um, 5); });
+  add("skewness g1 (biased)", "-",
+      [](const Summary& x) { return format_significant(x.skewness_g1, 4); });
+  add("skewness G1 (adjusted)", "-",
+      [](const Summary& x) { return format_significant(x.skewness_G1, 4); });
+  add("min", "um", [](const Summary& x) { return format_significant(x.min_um, 5); });
+  add("max", "um", [](const Summary& x) { return format_significant(x.max_um, 5); });
   if (!s.empty()) {
     for (std::size_t i = 0; i < s[0].percentiles.size(); ++i) {
       add(fmt::format("percentile {:g}", s[0].percentiles[i].p), "um",
-          [i](const Summary& x) { return sig(x.percentiles[i].value_um, 5); });
+          [i](const Summary& x) { return format_significant(x.percentiles[i].value_um, 5); });
     }
   }
-  add("coverage", "-", [](const Summary& x) { return sig(x.coverage, 4); });
+  add("coverage", "-", [](const Summary& x) { return format_significant(x.coverage, 4); });
   add("coverage threshold", "um", [](const Summary& x) {
-    return fmt::format("{} ({})", sig(x.coverage_threshold_um, 3), x.coverage_threshold_rule);
+    return fmt::format("{} ({})", format_significant(x.coverage_threshold_um, 3),
+                       x.coverage_threshold_rule);
   });
-  add("median uncertainty", "um", [](const Summary& x) { return sig(x.median_uncertainty_um, 4); });
-  add("nominal thickness", "um", [](const Summary& x) { return sig(x.nominal_thickness_um, 4); });
-  add("packing fraction", "-", [](const Summary& x) { return sig(x.packing_fraction, 4); });
+  add("median uncertainty", "um",
+      [](const Summary& x) { return format_significant(x.median_uncertainty_um, 4); });
+  add("nominal thickness", "um",
+      [](const Summary& x) { return format_significant(x.nominal_thickness_um, 4); });
+  add("packing fraction", "-",
+      [](const Summary& x) { return format_significant(x.packing_fraction, 4); });
   std::string out = render(names, rows);
   if (set) {
     out += fmt::format(
@@ -84,9 +91,11 @@ std::string summary_table(const std::vector<std::string>& names, const std::vect
         "  mean of variances  {} um^2 (sample sd across layers {} um^2)\n"
         "  CDF band: mean +/- {:g} sd across layers, pointwise on {} points from {} um in steps "
         "of {} um{}\n",
-        set->layer_count, sig(set->mean_of_means_um, 5), sig(set->sd_of_means_um, 3),
-        sig(set->mean_of_variances_um2, 5), sig(set->sd_of_variances_um2, 3), set->band_sigma,
-        set->grid.count, sig(set->grid.start_um, 4), sig(set->grid.step_um, 4),
+        set->layer_count, format_significant(set->mean_of_means_um, 5),
+        format_significant(set->sd_of_means_um, 3),
+        format_significant(set->mean_of_variances_um2, 5),
+        format_significant(set->sd_of_variances_um2, 3), set->band_sigma, set->grid.count,
+        format_significant(set->grid.start_um, 4), format_significant(set->grid.step_um, 4),
         set->layer_count < 6 ? " (few layers: the band itself is uncertain)" : "");
   }
   return out;
@@ -128,8 +137,9 @@ std::string summary_csv(const std::vector<std::string>& names, const std::vector
       const double mu = sum / static_cast<double>(v.size());
       for (double x : v)
         ss += (x - mu) * (x - mu);
-      mean_row.push_back(num(mu));
-      sd_row.push_back(v.size() > 1 ? num(std::sqrt(ss / static_cast<double>(v.size() - 1))) : "0");
+      mean_row.push_back(format_number(mu));
+      sd_row.push_back(
+          v.size() > 1 ? format_number(std::sqrt(ss / static_cast<double>(v.size() - 1))) : "0");
     }
     out += join_csv(mean_row) + join_csv(sd_row);
   }
@@ -146,10 +156,10 @@ ordered_json set_json(const LayerSetStats& set) {
                    {"upper", set.cdf_upper[g]}});
   }
   return {{"layer_count", set.layer_count},
-          {"mean_of_means_um", jnum(set.mean_of_means_um)},
-          {"sd_of_means_um", jnum(set.sd_of_means_um)},
-          {"mean_of_variances_um2", jnum(set.mean_of_variances_um2)},
-          {"sd_of_variances_um2", jnum(set.sd_of_variances_um2)},
+          {"mean_of_means_um", json_number(set.mean_of_means_um)},
+          {"sd_of_means_um", json_number(set.sd_of_means_um)},
+          {"mean_of_variances_um2", json_number(set.mean_of_variances_um2)},
+          {"sd_of_variances_um2", json_number(set.sd_of_variances_um2)},
           {"cdf_band",
            {{"construction",
              "pointwise mean +/- band_sigma * sample sd (J-1) across layers, "
@@ -172,10 +182,11 @@ std::string cdf_csv(const LayerSetStats& set, const std::vector<LayerMap>& maps,
     h.push_back("cdf:" + n);
   std::string out = join_csv(h);
   for (std::size_t g = 0; g < set.grid.count; ++g) {
-    std::vector<std::string> r = {num(set.grid.at(g)), num(set.cdf_mean[g]), num(set.cdf_sd[g]),
-                                  num(set.cdf_lower[g]), num(set.cdf_upper[g])};
+    std::vector<std::string> r = {format_number(set.grid.at(g)), format_number(set.cdf_mean[g]),
+                                  format_number(set.cdf_sd[g]), format_number(set.cdf_lower[g]),
+                                  format_number(set.cdf_upper[g])};
     for (const auto& c : per)
-      r.push_back(num(c[g]));
+      r.push_back(format_number(c[g]));
     out += join_csv(r);
   }
   return out;
@@ -191,18 +202,20 @@ std::string spectra_csv_rows(const std::string& layer, const PsdSpectra& sp) {
   std::string out;
   for (const Spectrum1D* s : {&sp.radial, &sp.spreading, &sp.transverse}) {
     const std::string region = to_string(s->region);
-    const std::string ha = num(s->half_angle_deg);
+    const std::string ha = format_number(s->half_angle_deg);
     const double lo = s->bins.empty() ? 0.0 : s->bins.front().f_lo_per_mm;
     const double hi = s->bins.empty() ? 0.0 : s->bins.back().f_hi_per_mm;
-    out += join_csv({layer, region, "below", ha, "0", num(lo), "", std::to_string(s->below_cells),
-                     num(s->below_variance_um2), "", ""});
+    out += join_csv({layer, region, "below", ha, "0", format_number(lo), "",
+                     std::to_string(s->below_cells), format_number(s->below_variance_um2), "", ""});
     for (const auto& b : s->bins) {
-      out += join_csv({layer, region, "band", ha, num(b.f_lo_per_mm), num(b.f_hi_per_mm),
-                       num(b.f_centre_per_mm), std::to_string(b.cells), num(b.variance_um2),
-                       num(b.density_um2_mm), num(b.noise_variance_um2)});
+      out += join_csv({layer, region, "band", ha, format_number(b.f_lo_per_mm),
+                       format_number(b.f_hi_per_mm), format_number(b.f_centre_per_mm),
+                       std::to_string(b.cells), format_number(b.variance_um2),
+                       format_number(b.density_um2_mm), format_number(b.noise_variance_um2)});
     }
-    out += join_csv({layer, region, "beyond", ha, num(hi), "inf", "",
-                     std::to_string(s->beyond_cells), num(s->beyond_variance_um2), "", ""});
+    out +=
+        join_csv({layer, region, "beyond", ha, format_number(hi), "inf", "",
+                  std::to_string(s->beyond_cells), format_number(s->beyond_variance_um2), "", ""});
   }
   return out;
 }
@@ -257,16 +270,16 @@ ordered_json washboard_json(const WashboardInput& in, const WashboardPrediction&
 ordered_json detection_json(const WashboardDetection& d) {
   return {{"resolvable", d.resolvable},
           {"note", d.note},
-          {"map_length_mm", jnum(d.map_length_mm)},
-          {"band_lo_per_mm", jnum(d.band_lo_per_mm)},
-          {"band_hi_per_mm", jnum(d.band_hi_per_mm)},
+          {"map_length_mm", json_number(d.map_length_mm)},
+          {"band_lo_per_mm", json_number(d.band_lo_per_mm)},
+          {"band_hi_per_mm", json_number(d.band_hi_per_mm)},
           {"band_cells", d.band_cells},
-          {"band_variance_um2", jnum(d.band_variance_um2)},
-          {"band_noise_variance_um2", jnum(d.band_noise_variance_um2)},
-          {"predicted_variance_um2", jnum(d.predicted_variance_um2)},
-          {"ratio_measured_to_predicted", jnum(d.ratio_measured_to_predicted)},
-          {"implied_amplitude_um", jnum(d.implied_amplitude_um)},
-          {"implied_runout_um", jnum(d.implied_runout_um)}};
+          {"band_variance_um2", json_number(d.band_variance_um2)},
+          {"band_noise_variance_um2", json_number(d.band_noise_variance_um2)},
+          {"predicted_variance_um2", json_number(d.predicted_variance_um2)},
+          {"ratio_measured_to_predicted", json_number(d.ratio_measured_to_predicted)},
+          {"implied_amplitude_um", json_number(d.implied_amplitude_um)},
+          {"implied_runout_um", json_number(d.implied_runout_um)}};
 }
 
 }  // namespace layerscope::reports

@@ -1,4 +1,4 @@
-"""Independent reference for `layerscope dem depth` (PHYSICS.md B): parses the particle file
+"""Independent reference for `layerscope dem depth` (docs/physics.md B): parses the particle file
 itself (LAMMPS dump: last snapshot; or CSV x,y,z,r), casts the vertical rays of the fine grid
 with numpy, block-averages, and compares with the layer layerscope wrote.
 

@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """Recompute the radial and wedge band variances of one fixture layer with numpy and compare
-with `layerscope psd` CSV output (an independent implementation of PHYSICS.md D)."""
+with `layerscope psd` CSV output (an independent implementation of docs/physics.md D)."""
 import csv
 import sys
 
@@ -13,7 +13,7 @@ t = g["depth"][...].astype(np.float64)
 p = g.attrs["pixel_size_um"] * 1e-3
 u = t - t.mean()
 P = np.abs(np.fft.fft2(u)) ** 2 / u.size ** 2
-# Signed index × (1/L), as PHYSICS.md D.2 writes it; cells that sit on a bin edge to within
+# Signed index × (1/L), as docs/physics.md D.2 writes it; cells that sit on a bin edge to within
 # rounding are assigned the same way only if |f| is rounded the same way, so use the same formula.
 ny, nx = u.shape
 ky = np.rint(np.fft.fftfreq(ny) * ny)[:, None] * (1.0 / (ny * p)) * np.ones((1, nx))

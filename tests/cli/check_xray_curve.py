@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Independent re-implementation of the X-ray forward model (PHYSICS.md C.1-C.5) with Debian's
+"""Independent re-implementation of the X-ray forward model (docs/physics.md C.1-C.5) with Debian's
 python3-xraylib, numpy and scipy, compared with `layerscope xray curve` for the Ti-6Al-4V fixture
 configuration. Only the physics is shared, not the code: the anode self-absorption integral is done
 by adaptive quadrature (scipy.integrate.quad) instead of the Dawson closed form, on a plain uniform

@@ -1,4 +1,4 @@
-// The contact law (PHYSICS.md A): restitution and duration of a head-on collision, tangential
+// The contact law (docs/physics.md A): restitution and duration of a head-on collision, tangential
 // stick and slip, rolling resistance, vdW-DMT adhesion and the law's validation messages.
 #include <gtest/gtest.h>
 
@@ -48,12 +48,12 @@ Collision head_on(const ContactLaw& law, double approach_m_s) {
 }
 
 TEST(ContactLaw, StiffnessRatioFromPoisson) {
-  EXPECT_NEAR(TangentialLinear{}.kappa(), 0.79373, 1e-5);  // PHYSICS.md A.12
+  EXPECT_NEAR(TangentialLinear{}.kappa(), 0.79373, 1e-5);  // docs/physics.md A.12
 }
 
 TEST(Restitution, HeadOnPairMatchesTheLawWithAndWithoutTensionCutoff) {
   ContactLaw law = seed_law();
-  // With the cut-off the effective restitution of e = 0.4 is 0.472 (PHYSICS.md A.3).
+  // With the cut-off the effective restitution of e = 0.4 is 0.472 (docs/physics.md A.3).
   EXPECT_NEAR(head_on(law, 0.05).restitution, 0.472, 0.01 * 0.472);
   law.normal.tension_cutoff = false;
   EXPECT_NEAR(head_on(law, 0.05).restitution, 0.4, 0.01 * 0.4);
@@ -65,14 +65,14 @@ TEST(Restitution, ContactDurationIsPiOverTheDampedFrequency) {
   ContactLaw law = seed_law();
   law.normal.tension_cutoff = false;
   const double m_eff = 0.5 * sphere_mass(kR);
-  // The damped oscillator from e alone (PHYSICS.md A.3): ζ = |ln e| / √(ln²e + π²) = 0.280 for
+  // The damped oscillator from e alone (docs/physics.md A.3): ζ = |ln e| / √(ln²e + π²) = 0.280 for
   // e = 0.4, t_c = π / (ω_0 √(1 − ζ²)).
   const double le = std::log(law.normal.restitution);
   const double zeta = std::abs(le) / std::sqrt(le * le + kPi * kPi);
   EXPECT_NEAR(zeta, 0.280, 0.0005);
   const double w_d = std::sqrt(law.normal.stiffness_n_m / m_eff) * std::sqrt(1 - zeta * zeta);
   EXPECT_NEAR(head_on(law, 0.05).duration_s, kPi / w_d, 0.01 * kPi / w_d);
-  // Seed-paper scale: ~27 µs for two median Ti particles (PHYSICS.md A.10).
+  // Seed-paper scale: ~27 µs for two median Ti particles (docs/physics.md A.10).
   EXPECT_NEAR(kPi / w_d, 27e-6, 1.5e-6);
 }
 
@@ -86,7 +86,7 @@ TEST(Tangential, SticksBelowAndSlidesAtMuTimesTheNormalForce) {
   const double dt = 1e-6, fn = std::abs(law.normal.stiffness_n_m * gap);
   const double cap = law.tangential.friction * fn;
   const double k_t = law.tangential.kappa() * law.normal.stiffness_n_m;
-  // d_T = d_N = 2 ζ √(k_N m*) with ζ from e (PHYSICS.md A.3, A.4); on a wall m* = m.
+  // d_T = d_N = 2 ζ √(k_N m*) with ζ from e (docs/physics.md A.3, A.4); on a wall m* = m.
   const double le = std::log(law.normal.restitution);
   const double d_t = 2 * std::abs(le) / std::sqrt(le * le + kPi * kPi) *
                      std::sqrt(law.normal.stiffness_n_m * sphere_mass(kR));
@@ -128,7 +128,7 @@ TEST(Adhesion, PullOffAndRegularisationGap) {
   AdhesionVdWDMT a;  // γ 0.1 mJ/m², A 4e-19 J
   const double r_eff = 0.5 * kR;
   EXPECT_NEAR(a.pull_off_n(r_eff), 4 * kPi * 0.1e-3 * r_eff, 1e-20);
-  EXPECT_NEAR(a.pull_off_n(r_eff), 8.48e-9, 0.05e-9);  // PHYSICS.md A.6: 8.5 nN
+  EXPECT_NEAR(a.pull_off_n(r_eff), 8.48e-9, 0.05e-9);  // docs/physics.md A.6: 8.5 nN
   // g0 = sqrt(A/(24 π γ)) whatever the radius: 7.3 nm for 0.1 mJ/m².
   EXPECT_NEAR(a.g0_m(5e-6), std::sqrt(4e-19 / (24 * kPi * 0.1e-3)), 1e-18);
   EXPECT_NEAR(a.g0_m(5e-6), a.g0_m(22e-6), 1e-18);
@@ -143,7 +143,7 @@ TEST(Adhesion, PullOffAndRegularisationGap) {
 
 TEST(Adhesion, TheContactLawFollowsTheCurveAcrossTheGap) {
   // The engine's law (the scalar kernel; the lanes are checked against it in PairBatch.*) between
-  // two median spheres, R* = R/2, against PHYSICS.md A.6: pull-off 4πγR* in contact, shifted
+  // two median spheres, R* = R/2, against docs/physics.md A.6: pull-off 4πγR* in contact, shifted
   // A R* / (6 (g + g0)²) across a gap with g0 = √(A / (24πγ)), unshifted A R* / (6 g²) beyond g0
   // and 4πγR* below it, nothing from the cut-off (2.5 µm) on.
   ContactLaw law = seed_law();

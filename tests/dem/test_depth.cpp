@@ -1,4 +1,4 @@
-// Effective-depth ray casting (PHYSICS.md B) and the particle readers of `dem depth`.
+// Effective-depth ray casting (docs/physics.md B) and the particle readers of `dem depth`.
 #include <gtest/gtest.h>
 #include <omp.h>
 #include <unistd.h>
@@ -119,7 +119,7 @@ TEST(Depth, WindowIsCroppedToWholePixels) {
   s.add(0, 0, 0, 1e-6);
   DepthGridSpec spec = window(7e-3, 1e-3, 1e-3);
   const auto m = effective_depth_map(s, spec);
-  EXPECT_EQ(m.cols(), 451);  // PHYSICS.md B.2: 7 mm → 451 px, 1 mm → 64 px
+  EXPECT_EQ(m.cols(), 451);  // docs/physics.md B.2: 7 mm → 451 px, 1 mm → 64 px
   EXPECT_EQ(m.rows(), 64);
   EXPECT_DOUBLE_EQ(m.pixel_size_um, 15.5);
 }

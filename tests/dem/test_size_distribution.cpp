@@ -10,7 +10,7 @@ namespace layerscope::dem {
 namespace {
 
 TEST(SizeDistribution, ClampPutsTenPercentAtTheLowerCutoff) {
-  // R_min = 10.1117 µm is the 10th percentile (PHYSICS.md A.9): 10 % of the clamped draws sit on
+  // R_min = 10.1117 µm is the 10th percentile (docs/physics.md A.9): 10 % of the clamped draws sit on
   // it.
   LogNormalRadius d;
   const auto r = d.sample(200000, 42);

@@ -1,4 +1,4 @@
-// The critical time step (PHYSICS.md A.10) and the step a simulation takes by default.
+// The critical time step (docs/physics.md A.10) and the step a simulation takes by default.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,12 +13,12 @@ namespace {
 using namespace test;
 
 TEST(TimeStep, CriticalStepOfTheSeedCase) {
-  // PHYSICS.md A.10: Ti-6Al-4V, R_min 10.1117 µm → 1.24 µs with tangential contact.
+  // docs/physics.md A.10: Ti-6Al-4V, R_min 10.1117 µm → 1.24 µs with tangential contact.
   EXPECT_NEAR(critical_time_step(seed_law(), sphere_mass(10.1117e-6)), 1.24e-6, 0.01e-6);
 }
 
 TEST(TimeStep, SimulationTakesTheCriticalStepOfItsLightestParticleUnlessGiven) {
-  // PHYSICS.md A.10: 0.75 · 0.22 · √(m_min / k_N) with tangential contact.
+  // docs/physics.md A.10: 0.75 · 0.22 · √(m_min / k_N) with tangential contact.
   Particles p;
   p.add({0, 0.5e-3, 0}, 10.1117e-6, kRho);
   p.add({1e-3, 0.5e-3, 0}, kR, kRho);

@@ -21,7 +21,7 @@ TEST(Roller, FacetsSitInsideTheCircleByTheSagitta) {
   ro.centre_z_m = 0.0;
   ro.phase_rad = -std::numbers::pi / 2 - std::numbers::pi / 125;  // a facet centred at the bottom
   const double sag = 5e-3 * (1 - std::cos(std::numbers::pi / 125));
-  EXPECT_NEAR(sag, 1.58e-6, 0.01e-6);  // PHYSICS.md A.8
+  EXPECT_NEAR(sag, 1.58e-6, 0.01e-6);  // docs/physics.md A.8
   const double r = 10e-6;
   // Sphere centre straight below the bottom facet's midpoint, 5 µm below the true circle.
   const auto c = roller_contacts(ro, {0, 0, -5e-3 - r - 5e-6}, r, 1e-5, 0.0);

@@ -10,7 +10,7 @@ namespace layerscope {
 namespace {
 
 TEST(WashboardPrediction, SeedPaperNumbers) {
-  // PHYSICS.md D.5: 50 mm/s, 250 rpm → λ = 12 mm, f0 = 1/12 mm⁻¹; TIR 15 µm, φ 0.5 →
+  // docs/physics.md D.5: 50 mm/s, 250 rpm → λ = 12 mm, f0 = 1/12 mm⁻¹; TIR 15 µm, φ 0.5 →
   // A = 3.75 µm, A²/2 = 7.03125 µm².
   const auto p = predict_washboard({50.0, 250.0, 15.0, 0.5, 3});
   EXPECT_DOUBLE_EQ(p.period_mm, 12.0);
@@ -65,7 +65,7 @@ TEST(WashboardDetection, NoiseAddsOnlyItsBandShare) {
 }
 
 TEST(WashboardDetection, SaysWhenTheMapIsShorterThanOnePeriod) {
-  // The DEM's 7 mm window cannot resolve the 12 mm washboard (PHYSICS.md D.5).
+  // The DEM's 7 mm window cannot resolve the 12 mm washboard (docs/physics.md D.5).
   auto m = test::white_noise(64, 451, 1);  // 451 × 15.5 µm = 6.99 mm
   const auto d = detect_washboard(psd_2d(m), {50.0, 250.0, 15.0, 0.5, 3});
   EXPECT_FALSE(d.resolvable);

@@ -164,13 +164,16 @@ std::size_t count_input_frames(const InversionInputs& in) {
 /// Temporal variance: every dark frame (read noise, noisy pixels), the first 64 frames of each
 /// baseline block (photon-transfer gain: averaged over all pixels, 64 frames are plenty), none of
 /// the sample.
-std::vector<StackSums> read_blocks(const std::vector<std::string>& specs, const std::string& role,
+std::vector<StackSums> read_blocks(const std::vector<std::string>& specs, StackRole role,
                                    AccumulateOptions ao, const Progress& progress,
                                    std::size_t& done_before, std::size_t total) {
-  ao.variance_frames = role == "dark" ? static_cast<std::size_t>(-1) : role == "baseline" ? 64 : 0;
+  ao.variance_frames = role == StackRole::dark       ? static_cast<std::size_t>(-1)
+                       : role == StackRole::baseline ? 64
+                                                     : 0;
   std::vector<StackSums> out;
   for (std::size_t i = 0; i < specs.size(); ++i) {
-    const std::string r = specs.size() > 1 ? fmt::format("{}[{}]", role, i) : role;
+    const std::string r =
+        specs.size() > 1 ? fmt::format("{}[{}]", role_name(role), i) : role_name(role);
     if (progress)
       ao.progress = [&](std::size_t k, std::size_t) { progress(done_before + k, total); };
     out.push_back(accumulate_stack(specs[i], r, ao));
@@ -196,9 +199,9 @@ Stacks read_stacks(const XrayConfig& c, const InversionInputs& in, const Progres
   const std::size_t total = progress ? count_input_frames(in) : 0;
   std::size_t done_before = 0;
   Stacks st;
-  st.darks = read_blocks(in.dark, "dark", ao, progress, done_before, total);
-  st.bases = read_blocks(in.baseline, "baseline", ao, progress, done_before, total);
-  st.samples = read_blocks(in.sample, "sample", ao, progress, done_before, total);
+  st.darks = read_blocks(in.dark, StackRole::dark, ao, progress, done_before, total);
+  st.bases = read_blocks(in.baseline, StackRole::baseline, ao, progress, done_before, total);
+  st.samples = read_blocks(in.sample, StackRole::sample, ao, progress, done_before, total);
   st.nd = frames_of(st.darks), st.nb = frames_of(st.bases), st.ns = frames_of(st.samples);
   return st;
 }
@@ -211,7 +214,7 @@ void check_formats(const Stacks& st) {
       if (!(s.format == ref.format)) {
         throw InputError(fmt::format(
             "{} stack ({}) has {}×{} {}-bit frames but the dark stack ({}) has {}×{} {}-bit frames",
-            s.role, s.files.front(), s.format.width, s.format.height, s.format.bits,
+            s.label, s.files.front(), s.format.width, s.format.height, s.format.bits,
             ref.files.front(), ref.format.width, ref.format.height, ref.format.bits));
       }
     }

@@ -19,7 +19,7 @@ double Spectrum::total() const {
 }
 
 double tucker_c_tw(double kv) {
-  // Tucker, Barnes & Chakraborty (1991), tungsten (PHYSICS.md C.2).
+  // Tucker, Barnes & Chakraborty (1991), tungsten (docs/physics.md C.2).
   static const double kv_tab[] = {50, 75, 100, 150, 200};
   static const double c_tab[] = {5.4e5, 6.25e5, 7.0e5, 8.4e5, 1.0e6};
   if (kv <= kv_tab[0]) return c_tab[0];

@@ -523,7 +523,7 @@ std::vector<double> read_frame(const std::string& spec, const std::string& role,
 StackSums accumulate_stack(const std::string& spec, const std::string& role,
                            const AccumulateOptions& o) {
   StackSums s;
-  s.role = role;
+  s.label = role;
   s.files = stack_files(spec);
   const std::size_t total = o.progress ? count_frames(spec, role) : 0;
   Accumulator acc;
@@ -567,6 +567,11 @@ void write_stack_u16(const std::string& path, unsigned width, unsigned height, s
           fmt::format("{}: writing frame {} failed ({})", path, i, tiff_last_error()));
     }
   }
+}
+
+const char* role_name(StackRole role) {
+  static constexpr const char* kNames[] = {"dark", "baseline", "sample"};  // StackRole's order
+  return kNames[static_cast<int>(role)];
 }
 
 }  // namespace layerscope::xray

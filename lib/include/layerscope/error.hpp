@@ -1,7 +1,7 @@
 #pragma once
 /// layerscope's one exception hierarchy. Validate at the public boundary, throw one of these with a
 /// message that says what was expected and what was found (with names and units); only
-/// cli/main.cpp maps them to exit codes (README, "Exit codes").
+/// cli/main.cpp maps them to exit codes (docs/formats.md, "Exit codes").
 #include <stdexcept>
 #include <string>
 

@@ -26,7 +26,7 @@ struct LayerInfo {
   std::string material;                        ///< e.g. "Ti-6Al-4V"
   std::optional<double> nominal_thickness_um;  ///< gap / nominal layer thickness h0
   std::optional<double> traverse_mm_s;         ///< roller traverse speed
-  std::optional<double> roller_rpm;            ///< >0 counter-rotation (PHYSICS.md A.8)
+  std::optional<double> roller_rpm;            ///< >0 counter-rotation (docs/physics.md A.8)
   std::optional<double> roller_diameter_mm;
   std::optional<double> runout_um;  ///< total indicated runout (max − min)
   /// Free-form provenance, stored as string attributes: resolved config (TOML), layerscope

@@ -1,5 +1,5 @@
 #pragma once
-/// Power spectral density of effective-depth maps (PHYSICS.md D).
+/// Power spectral density of effective-depth maps (docs/physics.md D).
 ///
 /// 2-D periodogram normalised to the variance: with u the detrended (and optionally windowed) map
 /// and U its unnormalised DFT, each frequency cell holds P[k,l] = |U[k,l]|² / N² (µm²), so the

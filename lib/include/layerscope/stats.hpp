@@ -1,5 +1,5 @@
 #pragma once
-/// Layer statistics (PHYSICS.md E). All moments are computed over the valid pixels in float64 with
+/// Layer statistics (docs/physics.md E). All moments are computed over the valid pixels in float64 with
 /// a two-pass algorithm.
 #include <optional>
 #include <string>
@@ -100,7 +100,7 @@ struct LayerSetOptions {
   double band_sigma = 3.0;
 };
 
-/// Pointwise CDF band across layers (PHYSICS.md E). Throws InputError if the maps differ in
+/// Pointwise CDF band across layers (docs/physics.md E). Throws InputError if the maps differ in
 /// shape or pixel size (names in `names` are used in the message).
 LayerSetStats summarize_set(const std::vector<LayerMap>& maps,
                             const std::vector<std::string>& names,

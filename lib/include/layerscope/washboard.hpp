@@ -1,5 +1,5 @@
 #pragma once
-/// Washboard (roller runout) prediction and detection (PHYSICS.md D.5).
+/// Washboard (roller runout) prediction and detection (docs/physics.md D.5).
 ///
 /// Period λ (mm) = traverse (mm/s) / (rpm / 60); fundamental f0 = 1/λ (mm⁻¹), harmonics n·f0.
 /// Runout: TIR = max − min over a revolution; gap modulation amplitude a = TIR / 2; effective-depth

@@ -53,4 +53,21 @@ ParticleSnapshot read_particles(const std::vector<std::string>& files,
                                 std::optional<long long> timestep,
                                 const std::optional<std::string>& units);
 
+/// What the depth window of a particle snapshot is taken from (`dem depth`'s options).
+struct DepthWindowRequest {
+  double pixel_m = 15.5e-6;
+  int subsample = 16;
+  double window_m = 7e-3;           ///< central window length in x, when nothing else says
+  std::vector<double> window_x_mm;  ///< [x0, x1] (mm): explicit window in x
+  std::vector<double> y_range_mm;   ///< [y0, y1] (mm): explicit range in y
+  std::string periodic = "auto";    ///< auto | yes | no: periodic in y
+};
+
+/// The depth grid of a snapshot. Extent in x: the explicit window, else the file's analysis
+/// window (layerscope files), else `window_m` centred on the box (dumps) or on the particles'
+/// extent. Extent in y: the explicit range, else the simulation's period (layerscope files),
+/// else the box, else the particles' extent. Periodic in y: the dump's boundary flag or the
+/// file's period when "auto". ConfigError naming the option for a malformed request.
+DepthGridSpec resolve_depth_window(const ParticleSnapshot& snap, const DepthWindowRequest& request);
+
 }  // namespace layerscope::dem

@@ -1,6 +1,6 @@
 #pragma once
 /// Rigid roller: a cylinder with its axis along y (spanning the periodic width), tessellated into
-/// N flat facets with nodes on the true circle (PHYSICS.md A.8). Prescribed kinematics: centre
+/// N flat facets with nodes on the true circle (docs/physics.md A.8). Prescribed kinematics: centre
 /// x(t) = x0 + v_T t, angular velocity Ω = ω e_y (ω < 0 is counter-rotation for travel in +x: the
 /// lowest point moves in +x relative to the centre). The wall velocity at a contact point is the
 /// rigid-body v_T e_x + Ω × (p − c) (equal to 4C's interpolation of nodal velocities, since the

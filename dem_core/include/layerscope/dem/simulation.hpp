@@ -1,6 +1,7 @@
 #pragma once
 /// DEM simulation: spheres with the composed contact law, plane walls, periodic in y, gravity,
-/// cell lists with a Verlet skin, velocity-Verlet time loop with named phases (STYLE.md):
+/// cell lists with a Verlet skin, velocity-Verlet time loop with named phases
+/// (docs/architecture.md):
 ///   first half kick and drift → move prescribed walls → neighbour update when the skin is
 ///   exceeded → forces (pairs, then walls) → guard → second half kick → advance time.
 /// Pair forces are accumulated without atomics and in an order fixed by the particle indices alone,
@@ -26,7 +27,9 @@ namespace layerscope::dem {
 namespace batch {
 struct KickArrays;      // the integrator's arrays (pair_batch.hpp)
 struct ParticleArrays;  // the pair lanes' particle arrays (pair_batch.hpp)
+struct PackedCells;     // the neighbour search's packed copy (pair_batch.hpp)
 }  // namespace batch
+struct CellGrid;  // the neighbour search's cells (neighbour_list.cpp)  // namespace batch
 
 /// Plane wall through `point` with unit `normal` pointing into the domain; prescribed velocity.
 struct PlaneWall {
@@ -122,7 +125,7 @@ class Simulation {
   /// exactly as it would have; returns the number removed.
   std::size_t remove_particles(const std::vector<std::uint8_t>& keep);
   const std::vector<PlaneWall>& walls() const { return walls_; }
-  /// One velocity-Verlet step (STYLE.md's phase order).
+  /// One velocity-Verlet step (the phase order above).
   void step();
   /// `steps` steps; the same results as calling step() that many times, with each step's second
   /// half kick and the next one's first half kick done in one pass over the particles. Throws
@@ -189,7 +192,17 @@ class Simulation {
   void resplit_if_many_sparse_contacts(std::size_t sparse_contacts);
   batch::KickArrays kick_arrays(bool drift);  // the integrator's arrays (records when drift)
   batch::ParticleArrays particle_arrays();    // the lanes' particle arrays (records when used)
+  /// The neighbour list's build as its phases (neighbour_list.cpp).
   void build_neighbours();
+  void check_finite_positions() const;  // AnalysisError naming a particle without a cell
+  void resort_if_due();                 // resort_by_cell every resort_every_builds builds
+  double assign_half_skins();           // each s_i from its speed; returns the largest
+  /// Counting sort of the particles into the grid's cells and their packed copy in cell order.
+  batch::PackedCells pack_by_cell(const CellGrid& grid);
+  void find_pairs(const CellGrid& grid, const batch::PackedCells& cells);  // into scratch.found
+  std::size_t sort_found_pairs();  // scratch ni, nj in (i, j) order; returns their count
+  /// Each new pair's history source in the old list (scratch src; kFresh for a new pair).
+  void match_history_sources(std::size_t total);
   void build_force_plan(const std::vector<std::uint32_t>* src = nullptr);
   void plan_targets();  // build_force_plan's slots and prefetch span for the current order
   /// The sparse parts' pairs in contact at the last evaluation (live flags) moved into the dense

@@ -1,5 +1,5 @@
 #pragma once
-/// The seed paper's spreading experiment in the embedded DEM (PHYSICS.md A.8–A.11, B):
+/// The seed paper's spreading experiment in the embedded DEM (docs/physics.md A.8–A.11, B):
 ///   1. a dose of log-normal spheres is placed on a lattice (no overlaps) in a box in front of the
 ///      spreader, x ∈ [0, heap_length], and settled under gravity between two temporary walls until
 ///      the rms speed falls below a threshold (the heap; it can be saved and reused by a sweep);
@@ -44,7 +44,7 @@ struct SpreadConfig {
   double roller_diameter_m = 10e-3;
   int facets = 125;
   double rpm = 0;
-  bool counter_rotation = true;  ///< PHYSICS.md A.8: Ω = −ω e_y
+  bool counter_rotation = true;  ///< docs/physics.md A.8: Ω = −ω e_y
   double blade_thickness_m = 0.2e-3, blade_edge_radius_m = 0, blade_height_m = 3e-3;
   // [settle]
   double settle_rms_speed_m_s = 1e-3, settle_min_time_s = 5e-3, settle_max_time_s = 0.3;

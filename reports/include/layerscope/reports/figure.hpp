@@ -1,6 +1,6 @@
 #pragma once
 // Figures, drawn headless with PLplot's cairo drivers: PNG (raster), SVG and PDF (vector). Every
-// figure has a CSV beside it that holds exactly what is plotted (DESIGN.md, Files), with its units
+// figure has a CSV beside it that holds exactly what is plotted (docs/formats.md), with its units
 // in the header. All writes are atomic (temporary file, then rename) and refuse an existing file
 // unless `force` is set.
 #include <filesystem>

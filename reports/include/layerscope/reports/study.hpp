@@ -1,7 +1,7 @@
 #pragma once
 // Study manifests (TOML) and the report they produce: a directory of tables (CSV), figures
 // (PNG/SVG/PDF, each with the CSV of what it plots), an index (index.html) and the provenance
-// (provenance.json). Manifest keys: the README's Reports section.
+// (provenance.json). Manifest keys: docs/reports.md.
 #include <filesystem>
 #include <map>
 #include <optional>

@@ -1,5 +1,5 @@
 #pragma once
-/// Energy-integrating scintillator detector (PHYSICS.md C.5): absorbed energy per incident photon
+/// Energy-integrating scintillator detector (docs/physics.md C.5): absorbed energy per incident photon
 /// D(E) = E · (1 − exp(−(μ/ρ)(E) ρ t)) (local deposition, no fluorescence escape).
 #include "layerscope/xray/material.hpp"
 

@@ -1,5 +1,5 @@
 #pragma once
-/// Polychromatic transmission of a powder layer of effective depth t (PHYSICS.md C.1):
+/// Polychromatic transmission of a powder layer of effective depth t (docs/physics.md C.1):
 ///   R(t) = Σ_k a_k exp(−μ_k t),   a_k = w_k Φ_k T_f,k D(E_k) / Σ_j (same),
 /// with the spectrum after all filters (window, added filters, build platform), the detector
 /// weight D, and μ_k the fully dense powder's linear attenuation at E_k. R(0) = 1; R decreases

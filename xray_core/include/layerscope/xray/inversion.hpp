@@ -1,5 +1,5 @@
 #pragma once
-/// From detector stacks to an effective-depth map with a per-pixel uncertainty (PHYSICS.md C):
+/// From detector stacks to an effective-depth map with a per-pixel uncertainty (docs/physics.md C):
 ///   T = (S̄ − D̄) / (B̄ − D̄)  per pixel (S sample, B baseline = platform only, D dark),
 ///   t = R⁻¹(T) through the polychromatic forward model (DepthLut), negative t kept,
 ///   σ_t = σ(ln T) / (−d ln R/dt)(t), with σ²(ln T) from shot noise (gain K), the dark/read noise

@@ -1,5 +1,5 @@
 #pragma once
-/// Photon-transfer gain (PHYSICS.md C.6): Var[S] = K · E[S] + σ_read², K in DN per effective
+/// Photon-transfer gain (docs/physics.md C.6): Var[S] = K · E[S] + σ_read², K in DN per effective
 /// quantum; N_eff = E[S]/K effective quanta per pixel.
 #include <string>
 #include <vector>

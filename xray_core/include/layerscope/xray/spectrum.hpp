@@ -1,5 +1,5 @@
 #pragma once
-/// Tungsten-anode tube spectrum of the Birch–Marshall family (PHYSICS.md C.2), filtration (C.4).
+/// Tungsten-anode tube spectrum of the Birch–Marshall family (docs/physics.md C.2), filtration (C.4).
 ///
 /// Electrons slow by the Thomson–Whiddington law T² = T0² − C_TW ρx; the thin-target cross
 /// section is Kramers' σ ∝ 1/(E T) for E < T (Z² and constants dropped: only the shape matters);

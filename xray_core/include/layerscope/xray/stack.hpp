@@ -31,9 +31,14 @@ struct AccumulateOptions {
   std::function<void(std::size_t, std::size_t)> progress;
 };
 
+/// What a stack is to the inversion: dark frames (no beam), baseline (beam, no powder) or sample.
+enum class StackRole { dark, baseline, sample };
+/// "dark", "baseline" or "sample".
+const char* role_name(StackRole role);
+
 /// Per-pixel sums of one stack (after crop and binning), in double precision.
 struct StackSums {
-  std::string role;  ///< "dark", "baseline", "sample" (for messages)
+  std::string label;  ///< the stack in messages: its role, "dark[1]" for one of several blocks
   std::vector<std::string> files;
   StackFormat format;              ///< of the raw frames
   unsigned width = 0, height = 0;  ///< after crop and binning
@@ -52,15 +57,16 @@ struct StackSums {
 
 /// Reads and sums every frame of a stack. Throws InputError naming the file and frame for an empty
 /// stack, a non-TIFF or truncated file, or frames of different sizes or bit depths.
-StackSums accumulate_stack(const std::string& spec, const std::string& role,
+/// `label` names the stack in messages ("dark", "baseline[1]" ...).
+StackSums accumulate_stack(const std::string& spec, const std::string& label,
                            const AccumulateOptions& options);
 
 /// One frame (index counted over the whole stack) after crop and binning, in DN.
-std::vector<double> read_frame(const std::string& spec, const std::string& role, std::size_t index,
+std::vector<double> read_frame(const std::string& spec, const std::string& label, std::size_t index,
                                const AccumulateOptions& options, unsigned& width, unsigned& height);
 
 /// Number of frames in a stack without reading pixel data.
-std::size_t count_frames(const std::string& spec, const std::string& role);
+std::size_t count_frames(const std::string& spec, const std::string& label);
 
 /// Writes frames (row-major, width × height, uint16) as one multi-page TIFF; BigTIFF when the
 /// file would exceed 3.5 GB. `frame(i, buffer)` fills frame i.

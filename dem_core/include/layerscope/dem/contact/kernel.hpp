@@ -1,5 +1,5 @@
 #pragma once
-/// The contact kernel of the composed law with precomputed constants (PHYSICS.md A.2–A.6), inline
+/// The contact kernel of the composed law with precomputed constants (docs/physics.md A.2–A.6), inline
 /// so the simulation's pair and wall loops compile it in place (the per-contact call and the
 /// construction of its argument structs then vanish). ContactLaw::compute calls the same code.
 #include <algorithm>
@@ -9,7 +9,7 @@
 
 namespace layerscope::dem::kernel {
 
-/// Rotates a history spring into the tangent plane of n, keeping its length (PHYSICS.md A.4).
+/// Rotates a history spring into the tangent plane of n, keeping its length (docs/physics.md A.4).
 [[gnu::always_inline]] inline void rotate_keep_length(Vec3& xi, const Vec3& n) {
   const double along = dot(xi, n);
   if (along == 0.0) return;  // already tangent (e.g. a fresh spring): nothing to rotate

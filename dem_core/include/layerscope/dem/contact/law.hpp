@@ -1,6 +1,7 @@
 #pragma once
-/// Composed DEM contact law (PHYSICS.md A.2–A.7; STYLE.md "A DEM contact law"). One sub-model per
-/// slot, each with validated parameters and a pure kernel; the law runs them in a fixed order:
+/// Composed DEM contact law (docs/physics.md A.2–A.7; docs/architecture.md, "Adding a contact
+/// sub-model"). One sub-model per slot, each with validated parameters and a pure kernel; the law
+/// runs them in a fixed order:
 ///   geometry → normal (spring) → damping → adhesion → tangential (Coulomb cap with the contact
 ///   normal force passed explicitly) → rolling.
 /// Sign convention of 4C: n points from i to j, gap g = d − R_i − R_j (< 0: overlap), the scalar
@@ -130,7 +131,7 @@ struct ContactLaw {
   LawConstants constants() const;
 };
 
-/// Critical time step (4C rule, PHYSICS.md A.10): 0.75 f sqrt(m_min/k_N), f = 0.22 with
+/// Critical time step (4C rule, docs/physics.md A.10): 0.75 f sqrt(m_min/k_N), f = 0.22 with
 /// tangential contact, 0.34 without.
 double critical_time_step(const ContactLaw& law, double min_mass_kg);
 

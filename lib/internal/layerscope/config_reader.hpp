@@ -1,7 +1,7 @@
 #pragma once
 /// TOML configuration reader shared by the X-ray and DEM configs: typed lookups by dotted path
 /// that remember every key asked for, so that whatever is left afterwards is reported as an
-/// unknown key with its line (DESIGN.md: unknown keys are errors). toml++ does the parsing.
+/// unknown key with its line (unknown keys are errors). toml++ does the parsing.
 #include <fmt/format.h>
 
 #include <toml++/toml.h>
