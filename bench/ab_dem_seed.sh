@@ -23,8 +23,20 @@ if ! cat "$out"/*.state | sort -u | awk 'END { exit NR != 1 }'; then
   echo "state hashes differ:"; cat "$out"/*.state | sort | uniq -c; exit 1
 fi
 echo "state: $(cat "$out"/a.1.state)"
-awk '{ s[$3 " " $4] += $5; n[$3 " " $4]++ }
-  END { for (t = 1; t <= 2; t++) if (n["a " t] && n["b " t]) {
-          ma = s["a " t] / n["a " t]; mb = s["b " t] / n["b " t]
-          printf "%d thread(s): A %.4g, B %.4g particle-steps/s, B/A %.4f\n", t, ma, mb, mb / ma } }' \
-  "$out/legs"
+# Per build and thread count: the mean, the median and the best leg (slow spells of a shared
+# machine pull single legs down by up to 20 %; the median and the best are the robust figures).
+for t in 1 2; do
+  for side in a b; do
+    awk -v s="$side" -v t="$t" '$3 == s && $4 == t { print $5 }' "$out/legs" | sort -g > "$out/$side$t"
+  done
+  [ -s "$out/a$t" ] && [ -s "$out/b$t" ] || continue
+  paste -sd' ' "$out/a$t" "$out/b$t" | awk -v t="$t" -v na="$(wc -l < "$out/a$t")" '
+    function med(lo, n) { return n % 2 ? v[lo + (n + 1) / 2] : (v[lo + n / 2] + v[lo + n / 2 + 1]) / 2 }
+    NR == 1 { for (i = 1; i <= NF; i++) v[i] = $i; n1 = NF }
+    NR == 2 { for (i = 1; i <= NF; i++) v[n1 + i] = $i; n2 = NF }
+    END {
+      for (i = 1; i <= n1; i++) sa += v[i]; for (i = 1; i <= n2; i++) sb += v[n1 + i]
+      ma = med(0, n1); mb = med(n1, n2); ba = v[n1]; bb = v[n1 + n2]
+      printf "%d thread(s): mean A %.4g B %.4g (B/A %.4f); median A %.4g B %.4g (B/A %.4f); best A %.4g B %.4g (B/A %.4f)\n",
+             t, sa / n1, sb / n2, (sb / n2) / (sa / n1), ma, mb, mb / ma, ba, bb, bb / ba }'
+done

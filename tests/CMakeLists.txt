@@ -1,3 +1,6 @@
+# tests: GoogleTest suites per concern (lib, xray, dem, reports, regression), the CLI cases
+# (cli/cases.sh runs the real binary; Python checks with numpy/scipy), and the find_package consumer.
+# It may include every room.
 include(GoogleTest)
 
 # Unit suites, listed explicitly.
