@@ -9,9 +9,10 @@ add_executable(layerscope
   commands/demo.cpp
   commands/xray.cpp
   commands/dem.cpp
-  commands/report.cpp)
+  commands/report.cpp
+  commands/sweep.cpp)
 target_include_directories(layerscope PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::dem layerscope::reports layerscope::studies layerscope_warnings
                                          CLI11::CLI11 fmt::fmt spdlog::spdlog
-                                         nlohmann_json::nlohmann_json)
+                                         nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 install(TARGETS layerscope RUNTIME DESTINATION bin)

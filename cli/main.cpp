@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   cli::add_xray(app);
   cli::add_dem(app);
   cli::add_report(app);
+  cli::add_sweep(app);
   cli::add_demo(app);
   app.parse_complete_callback(
       [&] { spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info); });
@@ -50,21 +51,12 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     app.exit(e);
     return 2;
-  } catch (const InputError& e) {
-    spdlog::error("{}", e.what());
-    return 3;
-  } catch (const ConfigError& e) {
-    spdlog::error("{}", e.what());
-    return 4;
-  } catch (const AnalysisError& e) {
-    spdlog::error("{}", e.what());
-    return 5;
-  } catch (const OutputError& e) {
-    spdlog::error("{}", e.what());
-    return 6;
   } catch (const Interrupted& e) {
     spdlog::warn("{}", e.what());
-    return 7;
+    return exit_code(e);
+  } catch (const Error& e) {
+    spdlog::error("{}", e.what());
+    return exit_code(e);
   } catch (const std::exception& e) {
     spdlog::error("internal error: {}", e.what());
     return 1;

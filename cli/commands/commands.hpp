@@ -11,5 +11,6 @@ void add_demo(CLI::App& app);
 void add_xray(CLI::App& app);
 void add_dem(CLI::App& app);
 void add_report(CLI::App& app);
+void add_sweep(CLI::App& app);
 
 }  // namespace layerscope::cli

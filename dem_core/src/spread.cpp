@@ -383,7 +383,8 @@ SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
   wall_start_ = Clock::now();
   config_toml_ = c_.to_toml();
   heap_toml_ = c_.heap_toml();
-  ckpt_ = opt.checkpoint.empty() ? opt.output + ".checkpoint.h5" : opt.checkpoint;
+  const std::string& ckpt_base = opt.settle_only ? opt.heap : opt.output;
+  ckpt_ = opt.checkpoint.empty() ? ckpt_base + ".checkpoint.h5" : opt.checkpoint;
   snap_dir_ = opt.snapshot_dir.empty() ? (fs::path(opt.output).parent_path() /
                                           (fs::path(opt.output).stem().string() + "_snapshots"))
                                              .string()
@@ -397,8 +398,9 @@ SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
 }
 
 void SpreadRun::preflight() const {
-  if (opt_.output.empty()) throw ConfigError("dem spread: no output file");
-  if (fs::exists(opt_.output) && !opt_.force) {
+  if (opt_.settle_only && opt_.heap.empty()) throw ConfigError("dem spread: no heap file to settle");
+  if (!opt_.settle_only && opt_.output.empty()) throw ConfigError("dem spread: no output file");
+  if (!opt_.settle_only && fs::exists(opt_.output) && !opt_.force) {
     throw OutputError(fmt::format("{} exists; use --force to replace it", opt_.output));
   }
   if (!opt_.resume && fs::exists(ckpt_) && !opt_.force) {
@@ -784,6 +786,20 @@ SpreadResult SpreadRun::run() {
   last_ckpt_ = Clock::now();
   t_run_ = Clock::now();
   if (st_.phase == "settle") settle();
+  if (opt_.settle_only) {  // the heap is saved (or was there): no spreading
+    std::error_code ec;
+    fs::remove(ckpt_, ec);
+    SpreadResult res;
+    res.initial = st_.initial;
+    res.settle_steps = st_.settle_steps;
+    res.settle_time_s = st_.settle_time_s;
+    res.settled = st_.settled;
+    res.heap_reused = st_.heap_reused;
+    res.dt_s = sim().dt_s();
+    res.wall_s = std::chrono::duration<double>(Clock::now() - wall_start_).count();
+    res.particle_steps_per_s = throughput();
+    return res;
+  }
   start_spreading();
   spread();
   SpreadResult res;

@@ -101,6 +101,9 @@ struct SpreadOptions {
   std::string heap;          ///< reuse this settled heap if it exists, else save it there
   std::string snapshot_dir;  ///< default: output stem + "_snapshots"
   bool resume = false, force = false;
+  /// Only settle the heap and save it to `heap` (no spreading, no output file; nothing to do
+  /// when the heap exists). Its checkpoint defaults to heap + ".checkpoint.h5".
+  bool settle_only = false;
   std::uint64_t stop_after_steps = 0;  ///< > 0: checkpoint and stop (Interrupted) after this
   double walltime_minutes = 0;         ///< > 0: checkpoint and stop before this wall time
   std::map<std::string, std::string> provenance;  ///< added to the layer (command line ...)

@@ -1,0 +1,173 @@
+// Collecting a sweep's layers into one file, one table and a study manifest (sweep.hpp).
+#include <fmt/format.h>
+#include <hdf5.h>
+
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "layerscope/error.hpp"
+#include "layerscope/reports/format.hpp"
+#include "layerscope/reports/study.hpp"
+#include "layerscope/stats.hpp"
+#include "layerscope/store.hpp"
+#include "layerscope/studies/sweep.hpp"
+
+namespace layerscope::studies {
+namespace {
+
+using json = nlohmann::ordered_json;
+
+/// The swept values as attributes sweep_<key> of /layers/<id> (numbers as doubles).
+void write_sweep_attributes(const fs::path& file, const SweepMember& m) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  if (f < 0) throw OutputError(fmt::format("{}: cannot reopen", file.string()));
+  const hid_t g = H5Gopen2(f, ("layers/" + m.id).c_str(), H5P_DEFAULT);
+  bool ok = g >= 0;
+  for (const auto& [k, v] : m.keys) {
+    if (!ok) break;
+    const std::string name = "sweep_" + k;
+    const hid_t sp = H5Screate(H5S_SCALAR);
+    if (v.number) {
+      const hid_t a = H5Acreate2(g, name.c_str(), H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT);
+      ok = a >= 0 && H5Awrite(a, H5T_NATIVE_DOUBLE, &*v.number) >= 0;
+      if (a >= 0) H5Aclose(a);
+    } else {
+      const hid_t t = H5Tcopy(H5T_C_S1);
+      H5Tset_size(t, v.text.size() + 1);
+      const hid_t a = H5Acreate2(g, name.c_str(), t, sp, H5P_DEFAULT, H5P_DEFAULT);
+      ok = a >= 0 && H5Awrite(a, t, v.text.c_str()) >= 0;
+      if (a >= 0) H5Aclose(a);
+      H5Tclose(t);
+    }
+    H5Sclose(sp);
+  }
+  if (g >= 0) H5Gclose(g);
+  H5Fclose(f);
+  if (!ok)
+    throw OutputError(
+        fmt::format("{}: cannot write the sweep attributes of {}", file.string(), m.id));
+}
+
+/// The group of a member in the collected study: its values of every key but the parameter.
+std::string group_of(const SweepPlan& plan, const SweepMember& m) {
+  std::string g;
+  for (const auto& [k, v] : m.keys) {
+    if (k == plan.parameter) continue;
+    g += (g.empty() ? "" : ", ") + k.substr(k.rfind('.') + 1) + " " + v.text;
+  }
+  if (!m.case_label.empty()) g = m.case_label + (g.empty() ? "" : " (" + g + ")");
+  return g.empty() ? "all" : g;
+}
+
+std::string toml_string(const std::string& s) {
+  return json(s).dump();  // a TOML basic string
+}
+
+/// The sweep axis's label with its unit.
+std::string axis_label(const std::string& key) {
+  static const std::map<std::string, std::string> kLabels = {
+      {"material.surface_energy_mj_m2", "surface energy γ (mJ/m²)"},
+      {"spreader.rpm", "roller speed (rpm)"},
+      {"spreader.traverse_mm_s", "traverse speed (mm/s)"},
+      {"geometry.gap_um", "gap (µm)"},
+      {"seed", "seed"}};
+  const auto it = kLabels.find(key);
+  return it != kLabels.end() ? it->second : key;
+}
+
+std::string study_manifest(const SweepPlan& plan, const std::vector<const SweepMember*>& done) {
+  const std::string pname = plan.parameter.substr(plan.parameter.rfind('.') + 1);
+  std::string t = fmt::format(
+      "# Study manifest written by `layerscope sweep collect`: `layerscope report study.toml -o "
+      "report/` draws it.\n[study]\ntitle = {}\nformats = [\"png\", \"svg\", \"pdf\"]\n",
+      toml_string("sweep " + plan.manifest.filename().string()));
+  for (const auto* m : done) {
+    t += fmt::format("\n[[layers]]\nfile = \"layers.h5\"\nlayer = {}\ngroup = {}\n",
+                     toml_string(m->id), toml_string(group_of(plan, *m)));
+    for (const auto& [k, v] : m->keys)
+      if (k == plan.parameter && v.number)
+        t += fmt::format("params = {{ {} = {} }}\n", pname, reports::format_number(*v.number));
+  }
+  if (!plan.parameter.empty() && !done.empty()) {
+    t += fmt::format(
+        "\n[sweep]\nparameter = {}\naxis_label = {}\n"
+        "metrics = [\"mean_um\", \"variance_um2\", \"coverage\", \"packing_fraction\"]\n",
+        toml_string(pname), toml_string(axis_label(plan.parameter)));
+  }
+  return t;
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, std::string>> collect_sweep(const fs::path& dir,
+                                                               const SweepPlan& plan,
+                                                               const fs::path& results, bool force,
+                                                               const std::string& command_line) {
+  std::vector<std::pair<std::string, std::string>> missing;
+  std::vector<LayerMap> layers;
+  std::vector<const SweepMember*> done;
+  for (const auto& m : plan.members) {
+    const MemberStatus s = member_status(dir, m);
+    if (s.state != MemberState::done) {
+      missing.emplace_back(
+          m.id, std::string(state_name(s.state)) + (s.message.empty() ? "" : ": " + s.message));
+      continue;
+    }
+    auto maps = load_maps(member_layer(dir, m).string(), {});
+    if (maps.size() != 1)
+      throw InputError(fmt::format("{}: expected one layer, found {}",
+                                   member_layer(dir, m).string(), maps.size()));
+    maps[0].name = m.id;
+    layers.push_back(std::move(maps[0]));
+    done.push_back(&m);
+  }
+  if (layers.empty())
+    throw AnalysisError(
+        fmt::format("{}: no member is done yet ('sweep status' tells)", dir.string()));
+  reports::OutputDirectory out(results, force);
+  write_layers_h5(out.path() / "layers.h5", layers, false);
+  for (const auto* m : done)
+    write_sweep_attributes(out.path() / "layers.h5", *m);
+  // The table: member, swept keys, every metric.
+  const SummaryOptions so;
+  std::string csv = reports::csv_preamble(
+      {{"command", "sweep collect"}, {"sweep", fs::absolute(dir).string()}}, {}, command_line);
+  std::vector<std::string> keys = plan.case_keys;
+  keys.insert(keys.end(), plan.axes.begin(), plan.axes.end());
+  for (std::size_t i = 0; i < layers.size(); ++i) {
+    const Summary s = summarize(layers[i], so);
+    std::vector<std::string> row = reports::summary_csv_row(done[i]->id, s);
+    if (i == 0) {
+      std::vector<std::string> h = reports::summary_csv_header(s);
+      h[0] = "member";
+      h.insert(h.begin() + 1, keys.begin(), keys.end());
+      csv += reports::join_csv(h);
+    }
+    std::vector<std::string> vals;
+    for (const auto& k : keys) {
+      std::string v;
+      for (const auto& [mk, mv] : done[i]->keys)
+        if (mk == k) v = mv.text;
+      vals.push_back(v);
+    }
+    row.insert(row.begin() + 1, vals.begin(), vals.end());
+    csv += reports::join_csv(row);
+  }
+  write_text_atomically(out.path() / "sweep.csv", false, csv);
+  write_text_atomically(out.path() / "study.toml", false, study_manifest(plan, done));
+  json j = {{"sweep", fs::absolute(dir).lexically_normal().string()},
+            {"layerscope", reports::version_json()},
+            {"command_line", command_line},
+            {"collected", json::array()},
+            {"missing", json::array()}};
+  for (const auto* m : done)
+    j["collected"].push_back(m->id);
+  for (const auto& [id, why] : missing)
+    j["missing"].push_back({{"member", id}, {"why", why}});
+  write_text_atomically(out.path() / "collect.json", false, j.dump(2) + "\n");
+  out.commit();
+  return missing;
+}
+
+}  // namespace layerscope::studies

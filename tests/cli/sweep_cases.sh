@@ -1,0 +1,164 @@
+#!/usr/bin/env bash
+# `layerscope sweep` cases, one per CTest test: bash sweep_cases.sh CASE (environment: lib.sh).
+# shellcheck source=lib.sh
+source "$(dirname "$0")/lib.sh"
+tiny=$HELPERS/tiny_sweep.toml
+
+# same_layers A B: every member's depth in two collected results is bit-identical.
+same_layers() {
+  "$PY" - "$1" "$2" <<'PY' || fail "collected layers differ: $1 $2"
+import h5py, numpy as np, sys
+a, b = h5py.File(sys.argv[1] + "/layers.h5"), h5py.File(sys.argv[2] + "/layers.h5")
+assert sorted(a["layers"]) == sorted(b["layers"]) and len(a["layers"]) == 4, (list(a["layers"]), list(b["layers"]))
+for k in a["layers"]:
+    assert np.array_equal(a["layers"][k]["depth"][()], b["layers"][k]["depth"][()]), k
+PY
+}
+
+case $case_name in
+sweep_plan)
+  expect_rc 0 "${ls_[@]}" sweep plan "$FIXTURES/studies/quick_sweep.toml" -o quick
+  out_has "4 members, 1 heap group(s)"; out_has "core-hours"; out_has "MiB"
+  for id in m000-g0.02-rpm0 m001-g0.02-rpm500 m002-g2.56-rpm0 m003-g2.56-rpm500; do
+    [ -f "quick/members/$id/config.toml" ] || fail "no member $id"
+  done
+  expect_rc 0 "${ls_[@]}" sweep plan "$FIXTURES/studies/seed_sweep.toml" -o seed
+  out_has "48 members, 2 heap group(s)"
+  "$PY" - <<'PY' || fail "seed sweep members"
+import json, tomllib
+s = json.load(open("seed/sweep.json"))
+assert len(s["members"]) == 48 and len(s["heap_groups"]) == 2
+ids = [m["id"] for m in s["members"]]
+assert len(set(ids)) == 48
+# Case 3 (500 rpm, 5 mm/s) x Al-10Si-Mg x 0.64 mJ/m^2: member 32 + 8 + 5.
+m = s["members"][45]
+assert m["id"] == "m045-alsimg-g0.64-rpm500-v5", m["id"]
+c = tomllib.load(open("seed/members/" + m["id"] + "/config.toml", "rb"))
+assert c["material"]["name"] == "Al-10Si-Mg" and c["material"]["density_kg_m3"] == 2670
+assert c["material"]["surface_energy_mj_m2"] == 0.64
+assert c["spreader"]["rpm"] == 500 and c["spreader"]["traverse_mm_s"] == 5
+assert c["particles"]["count"] == 42000
+# The two pseudo-materials settle two heaps; every member of a group shares its material.
+for g in s["heap_groups"]:
+    names = {tomllib.load(open("seed/members/" + ids[k] + "/config.toml", "rb"))["material"]["name"] for k in g["members"]}
+    assert len(names) == 1 and len(g["members"]) == 24, (names, len(g["members"]))
+PY
+  # The same manifest again: left as it is; another manifest into it: refused.
+  expect_rc 0 "${ls_[@]}" sweep plan "$FIXTURES/studies/quick_sweep.toml" -o quick
+  out_has "already planned"
+  expect_rc 6 "${ls_[@]}" sweep plan "$tiny" -o quick
+  err_has "holds another sweep" ;;
+sweep_bad_input)
+  printf 'base_preset = "quick"\naxis = 1\n[axes]\n"seed" = [1, 2]\n' > unknown.toml
+  expect_rc 4 "${ls_[@]}" sweep plan unknown.toml -o d1
+  err_has "unknown key 'axis' (line 2)"; no_file d1
+  printf 'base_preset = "quick"\n[axes]\n"spreader.rmp" = [0, 500]\n' > nokey.toml
+  expect_rc 4 "${ls_[@]}" sweep plan nokey.toml -o d2
+  err_has "axis 'spreader.rmp' (line 3)"; err_has "unknown key 'spreader.rmp'"; no_file d2
+  printf 'base_preset = "quick"\n[axes]\n"spreader.rpm" = []\n' > empty.toml
+  expect_rc 4 "${ls_[@]}" sweep plan empty.toml -o d3
+  err_has "axis 'spreader.rpm' (line 3) is empty"; no_file d3
+  printf 'base_preset = "quick"\n[axes]\n"spreader.rpm" = [0, 500, 0]\n' > twice.toml
+  expect_rc 4 "${ls_[@]}" sweep plan twice.toml -o d4
+  err_has "same point"; no_file d4
+  printf 'base_preset = "quick"\n[axes]\n"spreader.rpm" = [0]\n[[cases]]\n"spreader.rpm" = 5\n' > both.toml
+  expect_rc 4 "${ls_[@]}" sweep plan both.toml -o d5
+  err_has "is also an axis"; no_file d5
+  printf 'base_preset = "quick"\n[axes]\n"spreader.rpm" = [-5]\n' > range.toml
+  expect_rc 4 "${ls_[@]}" sweep plan range.toml -o d6
+  err_has "spreader.rpm"; no_file d6
+  mkdir other && touch other/x
+  expect_rc 6 "${ls_[@]}" sweep plan "$tiny" -o other
+  err_has "not a sweep directory"
+  expect_rc 3 "${ls_[@]}" sweep status other
+  err_has "no sweep.json"
+  only_entries 7 ;;
+sweep_local_jobs)
+  # --jobs 1 and --jobs 2 give bit-identical layers; the table's metrics match numpy.
+  expect_rc 0 "${ls_[@]}" sweep plan "$tiny" -o a
+  expect_rc 0 "${ls_[@]}" sweep plan "$tiny" -o b
+  expect_rc 5 "${ls_[@]}" sweep status a
+  out_has "not started"; err_has "4 of 4 members are not done"
+  expect_rc 0 "${ls_[@]}" sweep run a --jobs 1 --threads 2
+  out_has "[4/4]"; out_has "ETA"
+  expect_rc 0 "${ls_[@]}" sweep run b --jobs 2 --threads 1
+  expect_rc 0 "${ls_[@]}" sweep status b
+  out_has "4 of 4 members done"
+  expect_rc 0 "${ls_[@]}" sweep run a
+  out_has "0 of 4 members to run"
+  expect_rc 0 "${ls_[@]}" sweep collect a -o ra
+  expect_rc 0 "${ls_[@]}" sweep collect b -o rb
+  same_layers ra rb
+  "$PY" - <<'PY' || fail "collected table"
+import csv, h5py, numpy as np, tomllib
+rows = list(csv.DictReader(l for l in open("ra/sweep.csv") if not l.startswith("#")))
+f = h5py.File("ra/layers.h5")
+assert [r["member"] for r in rows] == sorted(f["layers"]), [r["member"] for r in rows]
+for r in rows:
+    g = f["layers"][r["member"]]
+    d = g["depth"][()].astype(np.float64)
+    assert abs(float(r["mean_um"]) - d.mean()) < 1e-9 * max(1, d.mean()), (r["mean_um"], d.mean())
+    assert abs(float(r["variance_um2"]) - d.var()) < 1e-9 * max(1, d.var())
+    assert float(r["material.surface_energy_mj_m2"]) == g.attrs["sweep_material.surface_energy_mj_m2"]
+    assert float(r["spreader.rpm"]) == g.attrs["sweep_spreader.rpm"]
+m = tomllib.load(open("ra/study.toml", "rb"))
+assert m["sweep"]["parameter"] == "surface_energy_mj_m2"
+assert {l["group"] for l in m["layers"]} == {"rpm 0", "rpm 500"}
+PY
+  expect_rc 0 "${ls_[@]}" report ra/study.toml -o report
+  [ -f report/sweep_mean_um.csv ] || fail "no sweep figure" ;;
+sweep_kill_resume)
+  # A sweep killed with SIGKILL in its second member and run again: the finished member is not
+  # redone, and every layer is bit-identical to an uninterrupted sweep.
+  printf 'base_config = "%s"\n[axes]\n"material.surface_energy_mj_m2" = [0.02, 2.56]\n"spreader.rpm" = [0, 500]\n[[cases]]\n"output.checkpoint_minutes" = 0.0002\n' \
+    "$HELPERS/../dem/tiny_spread.toml" > ckpt.toml
+  expect_rc 0 "${ls_[@]}" sweep plan ckpt.toml -o k
+  expect_rc 0 "${ls_[@]}" sweep plan ckpt.toml -o u
+  expect_rc 0 "${ls_[@]}" sweep run u --threads 2
+  setsid "${ls_[@]}" sweep run k --threads 2 > run.out 2>&1 &
+  pid=$!
+  for _ in $(seq 1 600); do
+    ls k/members/m001-*/layer.h5.checkpoint.h5 >/dev/null 2>&1 && break
+    sleep 0.05
+  done
+  ls k/members/m001-*/layer.h5.checkpoint.h5 >/dev/null 2>&1 || fail "no checkpoint of member 1 appeared"
+  kill -KILL -- -"$pid"; wait "$pid" 2>/dev/null
+  m0=$(echo k/members/m000-*/layer.h5)
+  [ -f "$m0" ] || fail "member 0 was not done before the kill"
+  before=$(stat -c %Y.%s "$m0")
+  expect_rc 5 "${ls_[@]}" sweep status k
+  out_has "is gone (killed?)"
+  expect_rc 0 "${ls_[@]}" sweep run k --threads 2
+  out_has "3 of 4 members to run"
+  [ "$(stat -c %Y.%s "$m0")" = "$before" ] || fail "member 0 was redone"
+  expect_rc 0 "${ls_[@]}" sweep collect k -o rk
+  expect_rc 0 "${ls_[@]}" sweep collect u -o ru
+  same_layers rk ru ;;
+sweep_parallel)
+  command -v parallel >/dev/null || { echo "GNU parallel not installed: skipped"; exit 77; }
+  expect_rc 0 "${ls_[@]}" sweep plan "$tiny" -o p
+  expect_rc 0 "${ls_[@]}" sweep plan "$tiny" -o s
+  expect_rc 0 "${ls_[@]}" sweep parallel p --jobs 2
+  out_has "parallel --jobs 2"
+  cmd=$(cat "$work/out")
+  bash -c "$cmd" > par.out 2>&1 || { cat par.out >&2; fail "the printed GNU parallel command failed"; }
+  expect_rc 0 "${ls_[@]}" sweep status p
+  expect_rc 0 "${ls_[@]}" sweep run s --jobs 1 --threads 1
+  expect_rc 0 "${ls_[@]}" sweep collect p -o rp
+  expect_rc 0 "${ls_[@]}" sweep collect s -o rs
+  same_layers rp rs ;;
+sweep_slurm_scripts)
+  expect_rc 0 "${ls_[@]}" sweep plan "$tiny" -o q
+  expect_rc 0 "${ls_[@]}" sweep slurm q --partition debug --time 0:30:00 --cpus-per-task 2 --mem 1G
+  for f in settle.sbatch members.sbatch submit.sh; do bash -n "q/slurm/$f" || fail "$f: syntax"; done
+  grep -qx '#SBATCH --array=0-3' q/slurm/members.sbatch || fail "members array"
+  grep -qx '#SBATCH --array=0-0' q/slurm/settle.sbatch || fail "settle array"
+  grep -qx '#SBATCH --requeue' q/slurm/members.sbatch || fail "requeue"
+  grep -qx '#SBATCH --signal=B:TERM@120' q/slurm/members.sbatch || fail "signal"
+  grep -qx '#SBATCH --partition=debug' q/slurm/members.sbatch || fail "partition"
+  grep -q -- '--dependency=afterok:' q/slurm/submit.sh || fail "dependency"
+  grep -q -- '--member "$SLURM_ARRAY_TASK_ID"' q/slurm/members.sbatch || fail "member index" ;;
+*)
+  fail "unknown case $case_name" ;;
+esac
+echo "ok: $case_name"
