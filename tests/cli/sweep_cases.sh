@@ -158,6 +158,44 @@ sweep_slurm_scripts)
   grep -qx '#SBATCH --partition=debug' q/slurm/members.sbatch || fail "partition"
   grep -q -- '--dependency=afterok:' q/slurm/submit.sh || fail "dependency"
   grep -q -- '--member "$SLURM_ARRAY_TASK_ID"' q/slurm/members.sbatch || fail "member index" ;;
+sweep_slurm_cluster)
+  # A one-node Slurm cluster (munged, slurmctld, slurmd) in the work directory runs the tiny sweep
+  # from the generated submit.sh; one member is sent TERM mid-run, checkpoints, is requeued and
+  # resumes. Every layer is bit-identical to a local run.
+  for c in munged slurmctld slurmd sbatch squeue scancel scontrol sinfo; do
+    command -v "$c" >/dev/null || { echo "Slurm/munge not installed ($c missing): skipped"; exit 77; }
+  done
+  # shellcheck source=slurm_cluster.sh
+  source "$HELPERS/slurm_cluster.sh"
+  start_slurm_cluster "$work/cluster" || fail "the Slurm cluster did not start"
+  printf 'base_config = "%s"\n[axes]\n"material.surface_energy_mj_m2" = [0.02, 2.56]\n"spreader.rpm" = [0, 500]\n[[cases]]\n"output.checkpoint_minutes" = 0.0002\n' \
+    "$HELPERS/../dem/tiny_spread.toml" > ckpt.toml
+  expect_rc 0 "${ls_[@]}" sweep plan ckpt.toml -o c
+  expect_rc 0 "${ls_[@]}" sweep plan ckpt.toml -o l
+  expect_rc 0 "${ls_[@]}" sweep slurm c --cpus-per-task 2 --mem 500M --time 0:10:00
+  submitted=$(bash c/slurm/submit.sh) || fail "submit.sh failed"
+  mj=$(echo "$submitted" | sed -E 's/.*members job ([0-9]+).*/\1/')
+  for _ in $(seq 1 1200); do
+    ls c/members/m001-*/layer.h5.checkpoint.h5 >/dev/null 2>&1 && break
+    sleep 0.05
+  done
+  ls c/members/m001-*/layer.h5.checkpoint.h5 >/dev/null 2>&1 || fail "member 1 made no checkpoint"
+  scancel --batch --signal=TERM "${mj}_1" || true
+  # Wait for the array (a requeued task waits for its begin time: made now).
+  for _ in $(seq 1 300); do
+    [ -z "$(squeue -h -j "$mj" 2>/dev/null)" ] && break
+    scontrol update JobId="${mj}_1" StartTime=now >/dev/null 2>&1 || true
+    sleep 1
+  done
+  [ -z "$(squeue -h -j "$mj" 2>/dev/null)" ] || { squeue >&2; fail "the members did not finish"; }
+  log=$(echo c/slurm/logs/members_"${mj}"_1.out)
+  # (The requeued run's log replaces the first: it resumes from the checkpoint TERM made.)
+  grep -q "resuming .*m001-.*checkpoint.h5" "$log" || { cat "$log" >&2; fail "member 1 was not stopped by TERM and resumed"; }
+  expect_rc 0 "${ls_[@]}" sweep status c
+  expect_rc 0 "${ls_[@]}" sweep run l --threads 2
+  expect_rc 0 "${ls_[@]}" sweep collect c -o rc
+  expect_rc 0 "${ls_[@]}" sweep collect l -o rl
+  same_layers rc rl ;;
 *)
   fail "unknown case $case_name" ;;
 esac
