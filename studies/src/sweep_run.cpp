@@ -73,6 +73,11 @@ void write_status(const fs::path& dir, const SweepMember& m, const json& j) {
   write_text_atomically(status_file(dir, m), true, j.dump(2) + "\n");
 }
 
+/// The status of a member that stopped before its end: why, and with which exit code.
+json stopped_status(const SweepMember& m, MemberState state, int code, const std::string& why) {
+  return {{"member", m.id}, {"state", state_name(state)}, {"exit_code", code}, {"message", why}};
+}
+
 /// The simulated time, phase and expected end of a checkpoint (empty when unreadable).
 void checkpoint_progress(const fs::path& ckpt, MemberStatus& s) {
   if (!fs::exists(ckpt)) return;
@@ -208,18 +213,10 @@ MemberStatus run_member(const fs::path& dir, const SweepPlan& plan, std::size_t 
           {"particles_lost", r.lost}};
     write_status(dir, m, st);
   } catch (const Interrupted& e) {
-    write_status(dir, m,
-                 {{"member", m.id},
-                  {"state", state_name(MemberState::interrupted)},
-                  {"exit_code", exit_code(e)},
-                  {"message", e.what()}});
+    write_status(dir, m, stopped_status(m, MemberState::interrupted, exit_code(e), e.what()));
     throw;
   } catch (const std::exception& e) {
-    write_status(dir, m,
-                 {{"member", m.id},
-                  {"state", state_name(MemberState::failed)},
-                  {"exit_code", exit_code(e)},
-                  {"message", e.what()}});
+    write_status(dir, m, stopped_status(m, MemberState::failed, exit_code(e), e.what()));
     throw;
   }
   return member_status(dir, m);
@@ -268,11 +265,7 @@ std::size_t run_members(const fs::path& dir, const SweepPlan& plan,
     if (WIFSIGNALED(ws)) {
       what = fmt::format("killed by signal {}", WTERMSIG(ws));
       if (s.state == MemberState::running)  // it could not record it
-        write_status(dir, m,
-                     {{"member", m.id},
-                      {"state", state_name(MemberState::interrupted)},
-                      {"exit_code", 128 + WTERMSIG(ws)},
-                      {"message", what}});
+        write_status(dir, m, stopped_status(m, MemberState::interrupted, 128 + WTERMSIG(ws), what));
       ++failed;
     } else if (WEXITSTATUS(ws) != 0) {
       what = fmt::format("exit {}: {}", WEXITSTATUS(ws), s.message);

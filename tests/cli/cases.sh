@@ -10,7 +10,8 @@ version)
   expect_rc 0 "${ls_[@]}" --version
   out_has "layerscope 0."; out_has "git " ;;
 help_every_subcommand)
-  for sub in metrics psd washboard report demo dem "dem spread" "dem depth"; do
+  for sub in metrics psd washboard report demo dem "dem spread" "dem depth" sweep "sweep plan" \
+      "sweep run" "sweep slurm" "sweep parallel" "sweep status" "sweep collect"; do
     # shellcheck disable=SC2086
     expect_rc 0 "${ls_[@]}" $sub --help
     out_has "Usage"
