@@ -302,9 +302,9 @@ MemberEstimate estimate_member(const dem::SpreadConfig& c, double rate) {
   e.particle_steps = n * spread_s / dt;
   e.settle_particle_steps = n * settle_s / dt;
   e.core_hours = e.particle_steps / rate / 3600.0;
-  // Measured peak RSS of `dem spread`: about 23 MiB of program and libraries and 2 kB per
-  // particle (quick preset, 3 000 particles: 28 MiB; seed case, 42 000: 98 MiB).
-  e.peak_memory_mib = 23.0 + 2.0e3 * n / (1024.0 * 1024.0);
+  // Measured peak RSS of `dem spread`: about 24 MiB of program and libraries and 2.05 kB per
+  // particle (quick preset, 3 000 particles: 28 MiB; seed case, 42 000: 107 MiB).
+  e.peak_memory_mib = 24.0 + 2.05e3 * n / (1024.0 * 1024.0);
   return e;
 }
 
