@@ -107,7 +107,7 @@ dem::SpreadResult run_spread(const SpreadRunner& run, const dem::SpreadConfig& c
   return run ? run(c, so) : dem::run_spread(c, so);
 }
 
-dem::SpreadOptions member_options(const fs::path& dir, const SweepPlan& plan, const SweepMember& m,
+dem::SpreadOptions member_options(const fs::path& dir, const SweepMember& m,
                                   const std::string& command_line) {
   dem::SpreadOptions so;
   so.output = member_layer(dir, m).string();
@@ -118,7 +118,6 @@ dem::SpreadOptions member_options(const fs::path& dir, const SweepPlan& plan, co
   so.provenance["sweep_member"] = m.id;
   for (const auto& [k, v] : m.keys)
     so.provenance["sweep " + k] = v.text;
-  (void)plan;
   return so;
 }
 
@@ -202,7 +201,7 @@ MemberStatus run_member(const fs::path& dir, const SweepPlan& plan, std::size_t 
   write_status(dir, m, st);
   try {
     settle_heap_group(dir, plan, m.heap_group, run, command_line);
-    const dem::SpreadOptions so = member_options(dir, plan, m, command_line);
+    const dem::SpreadOptions so = member_options(dir, m, command_line);
     const dem::SpreadResult r = run_spread(run, m.config, so);
     st = {{"member", m.id},
           {"state", state_name(MemberState::done)},
