@@ -8,9 +8,11 @@ add_executable(layerscope
   commands/washboard.cpp
   commands/demo.cpp
   commands/xray.cpp
+  commands/xray_budget.cpp
   commands/dem.cpp
   commands/report.cpp
-  commands/sweep.cpp)
+  commands/sweep.cpp
+  commands/compare.cpp)
 target_include_directories(layerscope PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::dem layerscope::reports layerscope::studies layerscope_warnings
                                          CLI11::CLI11 fmt::fmt spdlog::spdlog

@@ -4,6 +4,7 @@
 add_library(layerscope_core
   src/layer_map.cpp
   src/stats.cpp
+  src/compare.cpp
   src/psd.cpp
   src/washboard.cpp
   src/store_h5.cpp

@@ -8,6 +8,7 @@ layerscope_require(CAIRO_FOUND libcairo2-dev)
 
 add_library(layerscope_reports
   src/figure.cpp
+  src/compare.cpp
   src/format.cpp
   src/study.cpp
   src/tables.cpp)

@@ -1,5 +1,4 @@
-# Studies: workflows that span rooms (X-ray, DEM, reports), such as the demo; sweeps and
-# experiment-vs-simulation comparisons belong here too. It may include reports, xray, dem and lib;
+# Studies: workflows that span rooms (X-ray, DEM, reports): the demo and parameter sweeps. It may include reports, xray, dem and lib;
 # only the CLI includes it.
 add_library(layerscope_studies src/demo.cpp src/sweep_plan.cpp src/sweep_run.cpp src/sweep_collect.cpp
                                src/sweep_engines.cpp)

@@ -8,7 +8,8 @@ add_executable(layerscope_lib_tests
   lib/test_stats.cpp
   lib/test_psd.cpp
   lib/test_washboard.cpp
-  lib/test_store.cpp)
+  lib/test_store.cpp
+  lib/test_compare.cpp)
 target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope_warnings
                       GTest::gtest_main fmt::fmt PkgConfig::FFTW3 TIFF::TIFF hdf5::hdf5
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
@@ -26,7 +27,7 @@ target_include_directories(layerscope_regression_tests PRIVATE ${CMAKE_CURRENT_S
 gtest_discover_tests(layerscope_regression_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
-add_executable(layerscope_xray_tests xray/test_xray.cpp)
+add_executable(layerscope_xray_tests xray/test_xray.cpp xray/test_budget.cpp)
 target_link_libraries(layerscope_xray_tests PRIVATE layerscope::xray layerscope::core layerscope_warnings
                       GTest::gtest_main PkgConfig::XRL TIFF::TIFF)
 target_include_directories(layerscope_xray_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -80,7 +81,8 @@ set(_cli_cases
   report_fixture_study report_refuses_bad_input report_maps_on_command_line
   demo_writes_tables demo_refuses_existing
   xray_help xray_curve_matches_python xray_spectrum_csv xray_roundtrip_cli xray_bad_config
-  xray_missing_stack xray_gain_cli
+  xray_missing_stack xray_gain_cli xray_budget_matches_python xray_budget_bad_input
+  xray_calibrate_cli xray_invert_systematics
   dem_depth_hand_dump dem_depth_lammps dem_spread_quick_cohesion dem_spread_resume)
 foreach(_case IN LISTS _cli_cases)
   add_test(NAME cli.${_case} COMMAND bash ${_cli} ${_case})
@@ -96,6 +98,15 @@ foreach(_case IN LISTS _sweep_cases)
   set_tests_properties(cli.${_case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 ENVIRONMENT
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
+# Experiment against simulation (tests/cli/compare_cases.sh).
+set(_compare_cases compare_matches_scipy compare_bad_input compare_block_average
+    compare_study_manifest compare_self_identification)
+foreach(_case IN LISTS _compare_cases)
+  add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/compare_cases.sh ${_case})
+  set_tests_properties(cli.${_case} PROPERTIES TIMEOUT 900 ENVIRONMENT
+    "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
+endforeach()
+set_tests_properties(cli.compare_self_identification PROPERTIES PROCESSORS 2)
 # The member runs use both cores.
 set_tests_properties(cli.sweep_local_jobs cli.sweep_kill_resume cli.sweep_parallel
                      cli.sweep_slurm_cluster PROPERTIES PROCESSORS 2)

@@ -10,7 +10,9 @@ add_library(layerscope_xray
   src/stack.cpp
   src/noise.cpp
   src/inversion.cpp
-  src/synthesize.cpp)
+  src/synthesize.cpp
+  src/budget.cpp
+  src/calibrate.cpp)
 add_library(layerscope::xray ALIAS layerscope_xray)
 target_include_directories(layerscope_xray
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

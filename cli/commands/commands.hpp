@@ -12,5 +12,6 @@ void add_xray(CLI::App& app);
 void add_dem(CLI::App& app);
 void add_report(CLI::App& app);
 void add_sweep(CLI::App& app);
+void add_compare(CLI::App& app);
 
 }  // namespace layerscope::cli

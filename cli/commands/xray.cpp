@@ -8,7 +8,9 @@
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
 #include "commands/progress.hpp"
+#include "commands/xray_commands.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/xray/budget.hpp"
 #include "layerscope/xray/config.hpp"
 #include "layerscope/xray/forward_model.hpp"
 #include "layerscope/xray/inversion.hpp"
@@ -16,11 +18,8 @@
 #include "layerscope/xray/synthesize.hpp"
 
 namespace layerscope::cli {
-namespace {
 
-using namespace layerscope::xray;
-
-std::string preamble(const XrayConfig& c) {
+std::string xray_csv_preamble(const xray::XrayConfig& c) {
   std::string s =
       fmt::format("# layerscope {}\n# command: {}\n", version_json().dump(), command_line());
   std::string toml = c.to_toml();
@@ -36,11 +35,19 @@ std::string preamble(const XrayConfig& c) {
   return s;
 }
 
+namespace {
+
+using namespace layerscope::xray;
+
+std::string preamble(const XrayConfig& c) {
+  return xray_csv_preamble(c);
+}
+
 struct InvertOptions {
   std::string config;
   std::vector<std::string> dark, baseline, sample;
   std::string output, tiff_output, name = "layer";
-  bool force = false, no_checksums = false;
+  bool force = false, no_checksums = false, systematics = false;
 };
 
 void run_invert(const InvertOptions& o) {
@@ -51,6 +58,12 @@ void run_invert(const InvertOptions& o) {
   InversionInputs inputs{o.dark, o.baseline, o.sample, !o.no_checksums};
   auto map = invert_stacks(c, inputs, rep, std::ref(bar));
   spdlog::info("{}", bar.summary());
+  if (o.systematics) {
+    const Budget b = add_systematic_grid(c, map);
+    map.info.provenance["systematics"] = fmt::format(
+        "per-pixel bound: the one-at-a-time RSS of {} inputs of `xray budget` at the pixel's depth",
+        b.lines.size());
+  }
   map.name = o.name;
   map.info.provenance["config_file"] = o.config;
   map.info.provenance["command_line"] = command_line();
@@ -71,6 +84,12 @@ void run_invert(const InvertOptions& o) {
              rep.mean_energy_kev);
   fmt::print("  mu_eff(0)           {:.4g} 1/mm\n", rep.mu_eff_at_0_per_um * 1e3);
   fmt::print("  median uncertainty  {:.3g} um\n", rep.median_uncertainty_um);
+  if (map.systematic_um) {
+    const Summary s = summarize(map);
+    fmt::print(
+        "  systematic bound    {:.3g} um on the mean (statistical sd of the mean {:.3g} um)\n",
+        s.mean_systematic_um.value_or(0), s.mean_statistical_um.value_or(0));
+  }
 }
 
 struct SimulateOptions {
@@ -197,6 +216,9 @@ void add_xray(CLI::App& app) {
   s->add_flag("--force", inv->force, "Overwrite existing outputs");
   s->add_flag("--no-checksums", inv->no_checksums,
               "Skip the SHA-256 of the input files in the provenance (faster on very long stacks)");
+  s->add_flag(
+      "--systematics", inv->systematics,
+      "Also store the per-pixel systematic bound from `xray budget` (dataset 'systematic')");
   s->callback([inv] { run_invert(*inv); });
 
   auto sim = std::make_shared<SimulateOptions>();
@@ -262,6 +284,9 @@ void add_xray(CLI::App& app) {
       ->delimiter(',');
   s->add_flag("--json", g->json, "Print JSON");
   s->callback([g] { run_gain(*g); });
+
+  add_xray_budget(*xr);
+  add_xray_calibrate(*xr);
 }
 
 }  // namespace layerscope::cli

@@ -49,6 +49,10 @@ std::size_t validate_layer_map(LayerMap& map, const std::string& what,
     throw InputError(fmt::format("{}: uncertainty grid is {}×{}; expected {}×{}", what,
                                  map.uncertainty_um->rows(), map.uncertainty_um->cols(), ny, nx));
   }
+  if (map.systematic_um && (map.systematic_um->rows() != ny || map.systematic_um->cols() != nx)) {
+    throw InputError(fmt::format("{}: systematic grid is {}×{}; expected {}×{}", what,
+                                 map.systematic_um->rows(), map.systematic_um->cols(), ny, nx));
+  }
   std::size_t masked = 0;
   for (Eigen::Index r = 0; r < ny; ++r) {
     for (Eigen::Index c = 0; c < nx; ++c) {

@@ -196,6 +196,18 @@ Summary summarize(const LayerMap& map, const SummaryOptions& options) {
       if (map.valid.size() == 0 || map.valid.data()[i]) sig.push_back(sd[i]);
     }
     s.median_uncertainty_um = percentiles_of(sig, {50.0})[0].value_um;
+    double ss = 0;
+    for (float sv : sig)
+      ss += static_cast<double>(sv) * sv;
+    s.mean_statistical_um = std::sqrt(ss) / static_cast<double>(sig.size());
+  }
+  if (map.systematic_um) {
+    double sum = 0;
+    std::size_t k = 0;
+    const float* b = map.systematic_um->data();
+    for (Eigen::Index i = 0; i < map.depth_um.size(); ++i)
+      if (map.valid.size() == 0 || map.valid.data()[i]) sum += b[i], ++k;
+    s.mean_systematic_um = sum / static_cast<double>(k);
   }
   if (options.coverage.threshold_um) {
     s.coverage_threshold_um = *options.coverage.threshold_um;

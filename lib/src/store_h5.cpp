@@ -15,6 +15,7 @@ namespace {
 
 constexpr const char* kFormat = "layerscope-layers/1";
 constexpr const char* kProvPrefix = "provenance_";
+constexpr const char* kParamPrefix = "sweep_";
 
 /// Owning HDF5 identifier.
 class H5 {
@@ -154,11 +155,17 @@ void write_layer(hid_t layers, const LayerMap& m) {
   for (const auto& [k, v] : m.info.provenance) {
     put_string(g.get(), (std::string(kProvPrefix) + k).c_str(), v);
   }
+  for (const auto& [k, v] : m.info.parameters)
+    put_double(g.get(), (std::string(kParamPrefix) + k).c_str(), v);
   const std::vector<hsize_t> dims = {static_cast<hsize_t>(m.rows()),
                                      static_cast<hsize_t>(m.cols())};
   put_dataset(g.get(), "depth", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, m.depth_um.data(), dims, "um");
   if (m.uncertainty_um) {
     put_dataset(g.get(), "uncertainty", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, m.uncertainty_um->data(),
+                dims, "um");
+  }
+  if (m.systematic_um) {
+    put_dataset(g.get(), "systematic", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, m.systematic_um->data(),
                 dims, "um");
   }
   MaskGrid valid = m.valid.size() ? m.valid : MaskGrid::Ones(m.rows(), m.cols());
@@ -331,6 +338,10 @@ LayerMap read_layer_h5(const fs::path& path, const std::string& layer) {
     m.uncertainty_um =
         read_grid<DepthGrid>(g.get(), "uncertainty", H5T_NATIVE_FLOAT, what, H5T_FLOAT);
   }
+  if (has_link(g.get(), "systematic")) {
+    m.systematic_um =
+        read_grid<DepthGrid>(g.get(), "systematic", H5T_NATIVE_FLOAT, what, H5T_FLOAT);
+  }
   if (has_link(g.get(), "valid")) {
     m.valid = read_grid<MaskGrid>(g.get(), "valid", H5T_NATIVE_UINT8, what, H5T_INTEGER);
   }
@@ -349,13 +360,15 @@ LayerMap read_layer_h5(const fs::path& path, const std::string& layer) {
   m.info.runout_um = get_double(g.get(), "runout_um");
   struct Ctx {
     hid_t g;
-    std::map<std::string, std::string>* prov;
-  } ctx{g.get(), &m.info.provenance};
+    LayerInfo* info;
+  } ctx{g.get(), &m.info};
   auto visit = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
     auto* c = static_cast<Ctx*>(data);
-    const std::size_t n = std::strlen(kProvPrefix);
+    const std::size_t n = std::strlen(kProvPrefix), np = std::strlen(kParamPrefix);
     if (std::strncmp(name, kProvPrefix, n) == 0) {
-      if (auto s = get_string(c->g, name)) (*c->prov)[name + n] = *s;
+      if (auto s = get_string(c->g, name)) c->info->provenance[name + n] = *s;
+    } else if (std::strncmp(name, kParamPrefix, np) == 0) {
+      if (auto v = get_double(c->g, name)) c->info->parameters[name + np] = *v;
     }
     return 0;
   };

@@ -80,6 +80,14 @@ const int kPalette[3 + kSeriesColours][3] = {{255, 255, 255}, {0, 0, 0},      {0
                                              {213, 94, 0},    {0, 158, 115},  {204, 121, 167},
                                              {230, 159, 0},   {86, 180, 233}, {150, 150, 150}};
 
+// cmap0 slots 16..31 hold viridis at i/15 for series coloured by a parameter.
+constexpr int kViridisSlot0 = 16;
+constexpr int kViridisSlots = 16;
+struct Rgb {
+  int r, g, b;
+};
+Rgb viridis_rgb(double fraction);
+
 // A stream with the house page: white background, black axes, the palette above.
 struct Page {
   plstream pls;
@@ -92,9 +100,13 @@ struct Page {
       pls.sfnam(file.c_str());
     }
     pls.spage(0, 0, size.width, size.height, 0, 0);
-    pls.scmap0n(16);
+    pls.scmap0n(kViridisSlot0 + kViridisSlots);
     for (int i = 0; i < 3 + kSeriesColours; ++i)
       pls.scol0(i, kPalette[i][0], kPalette[i][1], kPalette[i][2]);
+    for (int i = 0; i < kViridisSlots; ++i) {
+      const auto [r, g, b] = viridis_rgb(static_cast<double>(i) / (kViridisSlots - 1));
+      pls.scol0(kViridisSlot0 + i, r, g, b);
+    }
     pls.init();
     if (external) pls.cmd(PLESC_DEVINIT, external);
     pls.adv(0);
@@ -118,6 +130,16 @@ const PLFLT kViridisB[kViridisPoints] = {
     0.3294, 0.3757, 0.4173, 0.4534, 0.4834, 0.5071, 0.5247, 0.5373, 0.5457, 0.5512, 0.5546,
     0.5568, 0.5579, 0.5581, 0.5573, 0.5549, 0.5506, 0.5436, 0.5335, 0.5197, 0.5017, 0.4792,
     0.4520, 0.4199, 0.3829, 0.3410, 0.2943, 0.2433, 0.1895, 0.1371, 0.0997, 0.1041, 0.1439};
+
+Rgb viridis_rgb(double fraction) {
+  const double x = std::clamp(fraction, 0.0, 1.0) * (kViridisPoints - 1);
+  const int i = std::min(kViridisPoints - 2, static_cast<int>(x));
+  const double f = x - i;
+  auto at = [&](const PLFLT* c) {
+    return static_cast<int>(std::lround(255.0 * (c[i] * (1 - f) + c[i + 1] * f)));
+  };
+  return {at(kViridisR), at(kViridisG), at(kViridisB)};
+}
 
 // The colour bar's map (PLplot's cmap1, 256 levels along the table).
 void viridis(plstream& pls) {
@@ -411,8 +433,14 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
       std::vector<const char*> syms;
       for (std::size_t k = 0; k < fig.series.size(); ++k) {
         const Series& s = fig.series[k];
-        const int colour = s.muted ? kMutedColour : 2 + static_cast<int>(k % kSeriesColours);
-        const bool dashed = s.dashed || (!s.muted && k >= kSeriesColours);
+        const int colour =
+            s.muted ? kMutedColour
+            : s.colour_fraction
+                ? kViridisSlot0 +
+                      static_cast<int>(std::lround(std::clamp(*s.colour_fraction, 0.0, 1.0) *
+                                                   (kViridisSlots - 1)))
+                : 2 + static_cast<int>(k % kSeriesColours);
+        const bool dashed = s.dashed || (!s.muted && !s.colour_fraction && k >= kSeriesColours);
         std::vector<PLFLT> xs, ys, lo, hi;
         for (std::size_t i = 0; i < s.x.size(); ++i) {
           if (!ok_x(s.x[i]) || !ok_y(s.y[i])) continue;
@@ -427,15 +455,19 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
           std::vector<PLFLT> px(xs), py(hi);
           px.insert(px.end(), xs.rbegin(), xs.rend());
           py.insert(py.end(), lo.rbegin(), lo.rend());
-          pls.scol0a(15, kPalette[colour][0], kPalette[colour][1], kPalette[colour][2], 0.25);
+          int rgb[3] = {0, 0, 0};
+          pls.gcol0(colour, rgb[0], rgb[1], rgb[2]);
+          pls.scol0a(15, rgb[0], rgb[1], rgb[2], 0.25);
           pls.col0(15);
           pls.fill(static_cast<PLINT>(px.size()), px.data(), py.data());
         }
         pls.col0(colour);
         pls.width(s.muted ? 1.0 : 2.0);
         pls.lsty(dashed ? 2 : 1);
-        if (xs.size() > 1) pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
-        if (s.markers) pls.string(static_cast<PLINT>(xs.size()), xs.data(), ys.data(), "●");
+        if (xs.size() > 1 && !s.points_only)
+          pls.line(static_cast<PLINT>(xs.size()), xs.data(), ys.data());
+        if (s.markers || s.points_only)
+          pls.string(static_cast<PLINT>(xs.size()), xs.data(), ys.data(), "●");
         if (!s.error.empty()) {
           for (std::size_t i = 0; i < s.x.size(); ++i) {
             if (!ok_x(s.x[i]) || !ok_y(s.y[i]) || !std::isfinite(s.error[i])) continue;
@@ -446,7 +478,8 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
         }
         pls.lsty(1);
         if (s.muted) continue;
-        opts.push_back(PL_LEGEND_LINE | (s.markers ? PL_LEGEND_SYMBOL : 0));
+        opts.push_back((s.points_only ? 0 : PL_LEGEND_LINE) |
+                       (s.markers || s.points_only ? PL_LEGEND_SYMBOL : 0));
         line_col.push_back(colour);
         line_sty.push_back(dashed ? 2 : 1);
         line_w.push_back(2.0);

@@ -72,6 +72,8 @@ ordered_json summary_json(const std::string& name, const Summary& s) {
           {"coverage_threshold_um", json_number(s.coverage_threshold_um)},
           {"coverage_threshold_rule", s.coverage_threshold_rule},
           {"median_uncertainty_um", json_number(s.median_uncertainty_um)},
+          {"mean_statistical_um", json_number(s.mean_statistical_um)},
+          {"mean_systematic_um", json_number(s.mean_systematic_um)},
           {"nominal_thickness_um", json_number(s.nominal_thickness_um)},
           {"packing_fraction", json_number(s.packing_fraction)}};
 }
@@ -91,8 +93,9 @@ std::vector<std::string> summary_csv_header(const Summary& example) {
                                 "max_um"};
   for (const auto& q : example.percentiles)
     h.push_back(fmt::format("p{:g}_um", q.p));
-  for (const char* c : {"coverage", "coverage_threshold_um", "coverage_threshold_rule",
-                        "median_uncertainty_um", "nominal_thickness_um", "packing_fraction"}) {
+  for (const char* c :
+       {"coverage", "coverage_threshold_um", "coverage_threshold_rule", "median_uncertainty_um",
+        "nominal_thickness_um", "packing_fraction", "mean_statistical_um", "mean_systematic_um"}) {
     h.emplace_back(c);
   }
   return h;
@@ -119,6 +122,8 @@ std::vector<std::string> summary_csv_row(const std::string& name, const Summary&
   r.push_back(format_number(s.median_uncertainty_um));
   r.push_back(format_number(s.nominal_thickness_um));
   r.push_back(format_number(s.packing_fraction));
+  r.push_back(format_number(s.mean_statistical_um));
+  r.push_back(format_number(s.mean_systematic_um));
   return r;
 }
 

@@ -18,6 +18,7 @@
 
 #include "layerscope/config_reader.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/reports/compare.hpp"
 #include "layerscope/reports/tables.hpp"
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
@@ -162,6 +163,66 @@ std::vector<std::string> string_array(ConfigReader& r, const std::string& path) 
   return out;
 }
 
+/// The [compare] section: groups that exist, disjoint sides, a parameter every simulated layer
+/// has, and the comparison's options in range.
+CompareSpec read_compare_spec(ConfigReader& r, const StudyManifest& m) {
+  auto bad = [&](const std::string& key, const std::string& what) {
+    const toml::node* n = r.node(key);
+    return ConfigError(fmt::format("{}: key '{}' (line {}) {}", r.file(), key,
+                                   n ? n->source().begin.line : 0, what));
+  };
+  CompareSpec c;
+  for (const char* side : {"experiment", "simulation"}) {
+    const std::string key = std::string("compare.") + side;
+    if (!r.node(key))
+      throw ConfigError(fmt::format("{}: [compare] needs '{}' (a list of groups)", r.file(), side));
+    auto& groups = side[0] == 'e' ? c.experiment : c.simulation;
+    groups = string_array(r, key);
+    if (groups.empty()) throw bad(key, "is empty; expected at least one group");
+    for (const auto& g : groups) {
+      bool found = false;
+      for (const auto& l : m.layers)
+        found = found || l.group == g;
+      if (!found) throw bad(key, fmt::format("names '{}', a group no layer is in", g));
+    }
+  }
+  for (const auto& g : c.experiment)
+    if (std::find(c.simulation.begin(), c.simulation.end(), g) != c.simulation.end())
+      throw bad("compare.simulation",
+                fmt::format("names '{}', which is also an experiment group", g));
+  c.parameter = r.get_or<std::string>("compare.parameter", m.sweep ? m.sweep->parameter : "");
+  if (!c.parameter.empty()) {
+    for (std::size_t i = 0; i < m.layers.size(); ++i) {
+      const auto& l = m.layers[i];
+      if (std::find(c.simulation.begin(), c.simulation.end(), l.group) == c.simulation.end())
+        continue;
+      if (!l.params.count(c.parameter))
+        throw ConfigError(
+            fmt::format("{}: layers[{}] (line {}) has no params.{}, the parameter of [compare]",
+                        r.file(), i, l.line, c.parameter));
+    }
+  }
+  CompareOptions& o = c.options;
+  o.noise = noise_model_from_string(r.get_or<std::string>("compare.noise", to_string(o.noise)));
+  o.band_sigma = r.get_or<double>("compare.band_sigma", m.band_sigma);
+  if (!(o.band_sigma > 0) || !std::isfinite(o.band_sigma))
+    throw bad("compare.band_sigma", "must be > 0");
+  // An integer key within [lo, hi] (checked as a double first, so that no value wraps).
+  auto integer = [&](const std::string& key, double def, double lo, double hi) {
+    const double v = r.get_or<double>(key, def);
+    if (!(v >= lo && v <= hi) || v != std::floor(v))
+      throw bad(key, fmt::format("must be an integer in {}..{}", lo, hi));
+    return static_cast<std::int64_t>(v);
+  };
+  o.bootstrap_resamples = static_cast<std::size_t>(integer("compare.bootstrap", 200, 0, 100000));
+  o.bootstrap_block_px = integer("compare.block_px", 16, 1, 100000);
+  o.seed = static_cast<std::uint64_t>(integer("compare.seed", 1, 0, 9007199254740992.0));
+  o.grid_bins = static_cast<std::size_t>(integer("compare.grid_bins", 4096, 64, 65536));
+  o.psd_bins_per_decade = m.psd_bins_per_decade;
+  o.psd_window = m.window;
+  return c;
+}
+
 }  // namespace
 
 bool SweepSpec::includes(const std::string& group) const {
@@ -203,6 +264,16 @@ ordered_json StudyManifest::to_json() const {
                   {"groups", sweep->groups}};
   } else {
     j["sweep"] = nullptr;
+  }
+  if (compare) {
+    const CompareOptions& o = compare->options;
+    j["compare"] = {{"experiment", compare->experiment}, {"simulation", compare->simulation},
+                    {"parameter", compare->parameter},   {"noise", to_string(o.noise)},
+                    {"band_sigma", o.band_sigma},        {"bootstrap", o.bootstrap_resamples},
+                    {"block_px", o.bootstrap_block_px},  {"seed", o.seed},
+                    {"grid_bins", o.grid_bins}};
+  } else {
+    j["compare"] = nullptr;
   }
   return j;
 }
@@ -355,6 +426,7 @@ StudyManifest load_study_manifest(const fs::path& file) {
     }
     m.sweep = s;
   }
+  if (r.node("compare")) m.compare = read_compare_spec(r, m);
   r.check_unknown();
   return m;
 }
@@ -552,7 +624,7 @@ void load_layers(Study& st) {
     if (std::find(st.groups.begin(), st.groups.end(), e.group) == st.groups.end())
       st.groups.push_back(e.group);
   }
-  st.steps = st.entries.size() * (manifest.maps ? 2 : 1) + 2;
+  st.steps = st.entries.size() * (manifest.maps ? 2 : 1) + 2 + (manifest.compare ? 1 : 0);
 }
 
 /// The header of every CSV: version, command line, manifest and one line per input layer.
@@ -699,8 +771,8 @@ std::optional<WashboardInput> washboard_speeds(const LayerInfo& info) {
   return std::nullopt;
 }
 
-/// Adds the washboard frequency f0 = (rpm / 60) / traverse speed (docs/physics.md D.5) to a PSD figure:
-/// a vertical line spanning the spectra's positive densities, if there are any.
+/// Adds the washboard frequency f0 = (rpm / 60) / traverse speed (docs/physics.md D.5) to a PSD
+/// figure: a vertical line spanning the spectra's positive densities, if there are any.
 void add_washboard_line(LineFigure& fig, const WashboardInput& speeds) {
   const double f0_per_mm = predict_washboard(speeds).frequency_per_mm;
   double lo = std::numeric_limits<double>::infinity(), hi = 0;
@@ -858,6 +930,42 @@ void write_sweep_figures(Study& st) {
   st.progress("sweep");
 }
 
+/// Writes compare.csv, best_match.json and the compare_* figures when the manifest has a
+/// [compare] section: its experimental groups' layers against its simulated groups' layers.
+void write_comparison_section(Study& st) {
+  if (!st.manifest.compare) return;
+  const CompareSpec& c = *st.manifest.compare;
+  auto in = [](const std::vector<std::string>& groups, const std::string& g) {
+    return std::find(groups.begin(), groups.end(), g) != groups.end();
+  };
+  std::vector<LayerMap> exp, sim;
+  std::vector<std::optional<double>> params;
+  for (const auto& e : st.entries) {
+    if (in(c.experiment, e.group)) exp.push_back(e.map);
+    if (in(c.simulation, e.group)) {
+      sim.push_back(e.map);
+      sim.back().name = e.label;
+      params.push_back(c.parameter.empty() ? std::nullopt
+                                           : std::optional(e.params.at(c.parameter)));
+    }
+  }
+  const CompareResult r = compare_layers(exp, sim, params, c.parameter, c.options);
+  ComparisonSink sink;
+  sink.table = [&](const std::string& n, const std::string& body) { st.table(n, body); };
+  sink.text = [&](const std::string& n, const std::string& text) {
+    write_text_atomically(st.dir.path() / n, false, text);
+    st.result.tables.push_back(n);
+  };
+  sink.figure = [&](const std::string& stem, const LineFigure& fig) {
+    write_line_figure(st, stem, fig);
+  };
+  const std::string axis = st.manifest.sweep && st.manifest.sweep->parameter == c.parameter
+                               ? st.manifest.sweep->axis_label
+                               : parameter_axis_label(c.parameter);
+  write_comparison(r, axis, st.manifest.to_json()["compare"], sink);
+  st.progress("compare");
+}
+
 /// Writes provenance.json: version, command line, the resolved manifest and every input layer.
 void write_provenance(const Study& st) {
   ordered_json prov = {{"layerscope", st.version},
@@ -957,6 +1065,7 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
   write_spectra_table(st);
   write_washboard_table(st);
   write_sweep_figures(st);
+  write_comparison_section(st);
   write_provenance(st);
   write_index_html(st);
   std::cerr << "\n";

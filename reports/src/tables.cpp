@@ -79,6 +79,10 @@ std::string summary_table(const std::vector<std::string>& names, const std::vect
   });
   add("median uncertainty", "um",
       [](const Summary& x) { return format_significant(x.median_uncertainty_um, 4); });
+  add("mean: statistical sd", "um",
+      [](const Summary& x) { return format_significant(x.mean_statistical_um, 3); });
+  add("mean: systematic bound", "um",
+      [](const Summary& x) { return format_significant(x.mean_systematic_um, 3); });
   add("nominal thickness", "um",
       [](const Summary& x) { return format_significant(x.nominal_thickness_um, 4); });
   add("packing fraction", "-",

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "layerscope/error.hpp"
+#include "layerscope/reports/compare.hpp"
 #include "layerscope/reports/format.hpp"
 #include "layerscope/reports/study.hpp"
 #include "layerscope/stats.hpp"
@@ -64,18 +65,6 @@ std::string toml_string(const std::string& s) {
   return json(s).dump();  // a TOML basic string
 }
 
-/// The sweep axis's label with its unit.
-std::string axis_label(const std::string& key) {
-  static const std::map<std::string, std::string> kLabels = {
-      {"material.surface_energy_mj_m2", "surface energy γ (mJ/m²)"},
-      {"spreader.rpm", "roller speed (rpm)"},
-      {"spreader.traverse_mm_s", "traverse speed (mm/s)"},
-      {"geometry.gap_um", "gap (µm)"},
-      {"seed", "seed"}};
-  const auto it = kLabels.find(key);
-  return it != kLabels.end() ? it->second : key;
-}
-
 std::string study_manifest(const SweepPlan& plan, const std::vector<const SweepMember*>& done) {
   const std::string pname = plan.parameter.substr(plan.parameter.rfind('.') + 1);
   std::string t = fmt::format(
@@ -93,7 +82,7 @@ std::string study_manifest(const SweepPlan& plan, const std::vector<const SweepM
     t += fmt::format(
         "\n[sweep]\nparameter = {}\naxis_label = {}\n"
         "metrics = [\"mean_um\", \"variance_um2\", \"coverage\", \"packing_fraction\"]\n",
-        toml_string(pname), toml_string(axis_label(plan.parameter)));
+        toml_string(pname), toml_string(reports::parameter_axis_label(plan.parameter)));
   }
   return t;
 }

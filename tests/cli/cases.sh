@@ -277,6 +277,81 @@ assert 0.8 < r < 1.2, r
 PY
   expect_rc 0 "${ls_[@]}" metrics layer.h5 layer.tif
   out_has "3*median(sigma)" ;;
+xray_budget_matches_python)
+  expect_rc 0 "${ls_[@]}" xray budget -c "$FIXTURES/xray/ti64.toml" -o b.csv --figure b.png
+  out_has "combined standard uncertainty"; out_has "source.take_off_angle_deg"
+  [ -s b.png ] || fail "no figure"
+  "$PY" "$HELPERS/check_xray_budget.py" b.csv || fail "budget against the independent model"
+  expect_rc 6 "${ls_[@]}" xray budget -c "$FIXTURES/xray/ti64.toml" -o b.csv
+  err_has "exists" ;;
+xray_budget_bad_input)
+  base='[powder]\ncomposition = { Ti = 0.9, Al = 0.06, V = 0.04 }\ndensity_g_cm3 = 4.43\n'
+  printf "$base"'[uncertainty.source]\ntake_off_angle_deg = [25, 35]\n' > excl.toml
+  expect_rc 4 "${ls_[@]}" xray budget -c excl.toml -o b.csv
+  err_has "'uncertainty.source.take_off_angle_deg' = [25, 35] excludes the nominal value 20"; no_file b.csv
+  printf "$base"'[uncertainty.source]\nspin_rate = [0, 1]\n' > unk.toml
+  expect_rc 4 "${ls_[@]}" xray budget -c unk.toml -o b.csv
+  err_has "'uncertainty.source.spin_rate' is not an input the budget can vary"; no_file b.csv
+  expect_rc 4 "${ls_[@]}" xray budget -c "$FIXTURES/xray/ti64.toml" --depths 50,2000 -o b.csv
+  err_has "depth 2000 um is outside"; no_file b.csv ;;
+xray_calibrate_cli)
+  # Transmissions through 10..600 um of Ti-6Al-4V from a config with a 30 deg take-off angle and
+  # a 0.5 mm Al filter (`xray curve`), with 1e-4 noise: the fit recovers a config whose own curve
+  # matches the wedge to chi2/dof < 2; three points for two parameters are refused.
+  sed 's/^take_off_angle_deg = 20.0 /take_off_angle_deg = 30.0 /' "$FIXTURES/xray/ti64.toml" > truth.toml
+  printf '\n[[filters]]\nmaterial = "Al"\nthickness_um = 500.0\n' >> truth.toml
+  expect_rc 0 "${ls_[@]}" xray curve -c truth.toml --step-um 10 --max-um 600 -o t.csv
+  "$PY" - <<'PY' || fail "wedge"
+import numpy as np
+d = np.genfromtxt([l for l in open("t.csv") if not l.startswith("#")], delimiter=",", names=True)
+rng = np.random.default_rng(4)
+with open("wedge.csv", "w") as f:
+    f.write("# simulated step wedge\nthickness_um,transmission,sigma\n")
+    for t, T in zip(d["depth_um"][1:], d["transmission"][1:]):
+        f.write(f"{t},{T + rng.normal(0, 1e-4)},1e-4\n")
+with open("short.csv", "w") as f:
+    f.write("thickness_um,transmission,sigma\n10,0.97,0.01\n20,0.94,0.01\n")
+PY
+  expect_rc 0 "${ls_[@]}" xray calibrate -c "$FIXTURES/xray/ti64.toml" --step-wedge wedge.csv -o fitted.toml
+  out_has "converged"; out_has "chi2"; err_has "nearly degenerate"
+  expect_rc 0 "${ls_[@]}" xray curve -c fitted.toml --step-um 10 --max-um 600 -o f.csv
+  "$PY" - <<'PY' || fail "fitted curve"
+import numpy as np
+w = np.genfromtxt([l for l in open("wedge.csv") if not l.startswith("#")], delimiter=",", names=True)
+f = np.genfromtxt([l for l in open("f.csv") if not l.startswith("#")], delimiter=",", names=True)
+chi2 = np.sum(((f["transmission"][1:] - w["transmission"]) / w["sigma"]) ** 2) / (len(w) - 2)
+assert chi2 < 2.0, chi2
+PY
+  expect_rc 3 "${ls_[@]}" xray calibrate -c "$FIXTURES/xray/ti64.toml" --step-wedge short.csv --fit source.take_off_angle_deg,filter.al_um,detector.thickness_um -o f2.toml
+  err_has "2 step-wedge points for 3 parameters; at least 4 are needed"; no_file f2.toml
+  printf 'thickness_um,transmission,sigma\n10,0.9,0\n' > zero.csv
+  expect_rc 3 "${ls_[@]}" xray calibrate -c "$FIXTURES/xray/ti64.toml" --step-wedge zero.csv
+  err_has "zero.csv: line 2: sigma must be > 0" ;;
+xray_invert_systematics)
+  "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_2" -o . >/dev/null 2>&1 || fail "simulate"
+  expect_rc 0 "${ls_[@]}" xray invert -c "$FIXTURES/xray/ti64.toml" --dark dark.tif --baseline baseline.tif --sample sample.tif -o l.h5 --systematics
+  out_has "systematic bound"
+  expect_rc 0 "${ls_[@]}" metrics l.h5 --json -o m.json
+  expect_rc 0 "${ls_[@]}" xray budget -c "$FIXTURES/xray/ti64.toml" --depths 10,50,100 -o b.csv
+  "$PY" - <<'PY' || fail "systematic grid"
+import csv, h5py, json, numpy as np
+g = h5py.File("l.h5")["layers/layer"]
+d, s, v = g["depth"][()], g["systematic"][()], g["valid"][()] == 1
+assert g["systematic"].attrs["units"] in (b"um", "um")
+m = json.load(open("m.json"))
+m = m["layers"][0]
+assert abs(m["mean_systematic_um"] - s[v].astype(np.float64).mean()) < 1e-6 * max(1, s[v].mean())
+sig = g["uncertainty"][()][v].astype(np.float64)
+assert abs(m["mean_statistical_um"] - np.sqrt((sig ** 2).sum()) / v.sum()) < 1e-9
+# The per-pixel bound at the budget's depths equals its rss_bound (linear interpolation between
+# 33 points: within 1 % where the bound is curved).
+rows = {float(r["depth_um"]): float(r["bound_um"]) for r in csv.DictReader(l for l in open("b.csv") if not l.startswith("#")) if r["input"] == "rss_bound"}
+for depth, bound in rows.items():
+    near = v & (np.abs(d - depth) < 0.05)
+    if near.any():
+        assert np.allclose(s[near], bound, rtol=0.01, atol=0.01), (depth, s[near][:3], bound)
+PY
+  ;;
 xray_bad_config)
   printf '[powder]\ncomposition = { Ti = 1.0 }\ndensity_g_cm3 = 4.5\n[source]\nkvp = 50\n' > bad.toml
   "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_2" -o . >/dev/null 2>&1 || fail "simulate"

@@ -3,10 +3,12 @@
 #include <fmt/format.h>
 
 #include <toml++/toml.h>
+#include <cmath>
 #include <set>
 
 #include "layerscope/config_reader.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/xray/budget.hpp"
 
 namespace layerscope::xray {
 
@@ -66,14 +68,52 @@ std::string material_toml(const Material& m) {
   return s + fmt::format(" }}\ndensity_g_cm3 = {}\n", m.density_g_cm3);
 }
 
+/// Collects [uncertainty]'s leaves: every key path whose value is a [lo, hi] pair of numbers.
+void collect_ranges(const toml::node& n, const std::string& path, const std::string& file,
+                    std::vector<UncertaintyRange>& out) {
+  if (const auto* t = n.as_table()) {
+    for (const auto& [k, v] : *t)
+      collect_ranges(v, path.empty() ? std::string(k.str()) : path + "." + std::string(k.str()),
+                     file, out);
+    return;
+  }
+  const auto* a = n.as_array();
+  double lo = std::nan(""), hi = std::nan("");
+  if (a && a->size() == 2) {
+    lo = a->get(0)->value<double>().value_or(lo);
+    hi = a->get(1)->value<double>().value_or(hi);
+  }
+  if (!std::isfinite(lo) || !std::isfinite(hi) || lo > hi)
+    throw ConfigError(fmt::format(
+        "{}: 'uncertainty.{}' (line {}) must be a range [lo, hi] of finite numbers with lo <= hi",
+        file, path, n.source().begin.line));
+  out.push_back({path, lo, hi});
+}
+
+std::vector<UncertaintyRange> read_uncertainty(const toml::node* n, const std::string& file) {
+  std::vector<UncertaintyRange> out;
+  if (!n->as_table()) throw ConfigError(fmt::format("{}: 'uncertainty' must be a table", file));
+  collect_ranges(*n, "", file, out);
+  return out;
+}
+
 void positive(const std::string& file, const std::string& key, double v) {
   if (!(v > 0.0)) throw ConfigError(fmt::format("{}: '{}' = {}; expected > 0", file, key, v));
 }
 
 }  // namespace
 
+/// Dry air near sea level (NIST): mass fractions and density.
+static Layer air_layer(double path_mm) {
+  return {make_material("source.air_path_mm", "dry air",
+                        {{"C", 0.000124}, {"N", 0.755268}, {"O", 0.231781}, {"Ar", 0.012827}},
+                        1.205e-3),
+          path_mm * 1000.0};
+}
+
 std::vector<Layer> XrayConfig::beam_layers() const {
   std::vector<Layer> l = {window};
+  if (air_path_mm > 0) l.push_back(air_layer(air_path_mm));
   for (const auto& f : filters)
     l.push_back(f);
   l.push_back(platform);
@@ -104,6 +144,10 @@ XrayConfig parse_xray_config(const std::string& text, const std::string& file) {
   c.tube.kv = r.get_or("source.kv", 50.0);
   c.current_ua = r.get_or("source.current_ua", 200.0);
   c.tube.take_off_angle_deg = r.get_or("source.take_off_angle_deg", 20.0);
+  c.air_path_mm = r.get_or("source.air_path_mm", 0.0);
+  if (!(c.air_path_mm >= 0 && c.air_path_mm <= 10000))
+    throw ConfigError(
+        fmt::format("{}: 'source.air_path_mm' = {}; expected 0..10000 (mm)", file, c.air_path_mm));
   c.tube.thomson_whiddington_kev2_cm2_g = r.get<double>("source.thomson_whiddington_kev2_cm2_g");
   c.tube.self_absorption = r.get_or("source.self_absorption", true);
   c.tube.characteristic_lines = r.get_or("source.characteristic_lines", true);
@@ -170,6 +214,10 @@ XrayConfig parse_xray_config(const std::string& text, const std::string& file) {
   c.layer.roller_rpm = r.get<double>("layer.roller_rpm");
   c.layer.roller_diameter_mm = r.get<double>("layer.roller_diameter_mm");
   c.layer.runout_um = r.get<double>("layer.runout_um");
+  if (const auto* u = r.node("uncertainty")) {
+    r.mark_subtree("uncertainty");
+    c.uncertainty = read_uncertainty(u, file);
+  }
   r.check_unknown();
 
   positive(file, "source.kv", c.tube.kv);
@@ -193,6 +241,13 @@ XrayConfig parse_xray_config(const std::string& text, const std::string& file) {
   if (!(c.masks.dead_flat_fraction >= 0 && c.masks.dead_flat_fraction < 1)) {
     throw ConfigError(fmt::format("{}: 'masks.dead_flat_fraction' must be in [0, 1)", file));
   }
+  for (const auto& u : c.uncertainty) {
+    const double nominal = config_value(c, u.key);
+    if (!(u.lo <= nominal && nominal <= u.hi))
+      throw ConfigError(fmt::format(
+          "{}: 'uncertainty.{}' = [{}, {}] excludes the nominal value {}; a range must contain it",
+          file, u.key, u.lo, u.hi, nominal));
+  }
   return c;
 }
 
@@ -206,8 +261,8 @@ std::string XrayConfig::to_toml() const {
                    current_ua, tube.take_off_angle_deg);
   s += fmt::format("thomson_whiddington_kev2_cm2_g = {}\n",
                    tube.thomson_whiddington_kev2_cm2_g.value_or(tucker_c_tw(tube.kv)));
-  s += fmt::format("self_absorption = {}\ncharacteristic_lines = {}\n", tube.self_absorption,
-                   tube.characteristic_lines);
+  s += fmt::format("self_absorption = {}\ncharacteristic_lines = {}\nair_path_mm = {}\n",
+                   tube.self_absorption, tube.characteristic_lines, air_path_mm);
   s += "\n[source.window]\n" + material_toml(window.material) +
        fmt::format("thickness_um = {}\n", window.thickness_um);
   for (const auto& f : filters) {
@@ -242,6 +297,11 @@ std::string XrayConfig::to_toml() const {
   opt("roller_rpm", layer.roller_rpm);
   opt("roller_diameter_mm", layer.roller_diameter_mm);
   opt("runout_um", layer.runout_um);
+  if (!uncertainty.empty()) {
+    s += "\n[uncertainty]\n";
+    for (const auto& u : uncertainty)
+      s += fmt::format("\"{}\" = [{}, {}]\n", u.key, u.lo, u.hi);
+  }
   return s;
 }
 

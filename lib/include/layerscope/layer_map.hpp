@@ -32,6 +32,9 @@ struct LayerInfo {
   /// Free-form provenance, stored as string attributes: resolved config (TOML), layerscope
   /// version, seed, input file checksums ("sha256:<hex>  <path>") ...
   std::map<std::string, std::string> provenance;
+  /// Numeric sweep parameters (e.g. "material.surface_energy_mj_m2" → 0.04), stored as
+  /// attributes sweep_<key>; what `compare --parameter` reads.
+  std::map<std::string, double> parameters;
 };
 
 struct LayerMap {
@@ -39,7 +42,9 @@ struct LayerMap {
   DepthGrid depth_um;                       ///< rows = y, cols = x
   double pixel_size_um = 0.0;               ///< square pixels
   std::optional<DepthGrid> uncertainty_um;  ///< 1σ per pixel, same shape as depth_um
-  MaskGrid valid;                           ///< 1 = valid; same shape; empty means "all valid"
+  /// Bound of the systematic error per pixel (`xray invert --systematics`), same shape.
+  std::optional<DepthGrid> systematic_um;
+  MaskGrid valid;  ///< 1 = valid; same shape; empty means "all valid"
   LayerInfo info;
 
   Eigen::Index rows() const { return depth_um.rows(); }  ///< N_y

@@ -1,6 +1,6 @@
 #pragma once
-/// Layer statistics (docs/physics.md E). All moments are computed over the valid pixels in float64 with
-/// a two-pass algorithm.
+/// Layer statistics (docs/physics.md E). All moments are computed over the valid pixels in float64
+/// with a two-pass algorithm.
 #include <optional>
 #include <string>
 #include <vector>
@@ -54,6 +54,11 @@ struct Summary {
   std::optional<double> packing_fraction;
   std::optional<double> nominal_thickness_um;
   std::optional<double> median_uncertainty_um;
+  /// Standard error of the mean from the per-pixel σ, sqrt(Σ σ²)/N (independent pixels).
+  std::optional<double> mean_statistical_um;
+  /// Bound of the mean's systematic error: the mean of the per-pixel systematic bounds b(t_i)
+  /// (|mean δ(t_i)| ≤ mean b(t_i)); for maps with a systematic grid.
+  std::optional<double> mean_systematic_um;
   double pixel_size_um = 0;
 };
 

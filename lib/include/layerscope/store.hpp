@@ -8,9 +8,11 @@
 ///   signal="depth", axes=["y","x"],
 ///                             pixel_size_um, source, material, nominal_thickness_um,
 ///                             traverse_mm_s, roller_rpm, roller_diameter_mm, runout_um (absent
-///                             when unknown), provenance_<key> for every provenance entry
+///                             when unknown), provenance_<key> for every provenance entry,
+///                             sweep_<key> (float64) for every numeric sweep parameter
 ///     depth        float32 [N_y][N_x], units="um", deflate
 ///     uncertainty  float32 [N_y][N_x], units="um" (optional)
+///     systematic   float32 [N_y][N_x], units="um" (optional: systematic bound per pixel)
 ///     valid        uint8   [N_y][N_x], 1 = valid
 ///     x, y         float64 pixel-centre coordinates, units="mm"
 ///     psd/<region>/ spectra written by store_spectra (one plain 1-D dataset per column)

@@ -29,6 +29,10 @@ struct Series {
   bool markers = false;       ///< points marked as well (sweep plots)
   std::vector<double> error;  ///< optional ± error bar per point (same length as y)
   bool muted = false;         ///< thin grey line, left out of the legend (many similar curves)
+  bool points_only = false;   ///< markers without the connecting line (scatter plots)
+  /// Colour from the viridis map at this fraction in [0, 1] (curves coloured by a parameter),
+  /// instead of the next colour of the palette; quantised to 16 levels.
+  std::optional<double> colour_fraction;
 };
 
 /// An x–y plot. Labels carry their units, e.g. "depth t (µm)". Log axes skip points ≤ 0 (the CSV

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "layerscope/compare.hpp"
 #include "layerscope/layer_map.hpp"
 #include "layerscope/psd.hpp"
 #include "layerscope/reports/figure.hpp"
@@ -57,6 +58,13 @@ struct SweepSpec {
   bool includes(const std::string& group) const;
 };
 
+/// The [compare] section: experimental groups against simulated groups (reports/compare.hpp).
+struct CompareSpec {
+  std::vector<std::string> experiment, simulation;  ///< group names
+  std::string parameter;  ///< a params key of the simulated layers; default: the sweep's
+  CompareOptions options;
+};
+
 struct StudyManifest {
   fs::path file;
   fs::path shown_file;  ///< the manifest's path written into the report (default: file)
@@ -72,6 +80,7 @@ struct StudyManifest {
   std::optional<std::pair<double, double>> map_range_um;
   std::vector<StudyLayer> layers;
   std::optional<SweepSpec> sweep;
+  std::optional<CompareSpec> compare;
 
   ordered_json to_json() const;  ///< the resolved manifest, every key, for the provenance
 };

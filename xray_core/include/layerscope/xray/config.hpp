@@ -39,8 +39,15 @@ struct LayerSettings {
       runout_um;
 };
 
+/// A range of an uncertain input, from the [uncertainty] table (xray/budget.hpp).
+struct UncertaintyRange {
+  std::string key;  ///< config key path, e.g. "source.take_off_angle_deg", "powder.composition.O"
+  double lo = 0, hi = 0;
+};
+
 struct XrayConfig {
   TubeSettings tube;
+  double air_path_mm = 0;      ///< air between tube and detector (dry air, 1.205 mg/cm³)
   double current_ua = 200.0;   ///< recorded only
   Layer window;                ///< tube exit window
   std::vector<Layer> filters;  ///< added filtration
@@ -53,9 +60,10 @@ struct XrayConfig {
   MaskSettings masks;
   NoiseSettings noise;
   LayerSettings layer;
-  std::string source_file;  ///< where it was read from ("" for defaults)
+  std::vector<UncertaintyRange> uncertainty;  ///< [uncertainty]: ranges for the budget
+  std::string source_file;                    ///< where it was read from ("" for defaults)
 
-  /// Window, filters and platform in beam order.
+  /// Window, air (when air_path_mm > 0), filters and platform in beam order.
   std::vector<Layer> beam_layers() const;
   /// Absorption edges of everything in the beam (breakpoints for the energy grid).
   std::vector<double> edges_kev() const;
