@@ -10,6 +10,7 @@ add_library(layerscope_reports
   src/figure.cpp
   src/compare.cpp
   src/format.cpp
+  src/index_page.cpp
   src/study.cpp
   src/tables.cpp)
 add_library(layerscope::reports ALIAS layerscope_reports)

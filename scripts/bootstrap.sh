@@ -10,6 +10,7 @@ packages=(
   nettle-dev nlohmann-json3-dev googletest libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
   libplplot-dev plplot-driver-cairo libcairo2-dev fonts-dejavu-core libpng-dev
   python3-numpy python3-scipy python3-h5py python3-tifffile python3-xraylib
+  python3-dev pybind11-dev python3-pytest python3-venv python3-pip
 )
 
 missing=()

@@ -78,7 +78,7 @@ set(_cli_cases
   metrics_no_overwrite metrics_zero_pixel_size
   psd_csv_sums_to_variance psd_store_h5py psd_store_refuses_twice
   washboard_prediction washboard_detection washboard_bad_rpm
-  report_fixture_study report_refuses_bad_input report_maps_on_command_line
+  report_fixture_study report_in_browser report_refuses_bad_input report_maps_on_command_line
   demo_writes_tables demo_refuses_existing
   xray_help xray_curve_matches_python xray_spectrum_csv xray_roundtrip_cli xray_bad_config
   xray_missing_stack xray_gain_cli xray_budget_matches_python xray_budget_bad_input
@@ -111,10 +111,30 @@ set_tests_properties(cli.compare_self_identification PROPERTIES PROCESSORS 2)
 set_tests_properties(cli.sweep_local_jobs cli.sweep_kill_resume cli.sweep_parallel
                      cli.sweep_slurm_cluster PROPERTIES PROCESSORS 2)
 set_tests_properties(cli.dem_depth_lammps PROPERTIES SKIP_RETURN_CODE 77)
+set_tests_properties(cli.report_in_browser PROPERTIES SKIP_RETURN_CODE 77 ENVIRONMENT
+  "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli;ARTIFACTS=${PROJECT_BINARY_DIR}/artifacts")
 # The DEM runs use both cores (OpenMP); two at once would oversubscribe them, so ctest -j2 runs
 # each of these alone.
 set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_spread_resume cli.demo_writes_tables
                      PROPERTIES TIMEOUT 900 PROCESSORS 2)
+
+# The Python module (python/): pytest against the CLI and numpy/scipy, and `pip install .` into a
+# fresh virtual environment. Skipped, with the reason, when the module is not built or
+# scikit-build-core cannot be had.
+if(TARGET layerscope_python)
+  add_test(NAME python.pytest
+           COMMAND ${LAYERSCOPE_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                   ${CMAKE_CURRENT_SOURCE_DIR}/python/test_layerscope.py)
+  set_tests_properties(python.pytest PROPERTIES ENVIRONMENT
+    "PYTHONPATH=$<TARGET_FILE_DIR:layerscope_python>;LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;DOCS=${PROJECT_SOURCE_DIR}/docs")
+  add_test(NAME python.pip_install
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/pip_install.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python.pip_install PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800 PROCESSORS 2
+    ENVIRONMENT "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+else()
+  add_test(NAME python.pytest COMMAND sh -c "echo 'SKIPPED: the Python module is not built (pybind11-dev, python3-dev)'; exit 77")
+  set_tests_properties(python.pytest PROPERTIES SKIP_RETURN_CODE 77)
+endif()
 
 # The installed package: installs this build into a temporary prefix, then configures, builds and
 # runs tests/consumer against it (find_package(layerscope), a metric on a map made in memory).

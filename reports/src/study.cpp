@@ -16,6 +16,7 @@
 #include <set>
 #include <tuple>
 
+#include "index_page.hpp"
 #include "layerscope/config_reader.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/reports/compare.hpp"
@@ -447,29 +448,6 @@ struct Entry {
   Summary summary;
 };
 
-std::string html_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        o += "&amp;";
-        break;
-      case '<':
-        o += "&lt;";
-        break;
-      case '>':
-        o += "&gt;";
-        break;
-      case '"':
-        o += "&quot;";
-        break;
-      default:
-        o += c;
-    }
-  }
-  return o;
-}
-
 }  // namespace
 
 namespace {
@@ -525,6 +503,7 @@ struct Study {
   std::string washboard_rows;       ///< washboard.csv after its header
   std::size_t washboard_count = 0;
   StudyOutputs result;
+  std::vector<std::string> readouts;  ///< map figures with a <stem>.data.js for the index
   std::size_t steps = 0, done = 0;
 
   /// Writes a table (the preamble, then `body`) and lists it for the index.
@@ -658,10 +637,18 @@ void write_summary_table(Study& st) {
 
 /// Writes <stem>.csv and the figures <stem>.<format> of one map, with one colour range for both
 /// (`o`'s own range if it sets one, otherwise the map's).
+/// Also writes <stem>.data.js, the map's values for the index's cursor readout, unless the map
+/// has more than kMaxReadoutPixels pixels.
 void write_map_figure(Study& st, const std::string& stem, const LayerMap& map, MapFigureOptions o) {
   std::tie(o.z_min, o.z_max) = map_colour_range(map, o);
   st.table(stem + ".csv", map_figure_csv(map, o));
   st.figure(stem, [&](const fs::path& p) { render_map_figure(map, o, p, false); });
+  if (map.rows() * map.cols() <= kMaxReadoutPixels) {
+    const std::string quantity = o.colour_label.substr(0, o.colour_label.rfind(" ("));
+    write_text_atomically(st.dir.path() / (stem + ".data.js"), false,
+                          map_data_js(stem, map, quantity));
+    st.readouts.push_back(stem);
+  }
 }
 
 /// Writes unc_<label>.csv and its figures: the per-pixel 1σ uncertainty of an X-ray inversion,
@@ -982,74 +969,22 @@ void write_provenance(const Study& st) {
                         prov.dump(2, ' ', false, ordered_json::error_handler_t::replace) + "\n");
 }
 
-/// The index's table of layers and their summary statistics.
-std::string index_layers_html(const Study& st) {
-  std::string html =
-      "<h2>Layers</h2>\n<table border=\"1\" cellpadding=\"3\">\n<tr><th>label</th><th>group"
-      "</th><th>size (px)</th><th>mean (µm)</th><th>variance (µm²)</th><th>skewness</th><th>"
-      "coverage</th><th>packing fraction</th></tr>\n";
-  for (const auto& e : st.entries) {
-    html += fmt::format(
-        "<tr><td>{}</td><td>{}</td><td>{} × {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
-        "<td>{}</td></tr>\n",
-        html_escape(e.label), html_escape(e.group), e.map.cols(), e.map.rows(),
-        format_significant(e.summary.mean_um, 5), format_significant(e.summary.variance_um2, 5),
-        format_significant(e.summary.skewness_g1, 4), format_significant(e.summary.coverage, 4),
-        format_significant(e.summary.packing_fraction, 4));
-  }
-  return html + "</table>\n";
-}
-
-/// The index's figures, in the order written: the first PNG or SVG shown, every format and the
-/// figure's CSV linked.
-std::string index_figures_html(const Study& st) {
-  const std::vector<std::string>& figures = st.result.figures;
-  const std::size_t formats = st.manifest.formats.size();
-  std::string html = "<h2>Figures</h2>\n";
-  for (std::size_t i = 0; i < figures.size(); i += formats) {
-    const fs::path first = figures[i];
-    const std::string stem = first.stem().string();
-    html += "<figure>";
-    bool shown = false;
-    for (std::size_t k = 0; k < formats; ++k) {
-      const std::string& f = figures[i + k];
-      if (!shown && (fs::path(f).extension() == ".png" || fs::path(f).extension() == ".svg")) {
-        html += fmt::format("<img src=\"{}\" alt=\"{}\" style=\"max-width:100%\">", html_escape(f),
-                            html_escape(stem));
-        shown = true;
-      }
-    }
-    html += "<figcaption>" + html_escape(stem) + ":";
-    for (std::size_t k = 0; k < formats; ++k) {
-      const std::string& f = figures[i + k];
-      html += fmt::format(" <a href=\"{0}\">{0}</a>", html_escape(f));
-    }
-    html +=
-        fmt::format(" <a href=\"{0}.csv\">{0}.csv</a></figcaption></figure>\n", html_escape(stem));
-  }
-  return html;
-}
-
-/// Writes index.html: title, version, the layers table, then links to every table and figure
-/// written before it.
+/// Writes index.html (index_page.hpp): the layers, every figure by section, the tables.
 void write_index_html(const Study& st) {
-  const StudyManifest& manifest = st.manifest;
-  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" +
-                     html_escape(manifest.title) + "</title></head>\n<body>\n<h1>" +
-                     html_escape(manifest.title) + "</h1>\n";
-  html += fmt::format(
-      "<p>layerscope {} ({}); manifest <code>{}</code>; provenance: <a "
-      "href=\"provenance.json\">provenance.json</a></p>\n",
-      html_escape(st.version.value("version", "")),
-      html_escape(st.version.value("git_revision", "")), html_escape(manifest.shown_file.string()));
-  html += index_layers_html(st);
-  html += "<h2>Tables</h2>\n<ul>\n";
-  for (const auto& t : st.result.tables)
-    html += fmt::format("<li><a href=\"{0}\">{0}</a></li>\n", html_escape(t));
-  html += "</ul>\n";
-  html += index_figures_html(st);
-  html += "</body></html>\n";
-  write_text_atomically(st.dir.path() / "index.html", false, html);
+  IndexPage p;
+  p.title = st.manifest.title;
+  p.version = st.version.value("version", "");
+  p.git_revision = st.version.value("git_revision", "");
+  p.manifest = st.manifest.shown_file.string();
+  for (const auto& e : st.entries)
+    p.layers.push_back({e.label, e.group, static_cast<long>(e.map.cols()),
+                        static_cast<long>(e.map.rows()), e.summary.mean_um, e.summary.variance_um2,
+                        e.summary.skewness_g1, e.summary.coverage, e.summary.packing_fraction});
+  p.tables = st.result.tables;
+  p.figures = st.result.figures;
+  p.formats = st.manifest.formats.size();
+  p.readouts = st.readouts;
+  write_text_atomically(st.dir.path() / "index.html", false, index_html(p));
 }
 
 /// Writes the whole report into `dir`, then moves it into place.

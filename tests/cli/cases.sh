@@ -177,6 +177,49 @@ report_fixture_study)
   out_has "39 figures"
   "$PY" "$HELPERS/check_report.py" rep "$set_" || fail "report vs numpy"
   only_entries 1 ;;
+report_in_browser)
+  # The report's index opened by Debian's headless chromium: its #selftest (images loaded, no
+  # script error, the layer table sorts, the map readout) checked here, the readout against h5py,
+  # every link and script resolved to a file of the report; a 1400 px screenshot is kept.
+  command -v chromium >/dev/null || { echo "SKIPPED: chromium is not installed" >&2; exit 77; }
+  expect_rc 0 "${ls_[@]}" report "$FIXTURES/studies/ti64_set.toml" -o rep
+  url="file://$work/rep/index.html"
+  chrome=(chromium --headless --no-sandbox --disable-gpu --disable-dev-shm-usage --enable-logging=stderr --v=0)
+  "${chrome[@]}" --virtual-time-budget=15000 --dump-dom "$url#selftest" >dom.html 2>chrome.err || fail "chromium"
+  if grep -E "Uncaught|CONSOLE.*(Error|error)" chrome.err; then fail "script errors in the page"; fi
+  "$PY" - "$set_" <<'PY' || fail "browser self-test"
+import h5py, json, os, re, sys
+from html.parser import HTMLParser
+dom = open("dom.html").read()
+res = json.loads(re.search(r'<pre id="selftest">(.*?)</pre>', dom, re.S).group(1).replace("&quot;", '"'))
+assert res["errors"] == [], res["errors"]
+assert res["images"] > 10 and res["images_loaded"] == res["images"], res
+assert res["sorted"], res
+r = res["readout"]
+m = re.search(r"effective depth = ([0-9.e+-]+) .*\(row (\d+), column (\d+)\)", r["text"])
+assert m, r
+row, col = int(m.group(2)), int(m.group(3))
+assert (row, col) == (r["row"], r["col"]), r
+layer = r["map"][len("map_"):]
+ref = float(h5py.File(sys.argv[1])["layers"][layer]["depth"][row, col])
+assert abs(float(m.group(1)) - ref) <= 1e-5 * abs(ref), (m.group(1), ref)
+class Links(HTMLParser):
+    refs = []
+    def handle_starttag(self, tag, attrs):
+        for k, v in attrs:
+            if k in ("href", "src") and v and not v.startswith("#"):
+                self.refs.append(v)
+p = Links()
+p.feed(open("rep/index.html").read())
+missing = [u for u in p.refs if not os.path.isfile(os.path.join("rep", u))]
+assert not missing and len(p.refs) > 50, (missing, len(p.refs))
+for sec in ["layers", "maps", "cdf", "psd", "sweeps", "tables"]:
+    assert f'id="{sec}"' in dom and f'href="#{sec}"' in dom, sec
+print(f"ok: {res['images']} images loaded, {len(p.refs)} links resolve, readout {r['text']}")
+PY
+  mkdir -p "${ARTIFACTS:-$work}"
+  "${chrome[@]}" --window-size=1400,2400 --screenshot="${ARTIFACTS:-$work}/report_1400.png" "$url" 2>/dev/null || fail "screenshot"
+  [ -s "${ARTIFACTS:-$work}/report_1400.png" ] || fail "no screenshot" ;;
 report_refuses_bad_input)
   # an unknown key: exit 4, the key and line named, nothing written
   sed 's/^band_sigma = 3.0$/band_sigma = 3.0\nbandwidth = 2/' "$FIXTURES/studies/ti64_set.toml" > bad.toml
