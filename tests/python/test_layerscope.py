@@ -87,6 +87,17 @@ def test_washboard_predict_closed_form():
     assert abs(period - 50 / (250 / 60)) < 1e-12  # lambda = v / (rpm / 60)
 
 
+def test_washboard_find_equals_the_cli():
+    ref = json.loads(cli("washboard", "--map", f"{SET}:layer_1", "--json"))
+    pred = ref["prediction"]["input"]
+    d = ls.washboard_find(ls.read_map(f"{SET}:layer_1"), traverse_mm_s=pred["traverse_mm_s"],
+                          rpm=pred["rpm"], runout_um=pred["runout_um"],
+                          packing_fraction=pred["packing_fraction"])
+    for key in ["band_variance_um2", "band_cells", "predicted_variance_um2",
+                "ratio_measured_to_predicted", "implied_runout_um"]:
+        assert d[key] == ref["detection"][key], key
+
+
 def test_cdf_band_matches_numpy():
     maps = ls.read_maps(SET)
     b = ls.cdf_band(maps)
