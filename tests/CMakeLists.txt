@@ -81,7 +81,7 @@ set(_cli_cases
   report_fixture_study report_in_browser report_refuses_bad_input report_maps_on_command_line
   demo_writes_tables demo_refuses_existing
   xray_help xray_curve_matches_python xray_spectrum_csv xray_roundtrip_cli xray_bad_config
-  xray_missing_stack xray_gain_cli xray_budget_matches_python xray_budget_bad_input
+  xray_missing_stack xray_gain_cli xray_budget_matches_python xray_budget_bad_input counts_do_not_wrap
   xray_calibrate_cli xray_invert_systematics
   dem_depth_hand_dump dem_depth_lammps dem_spread_quick_cohesion dem_spread_resume)
 foreach(_case IN LISTS _cli_cases)

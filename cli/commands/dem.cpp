@@ -254,19 +254,26 @@ void add_dem(CLI::App& app) {
   s->add_option("--rotation", o->rotation, "counter (default) or forward");
   s->add_option("--traverse-mm-s", o->traverse, "Traverse speed (mm/s)");
   s->add_option("--spreader", o->spreader, "roller or blade");
-  s->add_option("--particles", o->particles, "Particle count (overrides the dose)");
-  s->add_option("--seed", o->seed, "Random seed (particle sizes and placement)");
+  // Counts and times are range-checked as text before they are converted, so "-5" cannot wrap.
+  s->add_option("--particles", o->particles, "Particle count (overrides the dose)")
+      ->check(CLI::Range(1, 20000000));
+  s->add_option("--seed", o->seed, "Random seed (particle sizes and placement)")
+      ->check(CLI::NonNegativeNumber);
   s->add_option("--snapshots-ms", o->snapshots_ms,
-                "Snapshot interval (ms of simulated time; HDF5 + .vtp/.pvd for ParaView)");
+                "Snapshot interval (ms of simulated time; HDF5 + .vtp/.pvd for ParaView)")
+      ->check(CLI::PositiveNumber);
   s->add_option("--snapshot-dir", o->snapshot_dir,
                 "Snapshot directory (default: <output>_snapshots)");
   s->add_option("--checkpoint", o->checkpoint, "Checkpoint file (default: <output>.checkpoint.h5)");
-  s->add_option("--checkpoint-minutes", o->checkpoint_minutes, "Checkpoint every N minutes");
+  s->add_option("--checkpoint-minutes", o->checkpoint_minutes, "Checkpoint every N minutes")
+      ->check(CLI::PositiveNumber);
   s->add_flag("--resume", o->resume, "Continue the run from its checkpoint");
   s->add_option("--stop-after-steps", o->stop_after_steps,
-                "Checkpoint and stop (exit 7) after N steps of this invocation");
+                "Checkpoint and stop (exit 7) after N steps of this invocation")
+      ->check(CLI::NonNegativeNumber);
   s->add_option("--walltime-minutes", o->walltime_minutes,
-                "Checkpoint and stop (exit 7) once this wall time is used (batch limits)");
+                "Checkpoint and stop (exit 7) once this wall time is used (batch limits)")
+      ->check(CLI::NonNegativeNumber);
   s->add_flag("--print-config", o->print_config, "Print the resolved configuration and exit");
   s->add_flag("--json", o->json, "Print the run summary as JSON");
   s->add_flag("--force", o->force, "Overwrite outputs, discard an old checkpoint");

@@ -231,10 +231,16 @@ void add_xray(CLI::App& app) {
   s->add_option("--truth", sim->truth, "Truth map (file.h5[:layer] or float TIFF), um")->required();
   s->add_option("-o,--out-dir", sim->out_dir, "Directory for dark.tif, baseline.tif, sample.tif")
       ->required();
-  s->add_option("--dark-frames", sim->sim.dark_frames, "Dark frames")->capture_default_str();
-  s->add_option("--baseline-frames", sim->sim.baseline_frames, "Baseline frames")
+  // Counts are range-checked as text before they are converted, so "-5" cannot wrap.
+  s->add_option("--dark-frames", sim->sim.dark_frames, "Dark frames")
+      ->check(CLI::Range(1, 100000))
       ->capture_default_str();
-  s->add_option("--sample-frames", sim->sim.sample_frames, "Sample frames")->capture_default_str();
+  s->add_option("--baseline-frames", sim->sim.baseline_frames, "Baseline frames")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  s->add_option("--sample-frames", sim->sim.sample_frames, "Sample frames")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   s->add_option("--gain-dn-per-quantum", sim->sim.gain_dn_per_quantum, "Detector gain K")
       ->capture_default_str();
   s->add_option("--flat-level-dn", sim->sim.flat_level_dn,
@@ -244,7 +250,9 @@ void add_xray(CLI::App& app) {
       ->capture_default_str();
   s->add_option("--read-noise-dn", sim->sim.read_noise_dn, "Read noise per frame (DN rms)")
       ->capture_default_str();
-  s->add_option("--seed", sim->sim.seed, "Random seed")->capture_default_str();
+  s->add_option("--seed", sim->sim.seed, "Random seed")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   s->add_flag("--force", sim->force, "Overwrite existing stacks");
   sim->input.add(*s);
   s->callback([sim] { run_simulate(*sim); });

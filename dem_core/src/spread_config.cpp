@@ -200,9 +200,11 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
         fmt::format("{}: 'particles.cutoff_mode' = '{}'; expected clamp or truncate", file, mode));
   }
   d.mode = mode == "clamp" ? CutoffMode::clamp : CutoffMode::truncate;
-  if (auto v = r.get<int>("particles.count")) {
-    if (*v < 1)
-      throw ConfigError(fmt::format("{}: 'particles.count' = {}; expected ≥ 1", file, *v));
+  if (auto v = r.get<double>("particles.count")) {  // as a double, so that no value wraps
+    if (!(*v >= 1 && *v <= 20e6) || *v != std::floor(*v))
+      throw ConfigError(fmt::format(
+          "{}: 'particles.count' = {}; expected an integer in 1..20000000 (about 2 kB each)", file,
+          *v));
     c.count = static_cast<std::size_t>(*v);
   }
   c.dose_layers = r.get_or("particles.dose_layers", c.dose_layers);

@@ -395,6 +395,19 @@ for depth, bound in rows.items():
         assert np.allclose(s[near], bound, rtol=0.01, atol=0.01), (depth, s[near][:3], bound)
 PY
   ;;
+counts_do_not_wrap)
+  # A negative or huge count is refused before anything is allocated or written.
+  expect_rc 2 "${ls_[@]}" dem spread --preset quick --particles -5 -o a.h5
+  err_has "--particles"; no_file a.h5
+  expect_rc 2 "${ls_[@]}" dem spread --preset quick --particles 99999999999 -o a.h5
+  err_has "--particles"; no_file a.h5
+  expect_rc 2 "${ls_[@]}" dem spread --preset quick --seed -1 -o a.h5
+  err_has "--seed"; no_file a.h5
+  expect_rc 2 "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_1" -o . --sample-frames -3
+  err_has "--sample-frames"; no_file sample.tif
+  printf 'preset = "quick"\n[particles]\ncount = 5000000000\n' > big.toml
+  expect_rc 4 "${ls_[@]}" dem spread -c big.toml -o a.h5
+  err_has "'particles.count' = 5000000000; expected an integer in 1..20000000"; no_file a.h5 ;;
 xray_bad_config)
   printf '[powder]\ncomposition = { Ti = 1.0 }\ndensity_g_cm3 = 4.5\n[source]\nkvp = 50\n' > bad.toml
   "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_2" -o . >/dev/null 2>&1 || fail "simulate"
