@@ -112,27 +112,8 @@ struct Band {
 };
 
 Band band_of(const std::vector<std::vector<double>>& cdfs, double band_sigma) {
-  Band b;
-  b.layers = cdfs.size();
-  const std::size_t n = cdfs[0].size();
-  const double J = static_cast<double>(cdfs.size());
-  b.mean.assign(n, 0.0);
-  b.lower.assign(n, 0.0);
-  b.upper.assign(n, 0.0);
-  for (std::size_t k = 0; k < n; ++k) {
-    double m = 0;
-    for (const auto& f : cdfs)
-      m += f[k];
-    m /= J;
-    double ss = 0;
-    for (const auto& f : cdfs)
-      ss += (f[k] - m) * (f[k] - m);
-    const double sd = cdfs.size() > 1 ? std::sqrt(ss / (J - 1.0)) : 0.0;
-    b.mean[k] = m;
-    b.lower[k] = std::clamp(m - band_sigma * sd, 0.0, 1.0);
-    b.upper[k] = std::clamp(m + band_sigma * sd, 0.0, 1.0);
-  }
-  return b;
+  CdfBand c = cdf_band(cdfs, band_sigma);
+  return {std::move(c.mean), std::move(c.lower), std::move(c.upper), cdfs.size()};
 }
 
 CdfDistances distances(const std::vector<double>& fs, const Band& e, double h) {

@@ -278,6 +278,32 @@ std::vector<double> empirical_cdf(const LayerMap& map, const CdfGrid& grid) {
   return cdf;
 }
 
+CdfBand cdf_band(const std::vector<std::vector<double>>& cdfs, double band_sigma) {
+  CdfBand b;
+  if (cdfs.empty()) return b;
+  const std::size_t G = cdfs[0].size();
+  const double J = static_cast<double>(cdfs.size());
+  b.mean.assign(G, 0.0);
+  b.sd.assign(G, 0.0);
+  b.lower.assign(G, 0.0);
+  b.upper.assign(G, 0.0);
+  for (std::size_t g = 0; g < G; ++g) {
+    double mu = 0.0;
+    for (const auto& c : cdfs)
+      mu += c[g];
+    mu /= J;
+    double ss = 0.0;
+    for (const auto& c : cdfs)
+      ss += (c[g] - mu) * (c[g] - mu);
+    const double sd = cdfs.size() > 1 ? std::sqrt(ss / (J - 1.0)) : 0.0;
+    b.mean[g] = mu;
+    b.sd[g] = sd;
+    b.lower[g] = std::clamp(mu - band_sigma * sd, 0.0, 1.0);
+    b.upper[g] = std::clamp(mu + band_sigma * sd, 0.0, 1.0);
+  }
+  return b;
+}
+
 LayerSetStats summarize_set(const std::vector<LayerMap>& maps,
                             const std::vector<std::string>& names, const LayerSetOptions& options) {
   if (maps.empty()) throw InputError("layer set is empty; expected at least one map");
@@ -340,28 +366,14 @@ LayerSetStats summarize_set(const std::vector<LayerMap>& maps,
       st.grid = {lo, step, count};
     }
   }
-  const std::size_t G = st.grid.count;
   std::vector<std::vector<double>> cdfs;
   for (const auto& m : maps)
     cdfs.push_back(empirical_cdf(m, st.grid));
-  st.cdf_mean.assign(G, 0.0);
-  st.cdf_sd.assign(G, 0.0);
-  st.cdf_lower.assign(G, 0.0);
-  st.cdf_upper.assign(G, 0.0);
-  for (std::size_t g = 0; g < G; ++g) {
-    double mu = 0.0;
-    for (const auto& c : cdfs)
-      mu += c[g];
-    mu /= J;
-    double ss = 0.0;
-    for (const auto& c : cdfs)
-      ss += (c[g] - mu) * (c[g] - mu);
-    const double sd = maps.size() > 1 ? std::sqrt(ss / (J - 1.0)) : 0.0;
-    st.cdf_mean[g] = mu;
-    st.cdf_sd[g] = sd;
-    st.cdf_lower[g] = std::clamp(mu - st.band_sigma * sd, 0.0, 1.0);
-    st.cdf_upper[g] = std::clamp(mu + st.band_sigma * sd, 0.0, 1.0);
-  }
+  CdfBand band = cdf_band(cdfs, st.band_sigma);
+  st.cdf_mean = std::move(band.mean);
+  st.cdf_sd = std::move(band.sd);
+  st.cdf_lower = std::move(band.lower);
+  st.cdf_upper = std::move(band.upper);
   return st;
 }
 

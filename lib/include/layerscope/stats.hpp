@@ -81,6 +81,13 @@ struct CdfGrid {
 /// Empirical CDF F(t) = (1/N) #{valid t_i ≤ t} evaluated on the grid.
 std::vector<double> empirical_cdf(const LayerMap& map, const CdfGrid& grid);
 
+/// Pointwise band of J CDFs on one grid: mean F̄(t), sample sd s_F(t) (J − 1; 0 when J = 1) and
+/// clip(F̄ ± band_sigma · s_F, 0, 1).
+struct CdfBand {
+  std::vector<double> mean, sd, lower, upper;
+};
+CdfBand cdf_band(const std::vector<std::vector<double>>& cdfs, double band_sigma);
+
 /// Several maps of one condition (repeated layers j = 1..J).
 struct LayerSetStats {
   std::vector<Summary> layers;
