@@ -2,7 +2,8 @@
 # `pip install .` from the repository into a fresh virtual environment (Debian's python3 with its
 # site packages, for numpy), then the installed module against the CLI on a fixture. Needs
 # scikit-build-core: importable already (a system package, or its source on PYTHONPATH), or from
-# PyPI; skipped (77) with a message when it cannot be had.
+# PyPI (pinned to 0.10.7, the version this was verified with); skipped (77) with a message when
+# it cannot be had.
 # usage: pip_install.sh SOURCE_DIR   (environment: LAYERSCOPE, FIXTURES)
 set -euo pipefail
 src=$1
@@ -11,7 +12,7 @@ trap 'rm -rf "$work"' EXIT
 /usr/bin/python3 -m venv --system-site-packages "$work/venv"
 pip=("$work/venv/bin/pip" --disable-pip-version-check -q)
 if ! "$work/venv/bin/python" -c "import scikit_build_core" 2>/dev/null &&
-   ! "${pip[@]}" install --timeout 30 'scikit-build-core>=0.8' >"$work/skb.log" 2>&1; then
+   ! "${pip[@]}" install --timeout 30 'scikit-build-core==0.10.7' >"$work/skb.log" 2>&1; then
   echo "SKIPPED: scikit-build-core cannot be installed from PyPI here:" >&2
   tail -3 "$work/skb.log" >&2
   exit 77
