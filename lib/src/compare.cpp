@@ -257,22 +257,30 @@ double log_rms(const std::vector<double>& s, const std::vector<double>& e, std::
   return used ? std::sqrt(ss / static_cast<double>(used)) : kNaN;
 }
 
-/// The σ values the noise model blurs with: the median, or 32 quantiles of the pooled σ.
-std::vector<double> noise_sigmas(const std::vector<LayerMap>& exp, NoiseModel model) {
+/// Every valid pixel's σ of the experimental set, sorted.
+std::vector<float> pooled_sigmas(const std::vector<LayerMap>& exp) {
   std::vector<float> all;
   for (const auto& m : exp)
     for (Eigen::Index r = 0; r < m.rows(); ++r)
       for (Eigen::Index c = 0; c < m.cols(); ++c)
         if (m.is_valid(r, c)) all.push_back((*m.uncertainty_um)(r, c));
   std::sort(all.begin(), all.end());
-  auto q = [&](double p) {
-    return static_cast<double>(all[std::min(
-        all.size() - 1, static_cast<std::size_t>(p * static_cast<double>(all.size())))]);
-  };
-  if (model == NoiseModel::median_sigma) return {q(0.5)};
+  return all;
+}
+
+/// The pooled σ's quantile p (the element at rank ⌊p N⌋).
+double sigma_quantile(const std::vector<float>& sorted, double p) {
+  return static_cast<double>(sorted[std::min(
+      sorted.size() - 1, static_cast<std::size_t>(p * static_cast<double>(sorted.size())))]);
+}
+
+/// The σ values the noise model blurs with: the median, or 32 quantiles of the pooled σ.
+std::vector<double> noise_sigmas(const std::vector<float>& sorted, NoiseModel model) {
+  if (model == NoiseModel::median_sigma) return {sigma_quantile(sorted, 0.5)};
   std::vector<double> s;
   for (std::size_t i = 0; i < kSigmaQuantiles; ++i)
-    s.push_back(q((static_cast<double>(i) + 0.5) / static_cast<double>(kSigmaQuantiles)));
+    s.push_back(sigma_quantile(
+        sorted, (static_cast<double>(i) + 0.5) / static_cast<double>(kSigmaQuantiles)));
   return s;
 }
 
@@ -460,8 +468,9 @@ CompareResult compare_layers(const std::vector<LayerMap>& experiment_in,
   res.noise = have_sigma ? o.noise : NoiseModel::off;
   std::vector<double> sigmas;
   if (res.noise != NoiseModel::off) {
-    sigmas = noise_sigmas(exp, res.noise);
-    res.noise_median_sigma_um = noise_sigmas(exp, NoiseModel::median_sigma)[0];
+    const std::vector<float> pooled = pooled_sigmas(exp);
+    sigmas = noise_sigmas(pooled, res.noise);
+    res.noise_median_sigma_um = sigma_quantile(pooled, 0.5);
     double v = 0;
     for (double s : sigmas)
       v += s * s;
@@ -635,6 +644,7 @@ CompareResult compare_layers(const std::vector<LayerMap>& experiment_in,
     b.index = op.index;
     b.parameter = res.parameters[op.index];
     b.distance_value = y[op.index];
+    b.curve = y;
     b.at_edge = op.at_edge;
     b.interpolated = op.interpolated;
     res.best.push_back(b);

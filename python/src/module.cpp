@@ -12,6 +12,7 @@
 #include "layerscope/dem/depth.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/psd.hpp"
+#include "layerscope/reports/compare.hpp"
 #include "layerscope/reports/format.hpp"
 #include "layerscope/reports/tables.hpp"
 #include "layerscope/stats.hpp"
@@ -449,15 +450,8 @@ PYBIND11_MODULE(layerscope, m) {
         o.bootstrap_block_px = block_px;
         o.seed = seed;
         std::string name = parameter.value_or("");
-        if (name.empty()) {
-          if (auto p = varying_parameter(simulation)) name = p->substr(p->rfind('.') + 1);
-        }
-        std::vector<std::optional<double>> values;
-        for (const auto& s : simulation) {
-          values.push_back(name.empty() ? std::nullopt : layer_parameter(s, name));
-          if (!name.empty() && !values.back())
-            throw InputError("simulated layer " + s.name + " has no parameter '" + name + "'");
-        }
+        const std::vector<std::optional<double>> values =
+            reports::parameter_values(simulation, name);
         CompareResult r;
         {
           py::gil_scoped_release release;

@@ -199,24 +199,8 @@ LineFigure distance_figure(const CompareResult& r, const DistanceKind& k,
     s.label = suffix.empty() ? "raw" : "noise-aware";
     s.markers = true;
     s.dashed = !suffix.empty();
-    std::map<double, std::pair<double, int>> by;
-    for (const auto& c : r.layers) {
-      double d = 0;
-      if (key == "w1_um") d = c.raw.w1_um;
-      if (key == "ks") d = c.raw.ks;
-      if (key == "band_exit") d = c.raw.band_exit;
-      if (key == "w1_um_noise_aware") d = c.noise_aware->w1_um;
-      if (key == "ks_noise_aware") d = c.noise_aware->ks;
-      if (key == "band_exit_noise_aware") d = c.noise_aware->band_exit;
-      if (key == "psd_log_rms") d = c.psd_log_rms;
-      if (key == "psd_log_rms_noise_aware") d = c.psd_log_rms_noise_aware.value_or(NAN);
-      by[*c.parameter].first += d;
-      by[*c.parameter].second += 1;
-    }
-    for (const auto& [p, sn] : by) {
-      s.x.push_back(p);
-      s.y.push_back(sn.first / sn.second);
-    }
+    s.x = r.parameters;
+    s.y = best->curve;
     f.series.push_back(s);
     Series opt;
     opt.label = fmt::format("{} optimum{}", s.label, best->at_edge ? " (edge)" : "");

@@ -18,8 +18,9 @@ namespace {
 
 using json = nlohmann::ordered_json;
 
-/// The swept values as attributes sweep_<key> of /layers/<id> (numbers as doubles).
-void write_sweep_attributes(const fs::path& file, const SweepMember& m) {
+/// The swept text values as string attributes sweep_<key> of /layers/<id> (the numeric ones go
+/// through LayerInfo::parameters, which the layer writer stores as float64 sweep_<key>).
+void write_text_sweep_attributes(const fs::path& file, const SweepMember& m) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
   if (f < 0) throw OutputError(fmt::format("{}: cannot reopen", file.string()));
@@ -27,20 +28,15 @@ void write_sweep_attributes(const fs::path& file, const SweepMember& m) {
   bool ok = g >= 0;
   for (const auto& [k, v] : m.keys) {
     if (!ok) break;
+    if (v.number) continue;
     const std::string name = "sweep_" + k;
     const hid_t sp = H5Screate(H5S_SCALAR);
-    if (v.number) {
-      const hid_t a = H5Acreate2(g, name.c_str(), H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT);
-      ok = a >= 0 && H5Awrite(a, H5T_NATIVE_DOUBLE, &*v.number) >= 0;
-      if (a >= 0) H5Aclose(a);
-    } else {
-      const hid_t t = H5Tcopy(H5T_C_S1);
-      H5Tset_size(t, v.text.size() + 1);
-      const hid_t a = H5Acreate2(g, name.c_str(), t, sp, H5P_DEFAULT, H5P_DEFAULT);
-      ok = a >= 0 && H5Awrite(a, t, v.text.c_str()) >= 0;
-      if (a >= 0) H5Aclose(a);
-      H5Tclose(t);
-    }
+    const hid_t t = H5Tcopy(H5T_C_S1);
+    H5Tset_size(t, v.text.size() + 1);
+    const hid_t a = H5Acreate2(g, name.c_str(), t, sp, H5P_DEFAULT, H5P_DEFAULT);
+    ok = a >= 0 && H5Awrite(a, t, v.text.c_str()) >= 0;
+    if (a >= 0) H5Aclose(a);
+    H5Tclose(t);
     H5Sclose(sp);
   }
   if (g >= 0) H5Gclose(g);
@@ -108,6 +104,8 @@ std::vector<std::pair<std::string, std::string>> collect_sweep(const fs::path& d
       throw InputError(fmt::format("{}: expected one layer, found {}",
                                    member_layer(dir, m).string(), maps.size()));
     maps[0].name = m.id;
+    for (const auto& [k, v] : m.keys)
+      if (v.number) maps[0].info.parameters[k] = *v.number;
     layers.push_back(std::move(maps[0]));
     done.push_back(&m);
   }
@@ -117,7 +115,7 @@ std::vector<std::pair<std::string, std::string>> collect_sweep(const fs::path& d
   reports::OutputDirectory out(results, force);
   write_layers_h5(out.path() / "layers.h5", layers, false);
   for (const auto* m : done)
-    write_sweep_attributes(out.path() / "layers.h5", *m);
+    write_text_sweep_attributes(out.path() / "layers.h5", *m);
   // The table: member, swept keys, every metric.
   const SummaryOptions so;
   std::string csv = reports::csv_preamble(

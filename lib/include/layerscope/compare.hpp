@@ -90,6 +90,7 @@ struct BestMatch {
   std::size_t index = 0;  ///< into CompareResult::parameters
   double parameter = 0;
   double distance_value = 0;
+  std::vector<double> curve;  ///< the distance at each CompareResult::parameters value
   bool at_edge = false;
   /// Vertex of the parabola through the minimum and its two neighbours (in log10 of the
   /// parameter when every value is > 0, else linear), clamped to the neighbours; empty at an edge.
