@@ -12,7 +12,8 @@ add_executable(layerscope
   commands/dem.cpp
   commands/report.cpp
   commands/sweep.cpp
-  commands/compare.cpp)
+  commands/compare.cpp
+  commands/defects.cpp)
 target_include_directories(layerscope PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layerscope::dem layerscope::reports layerscope::studies layerscope_warnings
                                          CLI11::CLI11 fmt::fmt spdlog::spdlog

@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
   cli::add_report(app);
   cli::add_sweep(app);
   cli::add_compare(app);
+  cli::add_defects(app);
   cli::add_demo(app);
   app.parse_complete_callback(
       [&] { spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info); });

@@ -51,6 +51,9 @@ layerscope_require(NETTLE_FOUND nettle-dev)
 find_package(nlohmann_json QUIET CONFIG)
 layerscope_require(nlohmann_json_FOUND nlohmann-json3-dev)
 
+include(${CMAKE_CURRENT_LIST_DIR}/opencv.cmake)
+layerscope_require(LAYERSCOPE_OPENCV_FOUND "libopencv-core-dev libopencv-imgproc-dev")
+
 find_package(OpenMP QUIET COMPONENTS CXX)
 layerscope_require(OpenMP_CXX_FOUND "g++ (libgomp)")
 

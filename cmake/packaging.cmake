@@ -39,4 +39,6 @@ function(layerscope_install_package)
   install(FILES ${PROJECT_BINARY_DIR}/layerscopeConfig.cmake
                 ${PROJECT_BINARY_DIR}/layerscopeConfigVersion.cmake
           DESTINATION ${LAYERSCOPE_INSTALL_CMAKEDIR})
+  install(FILES ${PROJECT_SOURCE_DIR}/cmake/opencv.cmake DESTINATION ${LAYERSCOPE_INSTALL_CMAKEDIR}
+          RENAME layerscope_opencv.cmake)
 endfunction()

@@ -1,10 +1,11 @@
 # lib (layerscope::core): the layer map and its I/O (HDF5, TIFF), summary statistics, CDF bands,
-# the PSD and the washboard, atomic writes. It includes Debian libraries only; every other room
-# builds on it.
+# the PSD and the washboard, defects (OpenCV core + imgproc), atomic writes. It includes Debian
+# libraries only; every other room builds on it.
 add_library(layerscope_core
   src/layer_map.cpp
   src/stats.cpp
   src/compare.cpp
+  src/defects.cpp
   src/psd.cpp
   src/washboard.cpp
   src/store_h5.cpp
@@ -20,7 +21,7 @@ target_include_directories(layerscope_core
 target_link_libraries(layerscope_core
   PUBLIC Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:layerscope_warnings> fmt::fmt PkgConfig::FFTW3 hdf5::hdf5 TIFF::TIFF
-          PkgConfig::NETTLE OpenMP::OpenMP_CXX)
+          PkgConfig::NETTLE OpenMP::OpenMP_CXX layerscope_opencv::imgproc)
 add_dependencies(layerscope_core layerscope_version)
 layerscope_install_library(layerscope_core core)
 

@@ -9,6 +9,7 @@ layerscope_require(CAIRO_FOUND libcairo2-dev)
 add_library(layerscope_reports
   src/figure.cpp
   src/compare.cpp
+  src/defects.cpp
   src/format.cpp
   src/index_page.cpp
   src/study.cpp

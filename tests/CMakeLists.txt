@@ -9,7 +9,8 @@ add_executable(layerscope_lib_tests
   lib/test_psd.cpp
   lib/test_washboard.cpp
   lib/test_store.cpp
-  lib/test_compare.cpp)
+  lib/test_compare.cpp
+  lib/test_defects.cpp)
 target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope_warnings
                       GTest::gtest_main fmt::fmt PkgConfig::FFTW3 TIFF::TIFF hdf5::hdf5
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
@@ -107,6 +108,13 @@ foreach(_case IN LISTS _compare_cases)
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
 set_tests_properties(cli.compare_self_identification PROPERTIES PROCESSORS 2)
+# Defects and DEM renders (tests/cli/defects_cases.sh).
+set(_defects_cases defects_matches_scipy defects_overlay defects_bad_input)
+foreach(_case IN LISTS _defects_cases)
+  add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/defects_cases.sh ${_case})
+  set_tests_properties(cli.${_case} PROPERTIES ENVIRONMENT
+    "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
+endforeach()
 # The member runs use both cores.
 set_tests_properties(cli.sweep_local_jobs cli.sweep_kill_resume cli.sweep_parallel
                      cli.sweep_slurm_cluster PROPERTIES PROCESSORS 2)

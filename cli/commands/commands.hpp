@@ -13,5 +13,6 @@ void add_dem(CLI::App& app);
 void add_report(CLI::App& app);
 void add_sweep(CLI::App& app);
 void add_compare(CLI::App& app);
+void add_defects(CLI::App& app);
 
 }  // namespace layerscope::cli

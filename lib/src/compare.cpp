@@ -151,15 +151,6 @@ Difference difference(double sim, double exp_mean, std::optional<double> sd) {
   return d;
 }
 
-/// Linear-interpolated percentile (numpy's default) of unsorted values, p in percent.
-double percentile(std::vector<double> v, double p) {
-  std::sort(v.begin(), v.end());
-  const double pos = (static_cast<double>(v.size()) - 1.0) * p / 100.0;
-  const auto i = static_cast<std::size_t>(std::floor(pos));
-  const double f = pos - static_cast<double>(i);
-  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
-}
-
 std::string lower(std::string s) {
   for (char& c : s)
     c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -694,10 +685,10 @@ CompareResult compare_layers(const std::vector<LayerMap>& experiment_in,
     if (!named[n].bootstrap) continue;
     res.best[n].resamples = optima[n].size();
     res.best[n].resamples_at_edge = at_edge[n];
-    res.best[n].lower_16 = percentile(optima[n], 16.0);
-    res.best[n].upper_84 = percentile(optima[n], 84.0);
-    res.best[n].member_lower_16 = percentile(members[n], 16.0);
-    res.best[n].member_upper_84 = percentile(members[n], 84.0);
+    res.best[n].lower_16 = percentile_of_values(optima[n], 16.0);
+    res.best[n].upper_84 = percentile_of_values(optima[n], 84.0);
+    res.best[n].member_lower_16 = percentile_of_values(members[n], 16.0);
+    res.best[n].member_upper_84 = percentile_of_values(members[n], 84.0);
   }
   return res;
 }

@@ -113,7 +113,38 @@ std::vector<Percentile> percentiles_of(std::span<const float> v, const std::vect
   return out;
 }
 
+CoverageThreshold coverage_threshold_given(const CoverageOptions& options,
+                                           std::optional<double> median_sigma_um) {
+  if (options.threshold_um) return {*options.threshold_um, "explicit"};
+  if (median_sigma_um) {
+    return {options.k_sigma * *median_sigma_um, fmt::format("{}*median(sigma)", options.k_sigma)};
+  }
+  return {0.0, "zero"};
+}
+
 }  // namespace
+
+CoverageThreshold coverage_threshold(const LayerMap& map, const CoverageOptions& options) {
+  std::optional<double> median_sigma;
+  if (map.uncertainty_um) {
+    std::vector<float> sig;
+    sig.reserve(valid_count(map));
+    const float* sd = map.uncertainty_um->data();
+    for (Eigen::Index i = 0; i < map.depth_um.size(); ++i)
+      if (map.is_valid(i / map.cols(), i % map.cols())) sig.push_back(sd[i]);
+    if (!sig.empty()) median_sigma = percentiles_of(sig, {50.0})[0].value_um;
+  }
+  return coverage_threshold_given(options, median_sigma);
+}
+
+double percentile_of_values(std::vector<double> v, double p) {
+  if (v.empty()) throw AnalysisError("percentile of no values");
+  std::sort(v.begin(), v.end());
+  const double pos = (static_cast<double>(v.size()) - 1.0) * p / 100.0;
+  const auto i = static_cast<std::size_t>(std::floor(pos));
+  const double f = pos - static_cast<double>(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
 
 std::vector<Percentile> percentiles_linear(const LayerMap& map, const std::vector<double>& p) {
   return percentiles_of(valid_values(map).view, p);
@@ -209,16 +240,9 @@ Summary summarize(const LayerMap& map, const SummaryOptions& options) {
       if (map.valid.size() == 0 || map.valid.data()[i]) sum += b[i], ++k;
     s.mean_systematic_um = sum / static_cast<double>(k);
   }
-  if (options.coverage.threshold_um) {
-    s.coverage_threshold_um = *options.coverage.threshold_um;
-    s.coverage_threshold_rule = "explicit";
-  } else if (s.median_uncertainty_um) {
-    s.coverage_threshold_um = options.coverage.k_sigma * *s.median_uncertainty_um;
-    s.coverage_threshold_rule = fmt::format("{}*median(sigma)", options.coverage.k_sigma);
-  } else {
-    s.coverage_threshold_um = 0.0;
-    s.coverage_threshold_rule = "zero";
-  }
+  const auto threshold = coverage_threshold_given(options.coverage, s.median_uncertainty_um);
+  s.coverage_threshold_um = threshold.tau_um;
+  s.coverage_threshold_rule = threshold.rule;
   const double tau = s.coverage_threshold_um;
   const std::size_t covered = detail::block_reduce(
       nn, kBlock, std::size_t{0},

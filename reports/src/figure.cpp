@@ -12,8 +12,10 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <mutex>
+#include <numbers>
 #include <set>
 #include <stdexcept>
 
@@ -279,7 +281,11 @@ std::pair<double, double> map_colour_range(const LayerMap& map, const MapFigureO
 }
 
 MapLayout map_layout(const LayerMap& map) {
-  const double aspect = map.length_y_mm() / map.length_x_mm();
+  return mm_layout(map.length_x_mm(), map.length_y_mm());
+}
+
+MapLayout mm_layout(double width_mm, double height_mm) {
+  const double aspect = height_mm / width_mm;
   MapLayout l;
   l.box_width = aspect <= 1 ? 900.0 : std::max(900.0 / aspect, 4.0);
   l.box_height = aspect <= 1 ? std::max(900.0 * aspect, 4.0) : 900.0;
@@ -511,15 +517,132 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
   });
 }
 
-void render_map_figure(const LayerMap& map, const MapFigureOptions& options, const fs::path& out,
-                       bool force) {
+namespace {
+
+/// What a figure in mm at true aspect shows around its content: the window, labels and the
+/// colour bar's range.
+struct MmFrame {
+  double u0 = 0, u1 = 1, v0 = 0, v1 = 1;  ///< mm
+  std::string title, subtitle, x_label, y_label, colour_label;
+  double lo = 0, hi = 1;
+};
+
+/// Maps mm to cairo page units (y down) inside the layout's box.
+struct PageTransform {
+  MapLayout layout;
+  double u0, v0, sx, sy;  ///< page units per mm
+  double x(double u) const { return layout.box_left + (u - u0) * sx; }
+  double y(double v) const { return layout.page.height - layout.box_bottom - (v - v0) * sy; }
+};
+
+/// Draws `frame` with `paint` filling its box (cairo, page units, clipped to the box): axes in
+/// mm, title, scale bar above the box, colour bar at its right.
+void draw_mm_figure(const MmFrame& frame, const MapLayout& layout, const fs::path& out, bool force,
+                    const std::function<void(cairo_t*, const PageTransform&)>& paint) {
   const Format f = format_from_path(out);
   require_device("extcairo", f);
-  const auto [lo, hi] = map_colour_range(map, options);
-  const MapLayout layout = map_layout(map);
   const PageSize size = layout.page;
+  const double w_mm = frame.u1 - frame.u0, h_mm = frame.v1 - frame.v0;
+  const std::lock_guard<std::mutex> lock(g_plplot);
+  write_atomically(out, force, [&](const fs::path& tmp) {
+    probe_writable(tmp, out);
+    CairoPage canvas(f, tmp, size);
+    {
+      Page page(f, tmp, size, canvas.context());
+      plstream& pls = page.pls;
+      viridis(pls);
+      // Plot box in page fractions that keep one mm the same length on both axes.
+      const double W = size.width, H = size.height;
+      const double bx0 = layout.box_left / W, bx1 = (layout.box_left + layout.box_width) / W;
+      const double by0 = layout.box_bottom / H, by1 = (layout.box_bottom + layout.box_height) / H;
+      pls.vpor(bx0, bx1, by0, by1);
+      pls.wind(frame.u0, frame.u1, frame.v0, frame.v1);
+      {
+        cairo_t* cr = canvas.context();
+        cairo_save(cr);
+        cairo_identity_matrix(cr);  // page units, y down: PLplot leaves its own transform set
+        cairo_reset_clip(cr);
+        cairo_rectangle(cr, layout.box_left, H - layout.box_bottom - layout.box_height,
+                        layout.box_width, layout.box_height);
+        cairo_clip(cr);
+        const PageTransform tr{layout, frame.u0, frame.v0, layout.box_width / w_mm,
+                               layout.box_height / h_mm};
+        paint(cr, tr);
+        cairo_restore(cr);
+      }
+      pls.col0(1);
+      pls.width(1.0);
+      pls.box("bcnst", 0, 0, "bcnstv", 0, 0);
+      pls.lab(pl_text(frame.x_label).c_str(), pl_text(frame.y_label).c_str(), "");
+      pls.mtex("t", frame.subtitle.empty() ? 3.2 : 4.4, 0.5, 0.5, pl_text(frame.title).c_str());
+      if (!frame.subtitle.empty()) {
+        pls.schr(0, 0.75);
+        pls.mtex("t", 3.0, 0.5, 0.5, pl_text(frame.subtitle).c_str());
+        pls.schr(0, 0.9);
+      }
+
+      // Scale bar: above the box at its left end, in a strip of its own with the figure's mm scale.
+      const double bar = scale_bar_mm(w_mm);
+      pls.vpor(bx0, bx1, by1 + 8.0 / H, by1 + 20.0 / H);
+      pls.wind(0, w_mm, 0, 1);
+      const PLFLT rx[4] = {0, bar, bar, 0};
+      const PLFLT ry[4] = {0, 0, 1, 1};
+      pls.col0(1);
+      pls.fill(4, rx, ry);
+      const std::string bar_text = fmt::format("{:g} mm", bar);
+      pls.ptex(bar + 0.01 * w_mm, 0.5, 1, 0, 0.0, bar_text.c_str());
+      pls.vpor(bx0, bx1, by0, by1);
+      pls.wind(frame.u0, frame.u1, frame.v0, frame.v1);
+
+      // Colour bar at the right of the box.
+      pls.col0(1);
+      PLFLT cw = 0, ch = 0;
+      PLINT label_opts[1] = {PL_COLORBAR_LABEL_RIGHT};
+      const std::string colour_label = pl_text(frame.colour_label);
+      const char* labels[1] = {colour_label.c_str()};
+      const char* axis_opts[1] = {"bcvtm"};
+      PLFLT ticks[1] = {0.0};
+      PLINT sub_ticks[1] = {0};
+      PLINT n_values[1] = {2};
+      PLFLT range[2] = {frame.lo, frame.hi};
+      const PLFLT* values[1] = {range};
+      pls.colorbar(&cw, &ch, PL_COLORBAR_GRADIENT,
+                   PL_POSITION_RIGHT | PL_POSITION_VIEWPORT | PL_POSITION_OUTSIDE, 0.02, 0.0, 0.025,
+                   1.0, 0, 1, 1, 0.0, 1.0, 0, 0.0, 1, label_opts, labels, 1, axis_opts, ticks,
+                   sub_ticks, n_values, values);
+    }  // the stream ends here, then the surface is written
+    canvas.finish();
+    check_drawn(tmp, out);
+  });
+}
+
+void stroke_outlines(cairo_t* cr, const PageTransform& tr, const std::vector<Outline>& outlines) {
+  cairo_set_line_width(cr, 1.5);
+  cairo_set_line_join(cr, CAIRO_LINE_JOIN_ROUND);
+  for (const auto& o : outlines) {
+    if (o.x_mm.empty() || o.x_mm.size() != o.y_mm.size()) continue;
+    const auto& rgb = kOutlineColours[std::clamp(o.colour, 0, 3)];
+    cairo_set_source_rgb(cr, rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0);
+    if (o.x_mm.size() == 1) {
+      const double h = 0.5 * o.mark_mm;
+      cairo_rectangle(cr, tr.x(o.x_mm[0] - h), tr.y(o.y_mm[0] + h), 2 * h * tr.sx, 2 * h * tr.sy);
+      cairo_stroke(cr);
+      continue;
+    }
+    cairo_move_to(cr, tr.x(o.x_mm[0]), tr.y(o.y_mm[0]));
+    for (std::size_t i = 1; i < o.x_mm.size(); ++i)
+      cairo_line_to(cr, tr.x(o.x_mm[i]), tr.y(o.y_mm[i]));
+    cairo_stroke(cr);
+  }
+}
+
+}  // namespace
+
+void render_map_figure(const LayerMap& map, const MapFigureOptions& options, const fs::path& out,
+                       bool force) {
+  format_from_path(out);
+  const auto [lo, hi] = map_colour_range(map, options);
   const Eigen::Index nx = map.cols(), ny = map.rows();
-  const double w_mm = map.length_x_mm(), h_mm = map.length_y_mm();
 
   // The raster, top row first (y up in the figure): invalid pixels transparent, values outside
   // the colour range at its ends.
@@ -533,78 +656,84 @@ void render_map_figure(const LayerMap& map, const MapFigureOptions& options, con
       row[c] = std::isfinite(v) ? viridis_argb((v - lo) / (hi - lo)) : 0u;
     }
   }
+  MmFrame frame{0,
+                map.length_x_mm(),
+                0,
+                map.length_y_mm(),
+                options.title,
+                options.subtitle,
+                "x, spreading direction (mm)",
+                "y (mm)",
+                options.colour_label,
+                lo,
+                hi};
+  draw_mm_figure(frame, map_layout(map), out, force, [&](cairo_t* cr, const PageTransform& tr) {
+    // The image fills the box exactly, each map pixel a block of its own (nearest neighbour,
+    // no smoothing across pixels).
+    cairo_surface_t* img = cairo_image_surface_create_for_data(
+        raster.data(), CAIRO_FORMAT_ARGB32, static_cast<int>(nx), static_cast<int>(ny), stride);
+    cairo_save(cr);
+    cairo_translate(cr, tr.layout.box_left,
+                    tr.layout.page.height - tr.layout.box_bottom - tr.layout.box_height);
+    cairo_scale(cr, tr.layout.box_width / static_cast<double>(nx),
+                tr.layout.box_height / static_cast<double>(ny));
+    cairo_set_source_surface(cr, img, 0, 0);
+    cairo_pattern_set_filter(cairo_get_source(cr), CAIRO_FILTER_NEAREST);
+    cairo_rectangle(cr, 0, 0, static_cast<double>(nx), static_cast<double>(ny));
+    cairo_fill(cr);
+    cairo_restore(cr);
+    cairo_surface_destroy(img);
+    stroke_outlines(cr, tr, options.outlines);
+  });
+}
 
-  const std::lock_guard<std::mutex> lock(g_plplot);
-  write_atomically(out, force, [&](const fs::path& tmp) {
-    probe_writable(tmp, out);
-    CairoPage canvas(f, tmp, size);
-    {
-      Page page(f, tmp, size, canvas.context());
-      plstream& pls = page.pls;
-      viridis(pls);
-      // Plot box in page fractions that keep one mm the same length on both axes.
-      const double W = size.width, H = size.height;
-      const double box_w = layout.box_width, box_h = layout.box_height;
-      const double bx0 = layout.box_left / W, bx1 = (layout.box_left + box_w) / W;
-      const double by0 = layout.box_bottom / H, by1 = (layout.box_bottom + box_h) / H;
-      pls.vpor(bx0, bx1, by0, by1);
-      pls.wind(0, w_mm, 0, h_mm);
-      {
-        // The image fills the box exactly (cairo's page units, from the top left),
-        // each map pixel a block of its own (nearest neighbour, no smoothing across pixels).
-        cairo_t* cr = canvas.context();
-        cairo_surface_t* img = cairo_image_surface_create_for_data(
-            raster.data(), CAIRO_FORMAT_ARGB32, static_cast<int>(nx), static_cast<int>(ny), stride);
-        cairo_save(cr);
-        cairo_identity_matrix(cr);  // page units, y down: PLplot leaves its own transform set
-        cairo_reset_clip(cr);
-        cairo_translate(cr, layout.box_left, H - layout.box_bottom - box_h);
-        cairo_scale(cr, box_w / static_cast<double>(nx), box_h / static_cast<double>(ny));
-        cairo_set_source_surface(cr, img, 0, 0);
-        cairo_pattern_set_filter(cairo_get_source(cr), CAIRO_FILTER_NEAREST);
-        cairo_rectangle(cr, 0, 0, static_cast<double>(nx), static_cast<double>(ny));
-        cairo_fill(cr);
-        cairo_restore(cr);
-        cairo_surface_destroy(img);
-      }
-      pls.col0(1);
-      pls.width(1.0);
-      pls.box("bcnst", 0, 0, "bcnstv", 0, 0);
-      pls.lab("x, spreading direction (mm)", "y (mm)", "");
-      pls.mtex("t", 3.2, 0.5, 0.5, pl_text(options.title).c_str());
+std::string disc_figure_csv(const DiscFigure& fig) {
+  std::string out = fmt::format("# figure: {}\n# window: {} .. {} mm by {} .. {} mm\n", fig.title,
+                                format_number(fig.u0_mm), format_number(fig.u1_mm),
+                                format_number(fig.v0_mm), format_number(fig.v1_mm));
+  for (const auto& n : fig.notes)
+    out += "# " + n + "\n";
+  out += join_csv({fig.x_label, fig.y_label, "radius (mm)", fig.colour_label});
+  for (std::size_t i = 0; i < fig.u_mm.size(); ++i) {
+    out += join_csv({format_number(fig.u_mm[i]), format_number(fig.v_mm[i]),
+                     format_number(fig.r_mm[i]), format_number(fig.value[i])});
+  }
+  return out;
+}
 
-      // Scale bar: above the box at its left end, in a strip of its own with the map's mm scale.
-      const double bar = scale_bar_mm(w_mm);
-      pls.vpor(bx0, bx1, by1 + 8.0 / H, by1 + 20.0 / H);
-      pls.wind(0, w_mm, 0, 1);
-      const PLFLT rx[4] = {0, bar, bar, 0};
-      const PLFLT ry[4] = {0, 0, 1, 1};
-      pls.col0(1);
-      pls.fill(4, rx, ry);
-      const std::string bar_text = fmt::format("{:g} mm", bar);
-      pls.ptex(bar + 0.01 * w_mm, 0.5, 1, 0, 0.0, bar_text.c_str());
-      pls.vpor(bx0, bx1, by0, by1);
-      pls.wind(0, w_mm, 0, h_mm);
-
-      // Colour bar at the right of the box, its axis in µm.
-      pls.col0(1);
-      PLFLT cw = 0, ch = 0;
-      PLINT label_opts[1] = {PL_COLORBAR_LABEL_RIGHT};
-      const std::string colour_label = pl_text(options.colour_label);
-      const char* labels[1] = {colour_label.c_str()};
-      const char* axis_opts[1] = {"bcvtm"};
-      PLFLT ticks[1] = {0.0};
-      PLINT sub_ticks[1] = {0};
-      PLINT n_values[1] = {2};
-      PLFLT range[2] = {lo, hi};
-      const PLFLT* values[1] = {range};
-      pls.colorbar(&cw, &ch, PL_COLORBAR_GRADIENT,
-                   PL_POSITION_RIGHT | PL_POSITION_VIEWPORT | PL_POSITION_OUTSIDE, 0.02, 0.0, 0.025,
-                   1.0, 0, 1, 1, 0.0, 1.0, 0, 0.0, 1, label_opts, labels, 1, axis_opts, ticks,
-                   sub_ticks, n_values, values);
-    }  // the stream ends here, then the surface is written
-    canvas.finish();
-    check_drawn(tmp, out);
+void render_disc_figure(const DiscFigure& fig, const fs::path& out, bool force) {
+  format_from_path(out);
+  if (!(fig.u1_mm > fig.u0_mm && fig.v1_mm > fig.v0_mm)) {
+    throw ConfigError(fmt::format("{}: empty window {} .. {} × {} .. {} mm", out.string(),
+                                  fig.u0_mm, fig.u1_mm, fig.v0_mm, fig.v1_mm));
+  }
+  const double lo = fig.value_min, hi = fig.value_max > lo ? fig.value_max : lo + 1.0;
+  MmFrame frame{fig.u0_mm,   fig.u1_mm,   fig.v0_mm,        fig.v1_mm, fig.title, fig.subtitle,
+                fig.x_label, fig.y_label, fig.colour_label, lo,        hi};
+  const MapLayout layout = mm_layout(fig.u1_mm - fig.u0_mm, fig.v1_mm - fig.v0_mm);
+  draw_mm_figure(frame, layout, out, force, [&](cairo_t* cr, const PageTransform& tr) {
+    for (std::size_t i = 0; i < fig.u_mm.size(); ++i) {
+      const std::uint32_t c = viridis_argb((fig.value[i] - lo) / (hi - lo));
+      cairo_set_source_rgb(cr, ((c >> 16) & 0xFF) / 255.0, ((c >> 8) & 0xFF) / 255.0,
+                           (c & 0xFF) / 255.0);
+      cairo_new_sub_path(cr);
+      cairo_arc(cr, tr.x(fig.u_mm[i]), tr.y(fig.v_mm[i]), fig.r_mm[i] * tr.sx, 0,
+                2 * std::numbers::pi);
+      cairo_fill(cr);
+    }
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    cairo_set_line_width(cr, 1.5);
+    if (fig.circle_mm) {
+      const auto& [cu, cv, cr_mm] = *fig.circle_mm;
+      cairo_new_sub_path(cr);
+      cairo_arc(cr, tr.x(cu), tr.y(cv), cr_mm * tr.sx, 0, 2 * std::numbers::pi);
+      cairo_stroke(cr);
+    }
+    if (fig.substrate_line) {
+      cairo_move_to(cr, tr.x(fig.u0_mm), tr.y(0));
+      cairo_line_to(cr, tr.x(fig.u1_mm), tr.y(0));
+      cairo_stroke(cr);
+    }
   });
 }
 

@@ -144,4 +144,14 @@ std::string join_csv(const std::vector<std::string>& cells) {
   return s + "\n";
 }
 
+std::string file_stem(const std::string& label) {
+  std::string s;
+  for (char c : label) {
+    const bool keep = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                      c == '.' || c == '-' || c == '_';
+    s += keep ? c : '_';
+  }
+  return s.empty() ? std::string("_") : s;
+}
+
 }  // namespace layerscope::reports

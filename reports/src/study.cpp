@@ -131,17 +131,6 @@ const Metric& metric(const std::string& name) {
   throw std::logic_error("unknown metric " + name);
 }
 
-// File names from labels: letters, digits, '.', '-' and '_' kept, anything else becomes '_'.
-std::string file_stem(const std::string& label) {
-  std::string s;
-  for (char c : label) {
-    const bool keep = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
-                      c == '.' || c == '-' || c == '_';
-    s += keep ? c : '_';
-  }
-  return s.empty() ? std::string("_") : s;
-}
-
 std::vector<std::string> string_array(ConfigReader& r, const std::string& path) {
   std::vector<std::string> out;
   const toml::node* n = r.node(path);

@@ -493,6 +493,19 @@ dem_spread_quick_cohesion)
   err_has "reusing the settled heap"
   "$PY" "$HELPERS/check_spread.py" low.h5 high.h5 || fail "spread checks"
   "$PY" "$HELPERS/check_depth_map.py" low.h5 low.h5 || fail "spread map vs its particles"
+  expect_rc 0 "${ls_[@]}" defects low.h5 high.h5 --json -o defects.json
+  "$PY" - <<'PY' || fail "defects of the quick layers"
+import h5py, json, numpy as np
+d = {l["map"].split(":")[0]: l for l in json.load(open("defects.json"))["layers"]}
+bare = {}
+for f in ("low.h5", "high.h5"):
+    t = h5py.File(f)["layers/dem_quick/depth"][()]
+    bare[f] = (t <= 0).mean()
+    assert abs(d[f]["bare_patches"]["area_fraction"] - bare[f]) < 1e-12, (f, d[f]["bare_patches"], bare[f])
+assert bare["high.h5"] > bare["low.h5"], bare
+print("bare area fraction low", bare["low.h5"], "high", bare["high.h5"],
+      "streaks low", d["low.h5"]["streaks"]["count"], "high", d["high.h5"]["streaks"]["count"])
+PY
   expect_rc 0 "${ls_[@]}" dem depth low.h5 -o again.h5 --name dem_quick
   "$PY" -c "import h5py, numpy as np; a, b = (h5py.File(f)['layers/dem_quick/depth'][()] for f in ('low.h5', 'again.h5')); assert np.array_equal(a, b)" \
     || fail "dem depth of the spread output differs from its map"

@@ -65,6 +65,18 @@ struct Summary {
 /// Throws AnalysisError when the map has no valid pixel.
 Summary summarize(const LayerMap& map, const SummaryOptions& options = {});
 
+/// The coverage threshold τ of CoverageOptions and the rule that gave it ("explicit",
+/// "k*median(sigma)" or "zero"); shared by the summary and the defect detector.
+struct CoverageThreshold {
+  double tau_um = 0;
+  std::string rule;
+};
+CoverageThreshold coverage_threshold(const LayerMap& map, const CoverageOptions& options);
+
+/// One numpy "linear" percentile (Hyndman–Fan type 7) of unsorted values, p in percent; for short
+/// lists (it sorts a copy). Throws AnalysisError when `v` is empty.
+double percentile_of_values(std::vector<double> v, double p);
+
 /// Percentiles (numpy "linear") of the valid pixels; p in percent.
 std::vector<Percentile> percentiles_linear(const LayerMap& map, const std::vector<double>& p);
 

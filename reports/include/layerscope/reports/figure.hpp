@@ -3,6 +3,7 @@
 // figure has a CSV beside it that holds exactly what is plotted (docs/formats.md), with its units
 // in the header. All writes are atomic (temporary file, then rename) and refuse an existing file
 // unless `force` is set.
+#include <array>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -46,12 +47,24 @@ struct LineFigure {
   std::vector<std::string> notes;  ///< extra lines of the CSV header (provenance)
 };
 
+/// A closed or open polyline drawn over a map (mm), e.g. a defect's contour.
+struct Outline {
+  std::vector<double> x_mm, y_mm;  ///< one point: a square of `mark_mm` around it
+  int colour = 0;                  ///< index into kOutlineColours
+  double mark_mm = 0;
+};
+/// Outline colours that stand out on viridis: red, orange, black, white.
+inline constexpr int kOutlineColours[4][3] = {
+    {228, 26, 28}, {255, 127, 0}, {0, 0, 0}, {255, 255, 255}};
+
 struct MapFigureOptions {
   std::string title;
+  std::string subtitle;  ///< a second line under the title (e.g. what the outlines mean)
   std::string colour_label = "effective depth (µm)";
   std::optional<double> z_min,
       z_max;  ///< colour range; default: the valid pixels' 1st–99th percentile
   std::vector<std::string> notes;
+  std::vector<Outline> outlines;
 };
 
 /// The resolved colour range of a map figure: explicit limits, or the 1st and 99th percentile of
@@ -70,6 +83,8 @@ struct MapLayout {
   double box_left = 90, box_bottom = 80, box_width = 900, box_height = 900;
 };
 MapLayout map_layout(const LayerMap& map);
+/// The same layout for any box of width_mm × height_mm.
+MapLayout mm_layout(double width_mm, double height_mm);
 
 /// The length of the map figure's scale bar (mm): 1, 2 or 5 × 10^k, the largest not above a
 /// fifth of the map's width.
@@ -88,5 +103,26 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force);
 /// bar in µm and a scale bar; invalid pixels are left blank.
 void render_map_figure(const LayerMap& map, const MapFigureOptions& options, const fs::path& out,
                        bool force);
+
+/// Particles drawn as discs in a plane (mm): a top view (x, y) or a side view (x, z), each disc
+/// filled with the viridis colour of its value on [value_min, value_max], drawn in the given
+/// order (later discs on top), clipped to the window.
+struct DiscFigure {
+  std::string title, subtitle;
+  std::string x_label = "x, spreading direction (mm)", y_label = "y (mm)";
+  std::string colour_label;
+  double u0_mm = 0, u1_mm = 1, v0_mm = 0, v1_mm = 1;  ///< the window
+  std::vector<double> u_mm, v_mm, r_mm, value;
+  double value_min = 0, value_max = 1;
+  /// Optional circle outline (the roller's section at that time), and a line at v = 0 (the
+  /// substrate of a side view).
+  std::optional<std::array<double, 3>> circle_mm;  ///< centre u, centre v, radius
+  bool substrate_line = false;
+  std::vector<std::string> notes;
+};
+/// CSV of a disc figure: one row per disc (u, v, radius in mm, value), the labels in the header.
+std::string disc_figure_csv(const DiscFigure& fig);
+/// Draws it with the map figures' frame: axes in mm at true aspect, scale bar, colour bar.
+void render_disc_figure(const DiscFigure& fig, const fs::path& out, bool force);
 
 }  // namespace layerscope::reports

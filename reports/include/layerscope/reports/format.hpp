@@ -36,6 +36,9 @@ ordered_json version_json();
 std::string csv_preamble(const ordered_json& config, const std::vector<LayerMap>& inputs,
                          const std::string& command_line);
 
+/// A file name from a label: letters, digits, '.', '-' and '_' kept, anything else becomes '_'.
+std::string file_stem(const std::string& label);
+
 /// One CSV line (RFC 4180 quoting of cells holding a comma, quote or newline), newline included.
 std::string join_csv(const std::vector<std::string>& cells);
 
