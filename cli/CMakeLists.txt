@@ -10,6 +10,7 @@ add_executable(layerscope
   commands/xray.cpp
   commands/xray_budget.cpp
   commands/dem.cpp
+  commands/dem_render.cpp
   commands/report.cpp
   commands/sweep.cpp
   commands/compare.cpp

@@ -13,6 +13,7 @@ add_library(layerscope_reports
   src/format.cpp
   src/index_page.cpp
   src/study.cpp
+  src/study_sections.cpp
   src/tables.cpp)
 add_library(layerscope::reports ALIAS layerscope_reports)
 target_include_directories(layerscope_reports

@@ -109,7 +109,8 @@ foreach(_case IN LISTS _compare_cases)
 endforeach()
 set_tests_properties(cli.compare_self_identification PROPERTIES PROCESSORS 2)
 # Defects and DEM renders (tests/cli/defects_cases.sh).
-set(_defects_cases defects_matches_scipy defects_overlay defects_bad_input)
+set(_defects_cases defects_matches_scipy defects_overlay defects_bad_input render_discs
+    render_spread_report)
 foreach(_case IN LISTS _defects_cases)
   add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/defects_cases.sh ${_case})
   set_tests_properties(cli.${_case} PROPERTIES ENVIRONMENT

@@ -14,5 +14,6 @@ void add_report(CLI::App& app);
 void add_sweep(CLI::App& app);
 void add_compare(CLI::App& app);
 void add_defects(CLI::App& app);
+void add_dem_render(CLI::App& dem);  ///< under `dem`
 
 }  // namespace layerscope::cli

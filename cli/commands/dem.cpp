@@ -1,4 +1,5 @@
-// `layerscope dem spread|depth`: spreading simulations and effective depth from particle files.
+// `layerscope dem spread|depth` (render: dem_render.cpp): spreading simulations and effective depth
+// from particle files.
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
@@ -310,6 +311,7 @@ void add_dem(CLI::App& app) {
                  "Nominal layer thickness (µm) for the packing fraction");
   dp->add_flag("--force", d->force, "Overwrite outputs");
   dp->callback([d] { run_depth_cmd(*d); });
+  add_dem_render(*dem);
 }
 
 }  // namespace layerscope::cli

@@ -8,6 +8,7 @@
 #include "commands/common.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/reports/study.hpp"
+#include "layerscope/studies/render.hpp"
 
 namespace layerscope::cli {
 namespace {
@@ -47,7 +48,8 @@ void run_report(const ReportOptions& o) {
   fs::path out =
       o.output.empty() ? fs::path(fs::path(first).stem().string() + "-report") : fs::path(o.output);
   if (!out.has_filename()) out = out.parent_path();
-  const auto r = reports::run_study(m, out, o.force, version_json(), command_line());
+  const auto r =
+      reports::run_study(m, out, o.force, version_json(), command_line(), studies::particle_figure);
   std::cout << fmt::format(
       "layerscope report: {} ({} layers): {} tables, {} figures in {}/ "
       "(index.html)\n",

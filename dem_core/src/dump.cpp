@@ -97,7 +97,8 @@ std::string trim(std::string s) {
 
 struct Columns {
   int id = -1, x = -1, y = -1, z = -1, r = -1;
-  char xkind = 'x';  // 'x' plain/unwrapped, 's' scaled
+  int v[3] = {-1, -1, -1};  // vx vy vz, when dumped
+  char xkind = 'x';         // 'x' plain/unwrapped, 's' scaled
   bool diameter = false;
   std::size_t count = 0;
 };
@@ -120,6 +121,9 @@ Columns atom_columns(const std::vector<std::string_view>& names, const LineReade
     }
     if (n == "radius") c.r = col, c.diameter = false;
     if (n == "diameter") c.r = col, c.diameter = true;
+    if (n == "vx") c.v[0] = col;
+    if (n == "vy") c.v[1] = col;
+    if (n == "vz") c.v[2] = col;
   }
   if (c.x < 0 || c.y < 0 || c.z < 0) {
     throw InputError(fmt::format("{}:{}: ATOMS header lacks x, y or z (or xs/xu ...) columns",
@@ -148,6 +152,15 @@ std::string lammps_unit_name(const std::string& style) {
   return {};
 }
 
+/// m/s per velocity unit of a LAMMPS units style (si m/s, cgs cm/s, micro µm/µs); 0 when the
+/// style's velocity unit is not one of those.
+double lammps_velocity_m_s(const std::string& style) {
+  if (style == "si") return 1.0;
+  if (style == "cgs") return 0.01;
+  if (style == "micro") return 1.0;
+  return 0.0;
+}
+
 struct RawSnapshot {
   long long timestep = 0;
   std::optional<double> time;
@@ -156,6 +169,7 @@ struct RawSnapshot {
   std::array<bool, 3> periodic{};
   std::vector<std::int64_t> id;
   std::vector<double> x, y, z, r;
+  std::vector<double> vx, vy, vz;  // when every snapshot column vx vy vz is dumped
   std::string where;
 };
 
@@ -275,6 +289,11 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
           }
           cur.x.push_back(v[0]), cur.y.push_back(v[1]), cur.z.push_back(v[2]),
               cur.r.push_back(v[3]);
+          if (c.v[0] >= 0 && c.v[1] >= 0 && c.v[2] >= 0) {
+            cur.vx.push_back(number(f[static_cast<std::size_t>(c.v[0])], in, "vx"));
+            cur.vy.push_back(number(f[static_cast<std::size_t>(c.v[1])], in, "vy"));
+            cur.vz.push_back(number(f[static_cast<std::size_t>(c.v[2])], in, "vz"));
+          }
           cur.id.push_back(c.id >= 0 ? static_cast<std::int64_t>(
                                            number(f[static_cast<std::size_t>(c.id)], in, "id"))
                                      : static_cast<std::int64_t>(k + 1));
@@ -326,9 +345,15 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
   std::stable_sort(order.begin(), order.end(),
                    [&](std::size_t a, std::size_t b) { return best->id[a] < best->id[b]; });
   ParticleSnapshot out;
+  const double vs = lammps_velocity_m_s(best->units.empty() ? unit : best->units);
+  const bool velocities = best->vx.size() == best->x.size() && vs > 0;
   for (std::size_t k : order) {
     out.spheres.add(best->x[k] * s, best->y[k] * s, best->z[k] * s, best->r[k] * s);
     out.id.push_back(best->id[k]);
+    if (velocities) {
+      out.vx.push_back(best->vx[k] * vs), out.vy.push_back(best->vy[k] * vs),
+          out.vz.push_back(best->vz[k] * vs);
+    }
   }
   for (std::size_t k = 1; k < order.size(); ++k) {
     if (out.id[k] == out.id[k - 1]) {
@@ -404,42 +429,80 @@ ParticleSnapshot read_particle_csv(const std::string& file, const std::string& u
 
 namespace {
 using H5Id = h5::Handle;
-std::vector<double> read_column(hid_t g, const char* name, const std::string& file) {
-  return h5::read_vector(g, name, file, "/particles");
-}
 std::optional<double> attr_double(hid_t loc, const char* name) {
   return h5::read_double_attr(loc, name);
 }
 }  // namespace
 
-ParticleSnapshot read_particle_h5(const std::string& file) {
+ParticleSnapshot read_particle_h5(const std::string& file, const std::string& group) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   if (H5Fis_hdf5(file.c_str()) <= 0) throw InputError(fmt::format("{}: not an HDF5 file", file));
   H5Id f{H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
   if (f.id < 0) throw InputError(fmt::format("{}: cannot open", file));
-  H5Id g{H5Gopen2(f.id, "particles", H5P_DEFAULT), H5Gclose};
+  H5Id g{H5Lexists(f.id, group.c_str(), H5P_DEFAULT) > 0
+             ? H5Gopen2(f.id, group.c_str(), H5P_DEFAULT)
+             : H5I_INVALID_HID,
+         H5Gclose};
   if (g.id < 0) {
     throw InputError(
-        fmt::format("{}: no /particles group (not a layerscope particle state)", file));
+        fmt::format("{}: no /{} group (not a layerscope particle state)", file, group));
   }
-  const auto x = read_column(g.id, "x", file), y = read_column(g.id, "y", file),
-             z = read_column(g.id, "z", file), r = read_column(g.id, "radius", file);
+  const std::string where = "/" + group;
+  auto column = [&](const char* name) { return h5::read_vector(g.id, name, file, where.c_str()); };
+  const auto x = column("x"), y = column("y"), z = column("z"), r = column("radius");
   if (y.size() != x.size() || z.size() != x.size() || r.size() != x.size()) {
-    throw InputError(fmt::format("{}: /particles datasets differ in length", file));
+    throw InputError(fmt::format("{}: {} datasets differ in length", file, where));
   }
   ParticleSnapshot out;
   for (std::size_t k = 0; k < x.size(); ++k) {
-    if (!(r[k] > 0)) throw InputError(fmt::format("{}: particle {} has radius {}", file, k, r[k]));
+    if (!(r[k] > 0)) {
+      throw InputError(fmt::format("{}: {} particle {} has radius {}", file, where, k, r[k]));
+    }
+    if (!std::isfinite(x[k]) || !std::isfinite(y[k]) || !std::isfinite(z[k])) {
+      throw InputError(fmt::format("{}: {} particle {} has a non-finite position", file, where, k));
+    }
     out.spheres.add(x[k], y[k], z[k], r[k]);
     out.id.push_back(static_cast<std::int64_t>(k));
+  }
+  if (H5Lexists(g.id, "vx", H5P_DEFAULT) > 0) {
+    out.vx = column("vx"), out.vy = column("vy"), out.vz = column("vz");
+    if (out.vx.size() != x.size() || out.vy.size() != x.size() || out.vz.size() != x.size()) {
+      throw InputError(fmt::format("{}: {} velocities differ in length from x", file, where));
+    }
   }
   out.nominal_period_y_m = attr_double(g.id, "period_y_m");
   const auto w0 = attr_double(g.id, "window_x0_m"), w1 = attr_double(g.id, "window_x1_m");
   if (w0 && w1) out.window_x_m = std::array<double, 2>{*w0, *w1};
   if (auto t = attr_double(g.id, "time_s")) out.time_s = *t;
-  out.source = file;
+  out.source = group == "particles" ? file : file + ":" + where;
   out.units = "si";
   out.format = "layerscope-h5";
+  return out;
+}
+
+std::vector<SnapshotEntry> list_snapshots(const std::string& file) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  std::vector<SnapshotEntry> out;
+  if (H5Fis_hdf5(file.c_str()) <= 0) throw InputError(fmt::format("{}: not an HDF5 file", file));
+  H5Id f{H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  if (f.id < 0) throw InputError(fmt::format("{}: cannot open", file));
+  if (H5Lexists(f.id, "snapshots", H5P_DEFAULT) <= 0) return out;
+  H5Id g{H5Gopen2(f.id, "snapshots", H5P_DEFAULT), H5Gclose};
+  H5G_info_t info{};
+  if (g.id < 0 || H5Gget_info(g.id, &info) < 0) {
+    throw InputError(fmt::format("{}: /snapshots is not a group", file));
+  }
+  for (hsize_t k = 0; k < info.nlinks; ++k) {
+    char name[64] = {0};
+    if (H5Lget_name_by_idx(g.id, ".", H5_INDEX_NAME, H5_ITER_INC, k, name, sizeof name,
+                           H5P_DEFAULT) < 0)
+      continue;
+    H5Id s{H5Gopen2(g.id, name, H5P_DEFAULT), H5Gclose};
+    if (s.id < 0) continue;
+    const auto t = attr_double(s.id, "time_s");
+    if (!t) throw InputError(fmt::format("{}: /snapshots/{} has no time_s", file, name));
+    out.push_back({std::string("snapshots/") + name, *t});
+  }
   return out;
 }
 
@@ -451,7 +514,7 @@ ParticleSnapshot read_particles(const std::vector<std::string>& files,
   const std::string& f0 = files.front();
   if (H5Fis_hdf5(f0.c_str()) > 0) {
     if (files.size() > 1) throw ConfigError("give one layerscope HDF5 particle file at a time");
-    return read_particle_h5(f0);
+    return read_particle_h5(f0, "particles");
   }
   std::string first;
   {

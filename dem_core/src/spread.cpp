@@ -398,7 +398,8 @@ SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
 }
 
 void SpreadRun::preflight() const {
-  if (opt_.settle_only && opt_.heap.empty()) throw ConfigError("dem spread: no heap file to settle");
+  if (opt_.settle_only && opt_.heap.empty())
+    throw ConfigError("dem spread: no heap file to settle");
   if (!opt_.settle_only && opt_.output.empty()) throw ConfigError("dem spread: no output file");
   if (!opt_.settle_only && fs::exists(opt_.output) && !opt_.force) {
     throw OutputError(fmt::format("{} exists; use --force to replace it", opt_.output));
@@ -728,6 +729,15 @@ void SpreadRun::write_output(const LayerMap& layer, const DepthGridSpec& spec,
           std::string("force and torque (about the spreader centre) exerted by the particles "
                       "on the spreader, sampled every output.force_sample_us"));
       h5::write_attr(g.id, "spreader", c_.spreader);
+      if (c_.spreader == "roller") {  // its kinematics, for drawing it at any time
+        const Roller& ro = geo_->roller;
+        h5::write_attr(g.id, "roller_radius_m", ro.radius_m);
+        h5::write_attr(g.id, "roller_centre_x0_m", ro.centre_x0_m);
+        h5::write_attr(g.id, "roller_centre_z_m", ro.centre_z_m);
+        h5::write_attr(g.id, "roller_traverse_m_s", ro.traverse_m_s);
+        h5::write_attr(g.id, "roller_stop_x_m", ro.stop_x_m);
+        h5::write_attr(g.id, "roller_omega_rad_s", ro.omega_rad_s);
+      }
       for (auto& [name, v] : st_.forces.columns()) {
         const char* u = name == "time_s"              ? "s"
                         : name == "centre_x_m"        ? "m"

@@ -39,10 +39,14 @@ struct Section {
   const char* title;
   const char* prefix;  ///< figure stems starting with it
 };
-constexpr Section kSections[] = {
-    {"maps", "Maps", "map_"},       {"maps", "Maps", "unc_"},
-    {"cdf", "CDF", "cdf_"},         {"psd", "PSD", "psd_"},
-    {"sweeps", "Sweeps", "sweep_"}, {"comparison", "Comparison", "compare_"}};
+constexpr Section kSections[] = {{"maps", "Maps", "map_"},
+                                 {"maps", "Maps", "unc_"},
+                                 {"cdf", "CDF", "cdf_"},
+                                 {"psd", "PSD", "psd_"},
+                                 {"sweeps", "Sweeps", "sweep_"},
+                                 {"comparison", "Comparison", "compare_"},
+                                 {"defects", "Defects", "defects_"},
+                                 {"renders", "Particles", "render_"}};
 
 const Section* section_of(const std::string& stem) {
   for (const auto& s : kSections)

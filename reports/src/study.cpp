@@ -20,12 +20,20 @@
 #include "layerscope/config_reader.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/reports/compare.hpp"
+#include "layerscope/reports/defects.hpp"
 #include "layerscope/reports/tables.hpp"
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/washboard.hpp"
+#include "study_build.hpp"
 
 namespace layerscope::reports {
+
+using detail::Entry;
+using detail::kMaxLegendLayers;
+using detail::Study;
+using detail::write_line_figure;
+using detail::write_map_figure;
 
 // ---------------------------------------------------------------------------------------------
 // OutputDirectory
@@ -265,6 +273,10 @@ ordered_json StudyManifest::to_json() const {
   } else {
     j["compare"] = nullptr;
   }
+  j["defects"] = defects ? defect_options_json(defects->options) : ordered_json(nullptr);
+  j["renders"] = ordered_json::array();
+  for (const auto& rs : renders)
+    j["renders"].push_back(detail::render_spec_json(rs));
   return j;
 }
 
@@ -417,6 +429,8 @@ StudyManifest load_study_manifest(const fs::path& file) {
     m.sweep = s;
   }
   if (r.node("compare")) m.compare = read_compare_spec(r, m);
+  if (r.node("defects")) m.defects = detail::read_defects_spec(r);
+  m.renders = detail::read_render_specs(r, base);
   r.check_unknown();
   return m;
 }
@@ -424,28 +438,43 @@ StudyManifest load_study_manifest(const fs::path& file) {
 // ---------------------------------------------------------------------------------------------
 // The report
 
-namespace {
+namespace {}  // namespace
 
-// Up to this many layers a CDF figure names each in its legend (with the mean, six distinct
-// colours); more are drawn in grey.
-constexpr std::size_t kMaxLegendLayers = 5;
+namespace detail {
 
-struct Entry {
-  LayerMap map;
-  std::string label, stem, group;
-  std::map<std::string, double> params;
-  Summary summary;
-};
+/// Writes <stem>.csv and the figures <stem>.<format> of one map, with one colour range for both
+/// (`o`'s own range if it sets one, otherwise the map's).
+/// Also writes <stem>.data.js, the map's values for the index's cursor readout, unless the map
+/// has more than kMaxReadoutPixels pixels.
+void write_map_figure(Study& st, const std::string& stem, const LayerMap& map, MapFigureOptions o) {
+  std::tie(o.z_min, o.z_max) = map_colour_range(map, o);
+  st.table(stem + ".csv", map_figure_csv(map, o));
+  st.figure(stem, [&](const fs::path& p) { render_map_figure(map, o, p, false); });
+  if (map.rows() * map.cols() <= kMaxReadoutPixels) {
+    const std::string quantity = o.colour_label.substr(0, o.colour_label.rfind(" ("));
+    write_text_atomically(st.dir.path() / (stem + ".data.js"), false,
+                          map_data_js(stem, map, quantity));
+    st.readouts.push_back(stem);
+  }
+}
 
-}  // namespace
+/// Writes <stem>.csv (what the figure plots) and the figures <stem>.<format> of a line figure.
+void write_line_figure(Study& st, const std::string& stem, const LineFigure& fig) {
+  st.table(stem + ".csv", line_figure_csv(fig));
+  st.figure(stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
+}
+
+}  // namespace detail
 
 namespace {
 StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
-                         const ordered_json& version_block, const std::string& command);
+                         const ordered_json& version_block, const std::string& command,
+                         const RenderFigureFn& render);
 }
 
 StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool force,
-                       const ordered_json& version_block, const std::string& command) {
+                       const ordered_json& version_block, const std::string& command,
+                       const RenderFigureFn& render) {
   OutputDirectory dir(out, force);
   // Messages name the files where they will be, not the temporary directory they are built in.
   auto shown = [&](const char* what) {
@@ -456,7 +485,7 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
     return m;
   };
   try {
-    return build_study(manifest, dir, version_block, command);
+    return build_study(manifest, dir, version_block, command, render);
   } catch (const ConfigError& e) {
     throw ConfigError(shown(e.what()));
   } catch (const AnalysisError& e) {
@@ -469,53 +498,6 @@ StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool 
 }
 
 namespace {
-
-/// What the writers share: the manifest and the directory, the loaded layers with their
-/// statistics, the CSV preamble, the rows of the tables built across layers, the files written so
-/// far (for the index, in order) and the progress count.
-struct Study {
-  Study(const StudyManifest& study_manifest, OutputDirectory& out,
-        const ordered_json& version_block, const std::string& command_line)
-      : manifest(study_manifest),
-        dir(out),
-        version(version_block.is_object() ? version_block : ordered_json::object()),
-        command(command_line) {}
-
-  const StudyManifest& manifest;
-  OutputDirectory& dir;
-  const ordered_json version;
-  const std::string& command;
-  std::vector<Entry> entries;
-  std::vector<std::string> groups;  ///< in order of first appearance
-  std::string preamble;             ///< the header of every CSV
-  std::string spectra_rows;         ///< spectra.csv after its header
-  std::string washboard_rows;       ///< washboard.csv after its header
-  std::size_t washboard_count = 0;
-  StudyOutputs result;
-  std::vector<std::string> readouts;  ///< map figures with a <stem>.data.js for the index
-  std::size_t steps = 0, done = 0;
-
-  /// Writes a table (the preamble, then `body`) and lists it for the index.
-  void table(const std::string& name, const std::string& body) {
-    write_text_atomically(dir.path() / name, false, preamble + body);
-    result.tables.push_back(name);
-  }
-  /// Draws `stem` in every format of the manifest and lists the files for the index.
-  template <class Draw>
-  void figure(const std::string& stem, Draw&& draw) {
-    for (Format f : manifest.formats) {
-      const std::string name = stem + "." + to_string(f);
-      draw(dir.path() / name);
-      result.figures.push_back(name);
-    }
-  }
-  /// Counts a step of the progress line (on stderr).
-  void progress(const std::string& what) {
-    ++done;
-    std::cerr << fmt::format("\rreport: {:>3}/{} {:<40}", done, steps, what.substr(0, 40))
-              << std::flush;
-  }
-};
 
 /// Refuses a layer whose label or group gives the file names of an earlier one, a group mixing
 /// map shapes or pixel sizes, and a packing-fraction sweep over a layer without nominal thickness.
@@ -592,7 +574,8 @@ void load_layers(Study& st) {
     if (std::find(st.groups.begin(), st.groups.end(), e.group) == st.groups.end())
       st.groups.push_back(e.group);
   }
-  st.steps = st.entries.size() * (manifest.maps ? 2 : 1) + 2 + (manifest.compare ? 1 : 0);
+  st.steps = st.entries.size() * (manifest.maps ? 2 : 1) + 2 + (manifest.compare ? 1 : 0) +
+             (manifest.defects ? st.entries.size() : 0) + manifest.renders.size();
 }
 
 /// The header of every CSV: version, command line, manifest and one line per input layer.
@@ -624,22 +607,6 @@ void write_summary_table(Study& st) {
   st.table("summary.csv", summary_csv(labels, sums, nullptr));
 }
 
-/// Writes <stem>.csv and the figures <stem>.<format> of one map, with one colour range for both
-/// (`o`'s own range if it sets one, otherwise the map's).
-/// Also writes <stem>.data.js, the map's values for the index's cursor readout, unless the map
-/// has more than kMaxReadoutPixels pixels.
-void write_map_figure(Study& st, const std::string& stem, const LayerMap& map, MapFigureOptions o) {
-  std::tie(o.z_min, o.z_max) = map_colour_range(map, o);
-  st.table(stem + ".csv", map_figure_csv(map, o));
-  st.figure(stem, [&](const fs::path& p) { render_map_figure(map, o, p, false); });
-  if (map.rows() * map.cols() <= kMaxReadoutPixels) {
-    const std::string quantity = o.colour_label.substr(0, o.colour_label.rfind(" ("));
-    write_text_atomically(st.dir.path() / (stem + ".data.js"), false,
-                          map_data_js(stem, map, quantity));
-    st.readouts.push_back(stem);
-  }
-}
-
 /// Writes unc_<label>.csv and its figures: the per-pixel 1σ uncertainty of an X-ray inversion,
 /// drawn like the depth map.
 void write_uncertainty_figure(Study& st, const Entry& e) {
@@ -667,12 +634,6 @@ void write_map_figures(Study& st) {
     if (e.map.uncertainty_um) write_uncertainty_figure(st, e);
     st.progress("map " + e.label);
   }
-}
-
-/// Writes <stem>.csv (what the figure plots) and the figures <stem>.<format> of a line figure.
-void write_line_figure(Study& st, const std::string& stem, const LineFigure& fig) {
-  st.table(stem + ".csv", line_figure_csv(fig));
-  st.figure(stem, [&](const fs::path& p) { render_line_figure(fig, p, false); });
 }
 
 /// The CDF figure of group `g`: every layer's empirical CDF and, for two or more layers, the mean
@@ -978,8 +939,15 @@ void write_index_html(const Study& st) {
 
 /// Writes the whole report into `dir`, then moves it into place.
 StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
-                         const ordered_json& version_block, const std::string& command) {
-  Study st(manifest, dir, version_block, command);
+                         const ordered_json& version_block, const std::string& command,
+                         const RenderFigureFn& render) {
+  if (!manifest.renders.empty() && !render) {
+    throw ConfigError(
+        fmt::format("{}: [[renders]] need the DEM reader (run it with `layerscope "
+                    "report`)",
+                    manifest.shown_file.string()));
+  }
+  Study st(manifest, dir, version_block, command, render);
   load_layers(st);
   st.preamble = csv_preamble(st);
   write_summary_table(st);
@@ -990,6 +958,8 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
   write_washboard_table(st);
   write_sweep_figures(st);
   write_comparison_section(st);
+  detail::write_defects_section(st);
+  detail::write_renders_section(st);
   write_provenance(st);
   write_index_html(st);
   std::cerr << "\n";

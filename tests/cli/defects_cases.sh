@@ -104,5 +104,114 @@ defects_bad_input)
   expect_rc 3 "${ls_[@]}" defects missing.h5
   err_has "missing.h5"
   only_entries 1 ;;
+render_discs)
+  # A hand-written dump (SI): four particles in the window 0..2 x 0..1 mm, two outside it. The
+  # smallest and the largest radius must appear at their centres' pixels in viridis's end colours
+  # (#440154, #fde725, the published table), the page laid out as figure.hpp states: a 2 x 1 mm
+  # window gives a 900 x 450 box, 90 from the left and 80 from the bottom of a 1160 x 620 page.
+  cat > d.dump <<'DUMP'
+ITEM: TIMESTEP
+100
+ITEM: NUMBER OF ATOMS
+6
+ITEM: BOX BOUNDS pp pp ff
+0 0.003
+0 0.001
+0 0.001
+ITEM: ATOMS id x y z radius vx vy vz
+1 0.0005 0.0005 0.00002 0.00002 0 0 0
+2 0.0015 0.0002 0.00003 0.00006 0.01 0 0
+3 0.0010 0.0008 0.00002 0.00004 0 0 0
+4 0.0018 0.0007 0.00002 0.00003 0 0 0
+5 0.0025 0.0005 0.00002 0.00002 0 0 0
+6 0.0021 0.0005 0.00002 0.00002 0 0 0
+DUMP
+  expect_rc 0 "${ls_[@]}" dem render d.dump --units si --window-mm 0,2,0,1 --colour radius -o top.png
+  out_has "4 particles drawn"
+  "$PY" - "$HELPERS" <<'PY' || fail "render pixels"
+import csv, sys
+sys.path.insert(0, sys.argv[1])
+import png_pixels
+rows = list(csv.reader(l for l in open("top.csv") if not l.startswith("#")))[1:]
+assert len(rows) == 4, rows
+png = png_pixels.read_png("top.png")
+assert (png[0], png[1]) == (1160, 620), png[:2]
+def at(u, v):
+    return png_pixels.pixel(png, round(90 + u / 2 * 900), round(620 - 80 - v / 1 * 450))
+def near(c, hexcol):
+    want = tuple(int(hexcol[i:i + 2], 16) for i in (1, 3, 5))
+    assert all(abs(a - b) <= 3 for a, b in zip(c, want)), (c, hexcol)
+near(at(0.5, 0.5), "#440154")   # radius 20 um, the smallest drawn
+near(at(1.5, 0.2), "#fde725")   # radius 60 um, the largest
+assert at(0.25, 0.9) == (255, 255, 255), at(0.25, 0.9)  # no particle there
+PY
+  expect_rc 0 "${ls_[@]}" dem render d.dump --units si --colour speed --view side -o side.svg
+  [ -s side.svg ] && [ -s side.csv ] || fail "side view files"
+  expect_rc 6 "${ls_[@]}" dem render d.dump --units si -o top.png
+  err_has "--force"
+  expect_rc 4 "${ls_[@]}" dem render d.dump --units si --window-mm 1,1,0,1 -o empty.png
+  err_has "--window-mm"; no_file empty.png; no_file empty.csv
+  expect_rc 4 "${ls_[@]}" dem render d.dump --units si --view front -o v.png
+  err_has "--view"
+  expect_rc 4 "${ls_[@]}" dem render d.dump --units si --time-ms 3 -o t.png
+  err_has "--timestep"
+  sed 's/ radius vx vy vz$/ radius/; s/ 0 0 0$//; s/ 0.01 0 0$//' d.dump > nov.dump
+  expect_rc 4 "${ls_[@]}" dem render nov.dump --units si --colour speed -o s.png
+  err_has "velocities" ;;
+render_spread_report)
+  # A spread output with snapshots: the side view at 20 ms draws the particles whose centres are
+  # in its window (counted here from the snapshot with h5py) and the roller at its place then;
+  # the report of a manifest with [defects] and [[renders]] holds their tables and figures.
+  cfg=$HELPERS/../dem/tiny_spread.toml
+  expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o s.h5 --snapshots-ms 10
+  expect_rc 0 "${ls_[@]}" dem render s.h5 --view side --time-ms 20 --window-mm -0.2,1.2,0,0.3 -o side.png
+  "$PY" - <<'PY' || fail "side view of a snapshot"
+import csv, h5py, numpy as np
+f = h5py.File("s.h5")
+snap = min(f["snapshots"].values(), key=lambda g: abs(g.attrs["time_s"] - 0.020))
+x, z = snap["x"][()] * 1e3, snap["z"][()] * 1e3
+inside = ((x >= -0.2) & (x < 1.2) & (z >= 0) & (z < 0.3)).sum()
+rows = list(csv.reader(l for l in open("side.csv") if not l.startswith("#")))[1:]
+assert len(rows) == inside, (len(rows), inside)
+a = f["roller_forces"].attrs
+t = snap.attrs["time_s"]
+cx = a["roller_centre_x0_m"] + a["roller_traverse_m_s"] * min(t, (a["roller_stop_x_m"] - a["roller_centre_x0_m"]) / a["roller_traverse_m_s"])
+note = [l for l in open("side.csv") if l.startswith("# roller:")][0]
+got = float(note.split("centre x ")[1].split(" mm")[0])
+assert abs(got - cx * 1e3) < 1e-9, (got, cx * 1e3)
+PY
+  expect_rc 4 "${ls_[@]}" dem render s.h5 --time-ms 25 -o late.png
+  err_has "--time-ms 25"; err_has "10.04"; no_file late.png
+  cat > study.toml <<'TOML'
+[study]
+title = "defects and renders"
+formats = ["png"]
+[[layers]]
+file = "s.h5"
+[defects]
+streak_depth_fraction = 0.4
+[[renders]]
+file = "s.h5"
+view = "top"
+[[renders]]
+file = "s.h5"
+view = "side"
+time_ms = 20
+label = "heap_20ms"
+TOML
+  expect_rc 0 "${ls_[@]}" report study.toml -o rep
+  for f in defects.csv defects_dem_quick.png defects_dem_quick_components.csv render_s_top.png \
+           render_s_top.csv render_heap_20ms.png render_heap_20ms.csv; do
+    [ -s "rep/$f" ] || fail "report lacks $f"
+  done
+  grep -q 'id="defects"' rep/index.html && grep -q 'id="renders"' rep/index.html || fail "index sections"
+  "$PY" -c "import json; m = json.load(open('rep/provenance.json'))['manifest']; assert m['defects']['streak_depth_fraction'] == 0.4 and len(m['renders']) == 2, m" \
+    || fail "provenance of the sections"
+  printf '[[layers]]\nfile = "s.h5"\n[defects]\nclump_k_sd = -1\n' > bad.toml
+  expect_rc 4 "${ls_[@]}" report bad.toml -o rep2
+  err_has "defects.clump_k_sd"; no_file rep2
+  printf '[[layers]]\nfile = "s.h5"\n[[renders]]\nfile = "s.h5"\ncolour = "mass"\n' > bad2.toml
+  expect_rc 4 "${ls_[@]}" report bad2.toml -o rep2
+  err_has "renders[0]"; err_has "--colour"; no_file rep2 ;;
 *) fail "unknown case $case_name" ;;
 esac

@@ -20,6 +20,9 @@ namespace layerscope::dem {
 struct ParticleSnapshot {
   SphereSet spheres;  ///< metres, sorted by id when ids are known
   std::vector<std::int64_t> id;
+  /// Velocities (m/s), empty when the file has none (dumps: vx vy vz columns, in units si, cgs
+  /// or micro, whose velocity units are m/s, cm/s and µm/µs).
+  std::vector<double> vx, vy, vz;
   bool has_box = false;
   std::array<double, 3> box_lo{}, box_hi{};  ///< metres
   std::array<bool, 3> periodic{};            ///< from the dump's boundary flags ("pp")
@@ -45,7 +48,16 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
 
 ParticleSnapshot read_particle_csv(const std::string& file, const std::string& units);
 
-ParticleSnapshot read_particle_h5(const std::string& file);
+/// Reads a particle group: "particles" (spread outputs, heaps, checkpoints) or "snapshots/NNNNN".
+ParticleSnapshot read_particle_h5(const std::string& file, const std::string& group = "particles");
+
+/// The snapshots of a spread output: group path and time (s since the spreading began), in the
+/// file's order; empty when it has none.
+struct SnapshotEntry {
+  std::string group;
+  double time_s = 0;
+};
+std::vector<SnapshotEntry> list_snapshots(const std::string& file);
 
 /// Picks the reader by content: HDF5 signature → layerscope HDF5; a first line starting with
 /// "ITEM:" (after gunzip) → LAMMPS; otherwise CSV (which needs `units`).

@@ -3,12 +3,14 @@
 // (PNG/SVG/PDF, each with the CSV of what it plots), an index (index.html) and the provenance
 // (provenance.json). Manifest keys: docs/reports.md.
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "layerscope/compare.hpp"
+#include "layerscope/defects.hpp"
 #include "layerscope/layer_map.hpp"
 #include "layerscope/psd.hpp"
 #include "layerscope/reports/figure.hpp"
@@ -65,6 +67,29 @@ struct CompareSpec {
   CompareOptions options;
 };
 
+/// A drawing of DEM particles as discs (`layerscope dem render`, a manifest's [[renders]]).
+struct RenderSpec {
+  std::string file;                   ///< as given: a spread output (.h5), heap, or dump
+  fs::path resolved;                  ///< manifest entries: relative to the manifest's directory
+  std::string view = "top";           ///< top (x, y) | side (x, z)
+  std::vector<double> window_mm;      ///< empty, or x0, x1, y0, y1 (top) / x0, x1, z0, z1 (side)
+  std::string colour = "height";      ///< height | speed | radius
+  std::optional<double> time_ms;      ///< a snapshot of a spread output, by its time
+  std::optional<long long> timestep;  ///< a dump's snapshot
+  std::optional<std::string> units;   ///< a dump without ITEM: UNITS
+  std::string label;                  ///< figure file stem in a report
+  int line = 0;                       ///< manifest line, for messages
+  void validate(const std::string& where) const;  ///< ConfigError naming the option
+};
+/// Loads the particles a RenderSpec names and lays them out (layerscope::studies provides it, as
+/// reports cannot read DEM files).
+using RenderFigureFn = std::function<DiscFigure(const RenderSpec&)>;
+
+/// The [defects] section: the detector's thresholds, applied to every layer.
+struct DefectsSpec {
+  DefectOptions options;
+};
+
 struct StudyManifest {
   fs::path file;
   fs::path shown_file;  ///< the manifest's path written into the report (default: file)
@@ -81,6 +106,8 @@ struct StudyManifest {
   std::vector<StudyLayer> layers;
   std::optional<SweepSpec> sweep;
   std::optional<CompareSpec> compare;
+  std::optional<DefectsSpec> defects;
+  std::vector<RenderSpec> renders;
 
   ordered_json to_json() const;  ///< the resolved manifest, every key, for the provenance
 };
@@ -104,7 +131,9 @@ struct StudyOutputs {
 /// groups that give the same file names, a group mixing map shapes or pixel sizes, and a
 /// packing-fraction sweep over a layer without a nominal thickness are ConfigErrors naming the
 /// manifest and the layer's entry.
+/// [[renders]] entries need `render` (ConfigError without it).
 StudyOutputs run_study(const StudyManifest& manifest, const fs::path& out, bool force,
-                       const ordered_json& version, const std::string& command);
+                       const ordered_json& version, const std::string& command,
+                       const RenderFigureFn& render = {});
 
 }  // namespace layerscope::reports
