@@ -20,6 +20,7 @@ add_library(layerscope_dem
   src/vtk.cpp
   src/depth.cpp
   src/dump.cpp
+  src/lammps_data.cpp
   src/spread_config.cpp
   src/spread.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)

@@ -50,6 +50,7 @@ add_executable(layerscope_dem_tests
   dem/test_force_plan.cpp
   dem/test_checkpoint.cpp
   dem/test_vtk.cpp
+  dem/test_lammps_data.cpp
   dem/test_depth.cpp
   dem/test_pair_batch.cpp)
 # The vectorised pair kernels are internal to dem_core; their test includes the header directly.

@@ -29,7 +29,7 @@ extern "C" void on_signal(int) {
 struct SpreadCli {
   std::string config, preset, output, tiff, heap, checkpoint, snapshot_dir;
   std::optional<double> surface_energy, rpm, traverse, checkpoint_minutes, snapshots_ms;
-  std::optional<std::string> rotation, material, spreader;
+  std::optional<std::string> rotation, material, spreader, initial, initial_units;
   std::optional<std::uint64_t> seed;
   std::optional<std::size_t> particles;
   std::uint64_t stop_after_steps = 0;
@@ -56,6 +56,8 @@ dem::SpreadConfig resolve_config(const SpreadCli& o) {
   if (o.particles) c.count = *o.particles, c.dose_layers = 0;
   if (o.checkpoint_minutes) c.checkpoint_minutes = *o.checkpoint_minutes;
   if (o.snapshots_ms) c.snapshot_interval_s = *o.snapshots_ms * 1e-3;
+  if (o.initial) c.initial_file = *o.initial;
+  if (o.initial_units) c.initial_units = *o.initial_units;
   c.resolve();
   return c;
 }
@@ -249,6 +251,12 @@ void add_dem(CLI::App& app) {
   s->add_option("--tiff", o->tiff, "Also write the map as a float32 TIFF (ImageJ)");
   s->add_option("--heap", o->heap,
                 "Settled heap file: reused when it exists (sweeps), else written by this run");
+  s->add_option("--initial", o->initial,
+                "Start from a LAMMPS state instead of settling a heap: a data file (atom_style "
+                "sphere) or a dump; its box gives the width, the bed and the substrate")
+      ->check(CLI::ExistingFile);
+  s->add_option("--initial-units", o->initial_units,
+                "Units of the --initial data file: si (default), cgs or micro");
   s->add_option("--material", o->material, "Material preset: Ti-6Al-4V or Al-10Si-Mg");
   s->add_option("--surface-energy-mj-m2", o->surface_energy, "Surface energy γ (mJ/m²; 0: none)");
   s->add_option("--rpm", o->rpm, "Roller speed (rpm, ≥ 0; sense from --rotation)");

@@ -13,91 +13,16 @@
 
 #include "h5_util.hpp"
 #include "layerscope/error.hpp"
+#include "text_reader.hpp"
 
 namespace layerscope::dem {
 
 namespace {
 
-/// Line reader over zlib's gzFile, which reads plain and gzip-compressed files alike.
-class LineReader {
- public:
-  explicit LineReader(const std::string& path) : path_(path) {
-    f_ = gzopen(path.c_str(), "rb");
-    if (!f_) throw InputError(fmt::format("{}: cannot open", path));
-    gzbuffer(f_, 1 << 17);
-  }
-  ~LineReader() {
-    if (f_) gzclose(f_);
-  }
-  LineReader(const LineReader&) = delete;
-  LineReader& operator=(const LineReader&) = delete;
-  bool next(std::string& line) {
-    line.clear();
-    char buf[8192];
-    while (gzgets(f_, buf, sizeof buf)) {
-      line += buf;
-      if (!line.empty() && line.back() == '\n') break;
-    }
-    if (line.empty()) {
-      int err = 0;
-      const char* msg = gzerror(f_, &err);
-      if (err != Z_OK && err != Z_STREAM_END) {
-        throw InputError(fmt::format("{}: read error after line {}: {}", path_, line_, msg));
-      }
-      return false;
-    }
-    while (!line.empty() && (line.back() == '\n' || line.back() == '\r'))
-      line.pop_back();
-    ++line_;
-    return true;
-  }
-  long line_number() const { return line_; }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-  gzFile f_ = nullptr;
-  long line_ = 0;
-};
-
-std::vector<std::string_view> split(std::string_view s, const char* delims = " \t") {
-  std::vector<std::string_view> out;
-  std::size_t i = 0;
-  while (i < s.size()) {
-    i = s.find_first_not_of(delims, i);
-    if (i == std::string_view::npos) break;
-    const std::size_t j = s.find_first_of(delims, i);
-    out.push_back(s.substr(i, j == std::string_view::npos ? s.size() - i : j - i));
-    i = j;
-  }
-  return out;
-}
-
-bool parse_double(std::string_view s, double& v) {
-  while (!s.empty() && s.front() == '+')
-    s.remove_prefix(1);
-  const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
-  return r.ec == std::errc{} && r.ptr == s.data() + s.size();
-}
-
-double number(std::string_view s, const LineReader& in, const char* what) {
-  double v = 0;
-  if (!parse_double(s, v)) {
-    throw InputError(fmt::format("{}:{}: expected a number for {}, found '{}'", in.path(),
-                                 in.line_number(), what, s));
-  }
-  return v;
-}
-
-std::string trim(std::string s) {
-  const auto a = s.find_first_not_of(" \t");
-  if (a == std::string::npos) return {};
-  return s.substr(a, s.find_last_not_of(" \t") - a + 1);
-}
-
 struct Columns {
   int id = -1, x = -1, y = -1, z = -1, r = -1;
   int v[3] = {-1, -1, -1};  // vx vy vz, when dumped
+  int w[3] = {-1, -1, -1};  // omegax omegay omegaz, when dumped
   char xkind = 'x';         // 'x' plain/unwrapped, 's' scaled
   bool diameter = false;
   std::size_t count = 0;
@@ -124,6 +49,9 @@ Columns atom_columns(const std::vector<std::string_view>& names, const LineReade
     if (n == "vx") c.v[0] = col;
     if (n == "vy") c.v[1] = col;
     if (n == "vz") c.v[2] = col;
+    if (n == "omegax") c.w[0] = col;
+    if (n == "omegay") c.w[1] = col;
+    if (n == "omegaz") c.w[2] = col;
   }
   if (c.x < 0 || c.y < 0 || c.z < 0) {
     throw InputError(fmt::format("{}:{}: ATOMS header lacks x, y or z (or xs/xu ...) columns",
@@ -170,6 +98,7 @@ struct RawSnapshot {
   std::vector<std::int64_t> id;
   std::vector<double> x, y, z, r;
   std::vector<double> vx, vy, vz;  // when every snapshot column vx vy vz is dumped
+  std::vector<double> wx, wy, wz;  // omegax omegay omegaz, likewise
   std::string where;
 };
 
@@ -294,6 +223,11 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
             cur.vy.push_back(number(f[static_cast<std::size_t>(c.v[1])], in, "vy"));
             cur.vz.push_back(number(f[static_cast<std::size_t>(c.v[2])], in, "vz"));
           }
+          if (c.w[0] >= 0 && c.w[1] >= 0 && c.w[2] >= 0) {
+            cur.wx.push_back(number(f[static_cast<std::size_t>(c.w[0])], in, "omegax"));
+            cur.wy.push_back(number(f[static_cast<std::size_t>(c.w[1])], in, "omegay"));
+            cur.wz.push_back(number(f[static_cast<std::size_t>(c.w[2])], in, "omegaz"));
+          }
           cur.id.push_back(c.id >= 0 ? static_cast<std::int64_t>(
                                            number(f[static_cast<std::size_t>(c.id)], in, "id"))
                                      : static_cast<std::int64_t>(k + 1));
@@ -347,12 +281,19 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
   ParticleSnapshot out;
   const double vs = lammps_velocity_m_s(best->units.empty() ? unit : best->units);
   const bool velocities = best->vx.size() == best->x.size() && vs > 0;
+  // Angular velocity: rad per time unit (s for si and cgs, µs for micro).
+  const double ws = vs > 0 ? vs / s : 0.0;
+  const bool omegas = best->wx.size() == best->x.size() && ws > 0;
   for (std::size_t k : order) {
     out.spheres.add(best->x[k] * s, best->y[k] * s, best->z[k] * s, best->r[k] * s);
     out.id.push_back(best->id[k]);
     if (velocities) {
       out.vx.push_back(best->vx[k] * vs), out.vy.push_back(best->vy[k] * vs),
           out.vz.push_back(best->vz[k] * vs);
+    }
+    if (omegas) {
+      out.wx.push_back(best->wx[k] * ws), out.wy.push_back(best->wy[k] * ws),
+          out.wz.push_back(best->wz[k] * ws);
     }
   }
   for (std::size_t k = 1; k < order.size(); ++k) {

@@ -9,11 +9,13 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <numbers>
 #include <random>
 
 #include "h5_util.hpp"
 #include "layerscope/dem/depth.hpp"
 #include "layerscope/dem/io/vtk.hpp"
+#include "layerscope/dem/lammps_data.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/stats.hpp"
@@ -191,7 +193,8 @@ Geometry spreader_geometry(const SpreadConfig& c, const HeapExtent& e) {
     g.roller.facets = c.facets;
     g.roller.centre_z_m = c.gap_m + R;
     const double h = std::min(top, R + c.gap_m) - (R + c.gap_m);  // ≤ 0: below the axis
-    g.roller.centre_x0_m = start - std::sqrt(std::max(0.0, R * R - h * h));
+    g.roller.centre_x0_m =
+        c.start_x_m ? *c.start_x_m : start - std::sqrt(std::max(0.0, R * R - h * h));
     g.roller.traverse_m_s = c.traverse_m_s;
     g.roller.omega_rad_s = c.roller_omega_rad_s();
     g.roller.stop_x_m = c.bed_length_m;
@@ -200,19 +203,21 @@ Geometry spreader_geometry(const SpreadConfig& c, const HeapExtent& e) {
     g.x_lost_hi = c.bed_length_m + R + 3e-3;
     g.z_lost_hi = c.gap_m + 2 * R + 3e-3;
   } else {
-    g.blade.x_max_m = start;
-    g.blade.x_min_m = start - c.blade_thickness_m;
+    const double front = c.start_x_m ? *c.start_x_m : start;
+    g.blade.x_max_m = front;
+    g.blade.x_min_m = front - c.blade_thickness_m;
     g.blade.z_min_m = c.gap_m;
     g.blade.z_max_m = c.gap_m + c.blade_height_m;
     g.blade.edge_radius_m = c.blade_edge_radius_m;
     g.blade.traverse_m_s = c.traverse_m_s;
-    g.blade.stop_shift_m = c.bed_length_m + c.blade_thickness_m - start;
+    g.blade.stop_shift_m = c.bed_length_m + c.blade_thickness_m - front;
     g.spread_end_s = g.blade.stop_shift_m / c.traverse_m_s;
     g.x_lost_lo = g.blade.x_min_m - 2e-3;
     g.x_lost_hi = c.bed_length_m + 5e-3;
     g.z_lost_hi = c.gap_m + c.blade_height_m + 3e-3;
   }
   g.z_lost_lo = -rmax;
+  if (c.x_range_m) g.x_lost_lo = (*c.x_range_m)[0], g.x_lost_hi = (*c.x_range_m)[1];
   return g;
 }
 
@@ -336,6 +341,7 @@ class SpreadRun {
   void resume_from_checkpoint();
   void reuse_heap();
   void make_heap();
+  void use_initial();
   void settle();
   void save_heap(const Particles& heap);
   void start_spreading();
@@ -370,6 +376,7 @@ class SpreadRun {
   SpreadState st_;
   std::optional<Simulation> sim_;
   std::optional<Geometry> geo_;
+  std::optional<LammpsState> initial_;  // --initial: the LAMMPS state, shifted to our origin
   Clock::time_point last_ckpt_, t_run_;
   std::uint64_t steps_this_run_ = 0;
   double particle_steps_ = 0;
@@ -379,6 +386,26 @@ class SpreadRun {
 SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
                      const SpreadCallbacks& cb)
     : c_(config), opt_(opt), cb_(cb) {
+  if (!c_.initial_file.empty()) {
+    // The state's box gives the periodic width, the bed and the substrate (its lower z face).
+    initial_ = read_lammps_state(c_.initial_file, c_.initial_units, c_.density_kg_m3);
+    auto& b = *initial_;
+    c_.width_m = b.box_hi[1] - b.box_lo[1];
+    c_.bed_length_m = b.box_hi[0] - b.box_lo[0];
+    c_.count = b.particles.size();
+    auto& p = b.particles;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      p.x[i] -= b.box_lo[0], p.y[i] -= b.box_lo[1], p.z[i] -= b.box_lo[2];
+      const double r = p.radius[i];
+      const double rho = p.mass[i] / (4.0 / 3.0 * std::numbers::pi * r * r * r);
+      if (std::abs(rho - c_.density_kg_m3) > 1e-6 * c_.density_kg_m3) {
+        throw ConfigError(fmt::format(
+            "{}: atom {} has density {:.9g} kg/m³, the configuration's material ({}) {:.9g} "
+            "kg/m³",
+            c_.initial_file, p.id[i], rho, c_.material, c_.density_kg_m3));
+      }
+    }
+  }
   c_.resolve();
   wall_start_ = Clock::now();
   config_toml_ = c_.to_toml();
@@ -461,6 +488,16 @@ void SpreadRun::reuse_heap() {
   st_.phase = "spread";
   sim_.emplace(std::move(heap), c_.law, domain_, settings_);
   spdlog::info("reusing the settled heap {} ({} particles)", opt_.heap, st_.initial);
+}
+
+void SpreadRun::use_initial() {
+  st_.initial = initial_->particles.size();
+  st_.phase = "spread";
+  st_.heap_source = fmt::format("initial state {} ({}, units {})", c_.initial_file,
+                                sha256_file(c_.initial_file), c_.initial_units);
+  sim_.emplace(std::move(initial_->particles), c_.law, domain_, settings_);
+  initial_.reset();
+  spdlog::info("starting from the LAMMPS state {} ({} particles)", c_.initial_file, st_.initial);
 }
 
 void SpreadRun::make_heap() {
@@ -653,8 +690,8 @@ LayerMap SpreadRun::depth_map(DepthGridSpec& spec, SpreadResult& res) const {
     spheres.add(p.x[i], p.y[i], p.z[i], p.radius[i]);
   spec.pixel_m = c_.pixel_m;
   spec.subsample = c_.subsample;
-  spec.x0_m = 0.5 * (c_.bed_length_m - c_.window_m);
-  spec.length_x_m = c_.window_m;
+  spec.x0_m = c_.window_x_m ? (*c_.window_x_m)[0] : 0.5 * (c_.bed_length_m - c_.window_m);
+  spec.length_x_m = c_.window_x_m ? (*c_.window_x_m)[1] - (*c_.window_x_m)[0] : c_.window_m;
   spec.y0_m = 0;
   spec.length_y_m = c_.width_m;
   spec.period_y_m = c_.width_m;
@@ -788,6 +825,8 @@ SpreadResult SpreadRun::run() {
   preflight();
   if (opt_.resume) {
     resume_from_checkpoint();
+  } else if (initial_) {
+    use_initial();
   } else if (!opt_.heap.empty() && fs::exists(opt_.heap)) {
     reuse_heap();
   } else {

@@ -3,6 +3,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <numbers>
 #include <sstream>
 
@@ -11,6 +12,8 @@
 #include "layerscope/error.hpp"
 
 namespace layerscope::dem {
+
+namespace fs = std::filesystem;
 
 namespace {
 constexpr double kUm = 1e-6, kMm = 1e-3;
@@ -80,10 +83,20 @@ void SpreadConfig::resolve() {
   need(dose_packing_fraction > 0 && dose_packing_fraction <= 0.74,
        "particles.dose_packing_fraction", dose_packing_fraction, "in (0, 0.74]");
   need(bed_length_m > 0, "geometry.bed_length_mm", bed_length_m / kMm, "> 0");
+  if (!initial_file.empty() && initial_units != "si" && initial_units != "cgs" &&
+      initial_units != "micro") {
+    throw ConfigError(
+        fmt::format("'initial.units' = '{}'; expected si, cgs or micro", initial_units));
+  }
+  if (window_x_m && !((*window_x_m)[0] >= 0 && (*window_x_m)[1] <= bed_length_m)) {
+    throw ConfigError(
+        fmt::format("'output.window_x_mm' = [{}, {}] must lie on the bed (0 to {} mm)",
+                    (*window_x_m)[0] / kMm, (*window_x_m)[1] / kMm, bed_length_m / kMm));
+  }
   need(width_m > 0, "geometry.width_mm", width_m / kMm, "> 0");
   need(gap_m > 0, "geometry.gap_um", gap_m / kUm, "> 0");
-  need(heap_length_m > 4 * radii.max_m && heap_length_m < bed_length_m, "geometry.heap_length_mm",
-       heap_length_m / kMm, "longer than 4 R_max, shorter than the bed");
+  need(!initial_file.empty() || (heap_length_m > 4 * radii.max_m && heap_length_m < bed_length_m),
+       "geometry.heap_length_mm", heap_length_m / kMm, "longer than 4 R_max, shorter than the bed");
   if (spreader != "roller" && spreader != "blade") {
     throw ConfigError(
         fmt::format("spread config: 'spreader.kind' = '{}'; expected roller or blade", spreader));
@@ -147,6 +160,24 @@ double SpreadConfig::roller_omega_rad_s() const {
   const double w = rpm * 2.0 * std::numbers::pi / 60.0;
   return counter_rotation ? -w : w;
 }
+
+namespace {
+/// An optional [lo, hi] pair in mm (increasing, finite), returned in m; ConfigError naming the key.
+std::optional<std::array<double, 2>> mm_pair(ConfigReader& r, const std::string& key) {
+  const toml::node* n = r.node(key);
+  if (!n) return std::nullopt;
+  const auto* a = n->as_array();
+  std::optional<double> lo, hi;
+  if (a && a->size() == 2) lo = a->get(0)->value<double>(), hi = a->get(1)->value<double>();
+  if (!lo || !hi || !std::isfinite(*lo) || !std::isfinite(*hi) || !(*hi > *lo)) {
+    throw ConfigError(
+        fmt::format("{}: key '{}' (line {}) must be two increasing numbers [lo, hi] "
+                    "in mm",
+                    r.file(), key, n->source().begin.line));
+  }
+  return std::array<double, 2>{*lo * kMm, *hi * kMm};
+}
+}  // namespace
 
 SpreadConfig parse_spread_config(const std::string& text, const std::string& file,
                                  const std::optional<std::string>& preset_override) {
@@ -247,6 +278,14 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
       r.get_or("output.snapshot_interval_ms", c.snapshot_interval_s * 1e3) * 1e-3;
   c.checkpoint_minutes = r.get_or("output.checkpoint_minutes", c.checkpoint_minutes);
   c.layer_name = r.get_or("output.layer_name", c.layer_name);
+  c.window_x_m = mm_pair(r, "output.window_x_mm");
+  c.x_range_m = mm_pair(r, "domain.x_range_mm");
+  if (auto v = r.get<double>("spreader.start_x_mm")) c.start_x_m = *v * kMm;
+  c.initial_file = r.get_or("initial.file", c.initial_file);
+  c.initial_units = r.get_or("initial.units", c.initial_units);
+  if (!c.initial_file.empty() && !fs::path(c.initial_file).is_absolute() && !file.empty()) {
+    c.initial_file = (fs::path(file).parent_path() / c.initial_file).string();
+  }
   r.check_unknown();
   return c;
 }
@@ -343,6 +382,19 @@ std::string SpreadConfig::to_toml() const {
       skin_lookahead_steps, overlap_limit_fraction, rest_rms_speed_m_s * 1e3, rest_max_time_s * 1e3,
       pixel_m / kUm, subsample, window_m / kMm, force_sample_s / kUm, snapshot_interval_s * 1e3,
       checkpoint_minutes, layer_name);
+  // Keys that are absent by default appear only when set, so default runs keep their text.
+  auto pair = [](const std::array<double, 2>& v) {
+    return fmt::format("[{}, {}]", v[0] / kMm, v[1] / kMm);
+  };
+  if (window_x_m) s += fmt::format("window_x_mm = {}\n", pair(*window_x_m));
+  if (start_x_m) {
+    const auto line_end = s.find('\n', s.find("blade_height_mm = "));
+    s.insert(line_end + 1, fmt::format("start_x_mm = {}\n", *start_x_m / kMm));
+  }
+  if (x_range_m) s += fmt::format("\n[domain]\nx_range_mm = {}\n", pair(*x_range_m));
+  if (!initial_file.empty()) {
+    s += fmt::format("\n[initial]\nfile = \"{}\"\nunits = \"{}\"\n", initial_file, initial_units);
+  }
   return tidy_numbers(s);
 }
 

@@ -23,6 +23,7 @@ struct ParticleSnapshot {
   /// Velocities (m/s), empty when the file has none (dumps: vx vy vz columns, in units si, cgs
   /// or micro, whose velocity units are m/s, cm/s and µm/µs).
   std::vector<double> vx, vy, vz;
+  std::vector<double> wx, wy, wz;  ///< angular velocities (rad/s; dumps: omegax ...), or empty
   bool has_box = false;
   std::array<double, 3> box_lo{}, box_hi{};  ///< metres
   std::array<bool, 3> periodic{};            ///< from the dump's boundary flags ("pp")

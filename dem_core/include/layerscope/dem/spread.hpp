@@ -10,6 +10,7 @@
 ///      central analysis window, periodic in y (minimum image).
 /// Coordinates: x spreading, y transverse (periodic, width w), z up; substrate z = 0; the bed
 /// runs from x = 0 to x = L_bed.
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -38,6 +39,13 @@ struct SpreadConfig {
   double dose_packing_fraction = 0.55;
   // [geometry]
   double bed_length_m = 12e-3, width_m = 1e-3, gap_m = 100e-6, heap_length_m = 2e-3;
+  // [initial]: start from a LAMMPS state instead of settling a heap (lammps_data.hpp, dump.hpp)
+  std::string initial_file;          ///< data file (atom_style sphere) or dump; empty: none
+  std::string initial_units = "si";  ///< si | cgs | micro (data files do not say)
+  // [domain]
+  /// Open x boundaries [lo, hi] (m): a particle whose centre leaves is deleted and counted as
+  /// lost. Empty: the spreader's own margins.
+  std::optional<std::array<double, 2>> x_range_m;
   // [spreader]
   std::string spreader = "roller";  ///< roller | blade
   double traverse_m_s = 0.05;
@@ -46,6 +54,9 @@ struct SpreadConfig {
   double rpm = 0;
   bool counter_rotation = true;  ///< docs/physics.md A.8: Ω = −ω e_y
   double blade_thickness_m = 0.2e-3, blade_edge_radius_m = 0, blade_height_m = 3e-3;
+  /// The roller centre's (blade front's) x at the start of spreading (m); empty: just behind the
+  /// heap's rear edge.
+  std::optional<double> start_x_m;
   // [settle]
   double settle_rms_speed_m_s = 1e-3, settle_min_time_s = 5e-3, settle_max_time_s = 0.3;
   // [run]
@@ -60,6 +71,8 @@ struct SpreadConfig {
   double pixel_m = 15.5e-6;
   int subsample = 16;
   double window_m = 7e-3;  ///< central analysis window (cropped to whole pixels)
+  /// The analysis window's absolute x range [x0, x1] (m); empty: window_m centred on the bed.
+  std::optional<std::array<double, 2>> window_x_m;
   double force_sample_s = 1e-4;
   double snapshot_interval_s = 0;  ///< 0: no snapshots
   double checkpoint_minutes = 10;
