@@ -11,6 +11,7 @@ add_executable(layerscope
   commands/xray_budget.cpp
   commands/dem.cpp
   commands/dem_render.cpp
+  commands/dem_export.cpp
   commands/report.cpp
   commands/sweep.cpp
   commands/compare.cpp

@@ -21,6 +21,7 @@ add_library(layerscope_dem
   src/depth.cpp
   src/dump.cpp
   src/lammps_data.cpp
+  src/lammps_deck.cpp
   src/spread_config.cpp
   src/spread.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)

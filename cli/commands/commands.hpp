@@ -15,5 +15,6 @@ void add_sweep(CLI::App& app);
 void add_compare(CLI::App& app);
 void add_defects(CLI::App& app);
 void add_dem_render(CLI::App& dem);  ///< under `dem`
+void add_dem_export(CLI::App& dem);  ///< under `dem`
 
 }  // namespace layerscope::cli

@@ -320,6 +320,7 @@ void add_dem(CLI::App& app) {
   dp->add_flag("--force", d->force, "Overwrite outputs");
   dp->callback([d] { run_depth_cmd(*d); });
   add_dem_render(*dem);
+  add_dem_export(*dem);
 }
 
 }  // namespace layerscope::cli

@@ -281,17 +281,21 @@ void write_lammps_data(const std::filesystem::path& file, const Particles& p,
   for (int a = 0; a < 3; ++a)
     out += fmt::format("{:.17g} {:.17g} {}lo {}hi\n", lo[static_cast<std::size_t>(a)],
                        hi[static_cast<std::size_t>(a)], "xyz"[a], "xyz"[a]);
+  // LAMMPS ids start at 1: ours (from 0) are shifted when any is below 1.
+  std::int64_t shift = 0;
+  for (const auto id : p.id)
+    shift = std::max(shift, 1 - id);
   out += "\nAtoms # sphere\n\n";
   for (std::size_t i = 0; i < p.size(); ++i) {
     const double r = p.radius[i];
     const double rho = p.mass[i] / (4.0 / 3.0 * std::numbers::pi * r * r * r);
-    out += fmt::format("{} 1 {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i], 2 * r, rho,
-                       p.x[i], p.y[i], p.z[i]);
+    out += fmt::format("{} 1 {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i] + shift, 2 * r,
+                       rho, p.x[i], p.y[i], p.z[i]);
   }
   out += "\nVelocities\n\n";
   for (std::size_t i = 0; i < p.size(); ++i) {
-    out += fmt::format("{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i], p.vx[i],
-                       p.vy[i], p.vz[i], p.wx[i], p.wy[i], p.wz[i]);
+    out += fmt::format("{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i] + shift,
+                       p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i], p.wz[i]);
   }
   write_text_atomically(file, force, out);
 }

@@ -56,6 +56,8 @@ void ContactLaw::validate() const {
           normal.damping_reg_factor, ">= 0");
   require(tangential.poisson_ratio > -1 && tangential.poisson_ratio <= 0.5, "tangential", "linear",
           "poisson_ratio", tangential.poisson_ratio, "in (-1, 0.5]");
+  require(tangential.damping_ratio >= 0 && tangential.damping_ratio <= 100, "tangential", "linear",
+          "damping_ratio", tangential.damping_ratio, "in [0, 100]");
   require(tangential.friction >= 0, "tangential", "linear", "friction", tangential.friction,
           ">= 0");
   if (const auto* r = std::get_if<RollingCoulomb>(&rolling)) {
@@ -91,6 +93,9 @@ LawConstants ContactLaw::constants() const {
   c.damping_reg_factor = normal.damping_reg_factor;
   c.tension_cutoff = normal.tension_cutoff;
   c.mu_t = tangential.friction;
+  c.damping_ratio_t = tangential.damping_ratio;
+  c.history_always = tangential.history_always;
+  c.lever_radius = lever_arm == LeverArm::radius;
   c.k_t = tangential.kappa() * normal.stiffness_n_m;
   c.k_r = c.k_t;
   c.inv_k_t = 1.0 / c.k_t, c.inv_k_r = 1.0 / c.k_r;

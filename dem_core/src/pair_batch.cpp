@@ -826,10 +826,12 @@ void write_records(const ParticleArrays& p, std::size_t lo, std::size_t hi, doub
 
 bool supports(const LawConstants& lc) {
   // The rolling models the lanes implement (any other, such as viscous rolling, runs in the scalar
-  // kernel), and no range without adhesion (the law never gives one: an adhesion model with zero
-  // surface energy has no range).
+  // kernel), 4C's tangential and lever-arm choices, and no range without adhesion (the law never
+  // gives one: an adhesion model with zero surface energy has no range).
   const bool rolling = lc.rolling == RollingKind::none || lc.rolling == RollingKind::coulomb;
-  return rolling && (lc.adhesion || lc.range == 0.0);
+  // The LAMMPS-compatible tangential and lever-arm options run in the scalar kernel.
+  const bool options4c = lc.damping_ratio_t == 1.0 && !lc.history_always && !lc.lever_radius;
+  return rolling && options4c && (lc.adhesion || lc.range == 0.0);
 }
 
 // One function per instruction set (the same inline code; the attribute lets the compiler use

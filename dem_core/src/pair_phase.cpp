@@ -63,7 +63,7 @@ std::size_t Simulation::pair_phase(bool drift_records, std::size_t resorts) {
                               p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]),
                               false};
       const ContactKinematics kin{p_.velocity(i), p_.omega(i), p_.velocity(j), p_.omega(j)};
-      const auto cc = kernel::contact(g, kin, h, dt_, constants_);
+      const auto cc = kernel::contact(g, kin, h, history_dt(), constants_);
       histories_.set(k, h);
       o.kind[q] = gap < 0.0 ? 2.0 : 1.0;
       o.fx[q] = cc.force_i.x, o.fy[q] = cc.force_i.y, o.fz[q] = cc.force_i.z;

@@ -175,7 +175,9 @@ void Simulation::run(std::size_t steps) {
   if (steps == 0) return;
   if (!forces_valid_) {
     force_time_ = time_;
+    setup_evaluation_ = constants_.history_always && step_ == 0;
     forces(Kicks::none);
+    setup_evaluation_ = false;
   }
   // The first half kick and drift, in blocks of particles (the records for the AVX2 and AVX-512
   // lanes are written from the block's fresh values; with track, the largest skin excess for the

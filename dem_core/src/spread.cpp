@@ -21,6 +21,7 @@
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
+#include "spread_geometry.hpp"
 
 namespace layerscope::dem {
 
@@ -160,66 +161,6 @@ struct ForceHistory {
     return {cols.begin(), cols.end()};
   }
 };
-
-struct Geometry {
-  Roller roller;
-  Blade blade;
-  double x_lost_lo = 0, x_lost_hi = 0, z_lost_hi = 0, z_lost_lo = 0;
-  double spread_end_s = 0;  // when the spreader is parked
-};
-
-/// What the spreader's placement depends on: the heap's rear edge, top and largest radius.
-struct HeapExtent {
-  double xmin = 1e300, top = 0, rmax = 0;
-};
-
-HeapExtent heap_extent(const Particles& heap) {
-  HeapExtent e;
-  for (std::size_t i = 0; i < heap.size(); ++i) {
-    e.top = std::max(e.top, heap.z[i] + heap.radius[i]);
-    e.rmax = std::max(e.rmax, heap.radius[i]);
-    e.xmin = std::min(e.xmin, heap.x[i] - heap.radius[i]);
-  }
-  return e;
-}
-
-Geometry spreader_geometry(const SpreadConfig& c, const HeapExtent& e) {
-  Geometry g;
-  const double xmin = e.xmin, top = e.top, rmax = e.rmax;
-  const double R = 0.5 * c.roller_diameter_m, margin = 50e-6;
-  const double start = std::min(0.0, xmin) - margin;  // behind the heap
-  if (c.spreader == "roller") {
-    g.roller.radius_m = R;
-    g.roller.facets = c.facets;
-    g.roller.centre_z_m = c.gap_m + R;
-    const double h = std::min(top, R + c.gap_m) - (R + c.gap_m);  // ≤ 0: below the axis
-    g.roller.centre_x0_m =
-        c.start_x_m ? *c.start_x_m : start - std::sqrt(std::max(0.0, R * R - h * h));
-    g.roller.traverse_m_s = c.traverse_m_s;
-    g.roller.omega_rad_s = c.roller_omega_rad_s();
-    g.roller.stop_x_m = c.bed_length_m;
-    g.spread_end_s = g.roller.stop_time_s();
-    g.x_lost_lo = g.roller.centre_x0_m - R - 1e-3;
-    g.x_lost_hi = c.bed_length_m + R + 3e-3;
-    g.z_lost_hi = c.gap_m + 2 * R + 3e-3;
-  } else {
-    const double front = c.start_x_m ? *c.start_x_m : start;
-    g.blade.x_max_m = front;
-    g.blade.x_min_m = front - c.blade_thickness_m;
-    g.blade.z_min_m = c.gap_m;
-    g.blade.z_max_m = c.gap_m + c.blade_height_m;
-    g.blade.edge_radius_m = c.blade_edge_radius_m;
-    g.blade.traverse_m_s = c.traverse_m_s;
-    g.blade.stop_shift_m = c.bed_length_m + c.blade_thickness_m - front;
-    g.spread_end_s = g.blade.stop_shift_m / c.traverse_m_s;
-    g.x_lost_lo = g.blade.x_min_m - 2e-3;
-    g.x_lost_hi = c.bed_length_m + 5e-3;
-    g.z_lost_hi = c.gap_m + c.blade_height_m + 3e-3;
-  }
-  g.z_lost_lo = -rmax;
-  if (c.x_range_m) g.x_lost_lo = (*c.x_range_m)[0], g.x_lost_hi = (*c.x_range_m)[1];
-  return g;
-}
 
 std::vector<PlaneWall> settle_walls(const SpreadConfig& c) {
   return {PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"},
@@ -376,7 +317,7 @@ class SpreadRun {
   SpreadState st_;
   std::optional<Simulation> sim_;
   std::optional<Geometry> geo_;
-  std::optional<LammpsState> initial_;  // --initial: the LAMMPS state, shifted to our origin
+  std::optional<Particles> initial_;  // --initial: the LAMMPS state, shifted to our origin
   Clock::time_point last_ckpt_, t_run_;
   std::uint64_t steps_this_run_ = 0;
   double particle_steps_ = 0;
@@ -386,26 +327,7 @@ class SpreadRun {
 SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
                      const SpreadCallbacks& cb)
     : c_(config), opt_(opt), cb_(cb) {
-  if (!c_.initial_file.empty()) {
-    // The state's box gives the periodic width, the bed and the substrate (its lower z face).
-    initial_ = read_lammps_state(c_.initial_file, c_.initial_units, c_.density_kg_m3);
-    auto& b = *initial_;
-    c_.width_m = b.box_hi[1] - b.box_lo[1];
-    c_.bed_length_m = b.box_hi[0] - b.box_lo[0];
-    c_.count = b.particles.size();
-    auto& p = b.particles;
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      p.x[i] -= b.box_lo[0], p.y[i] -= b.box_lo[1], p.z[i] -= b.box_lo[2];
-      const double r = p.radius[i];
-      const double rho = p.mass[i] / (4.0 / 3.0 * std::numbers::pi * r * r * r);
-      if (std::abs(rho - c_.density_kg_m3) > 1e-6 * c_.density_kg_m3) {
-        throw ConfigError(fmt::format(
-            "{}: atom {} has density {:.9g} kg/m³, the configuration's material ({}) {:.9g} "
-            "kg/m³",
-            c_.initial_file, p.id[i], rho, c_.material, c_.density_kg_m3));
-      }
-    }
-  }
+  if (!c_.initial_file.empty()) initial_ = load_initial_state(c_);
   c_.resolve();
   wall_start_ = Clock::now();
   config_toml_ = c_.to_toml();
@@ -491,11 +413,11 @@ void SpreadRun::reuse_heap() {
 }
 
 void SpreadRun::use_initial() {
-  st_.initial = initial_->particles.size();
+  st_.initial = initial_->size();
   st_.phase = "spread";
   st_.heap_source = fmt::format("initial state {} ({}, units {})", c_.initial_file,
                                 sha256_file(c_.initial_file), c_.initial_units);
-  sim_.emplace(std::move(initial_->particles), c_.law, domain_, settings_);
+  sim_.emplace(std::move(*initial_), c_.law, domain_, settings_);
   initial_.reset();
   spdlog::info("starting from the LAMMPS state {} ({} particles)", c_.initial_file, st_.initial);
 }
@@ -861,6 +783,31 @@ SpreadResult SpreadRun::run() {
   return res;
 }
 }  // namespace
+
+Particles load_initial_state(SpreadConfig& c) {
+  // The state's box gives the periodic width, the bed and the substrate (its lower z face).
+  LammpsState b = read_lammps_state(c.initial_file, c.initial_units, c.density_kg_m3);
+  c.width_m = b.box_hi[1] - b.box_lo[1];
+  c.bed_length_m = b.box_hi[0] - b.box_lo[0];
+  c.count = b.particles.size();
+  auto& p = b.particles;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    p.x[i] -= b.box_lo[0], p.y[i] -= b.box_lo[1], p.z[i] -= b.box_lo[2];
+    const double r = p.radius[i];
+    const double rho = p.mass[i] / (4.0 / 3.0 * std::numbers::pi * r * r * r);
+    if (std::abs(rho - c.density_kg_m3) > 1e-6 * c.density_kg_m3) {
+      throw ConfigError(fmt::format(
+          "{}: atom {} has density {:.9g} kg/m³, the configuration's material ({}) {:.9g} kg/m³",
+          c.initial_file, p.id[i], rho, c.material, c.density_kg_m3));
+    }
+  }
+  return std::move(b.particles);
+}
+
+Particles read_heap_file(const std::string& file) {
+  std::string made_with;
+  return read_particles_group(file, made_with);
+}
 
 SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,
                         const SpreadCallbacks& cb) {

@@ -199,6 +199,20 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
   c.law.tangential.poisson_ratio =
       r.get_or("contact.poisson_ratio", c.law.tangential.poisson_ratio);
   c.law.tangential.friction = r.get_or("contact.friction", c.law.tangential.friction);
+  c.law.tangential.damping_ratio =
+      r.get_or("contact.tangential_damping_ratio", c.law.tangential.damping_ratio);
+  const std::string history = r.get_or<std::string>("contact.tangential_history", "sticking");
+  if (history != "sticking" && history != "always") {
+    throw ConfigError(fmt::format(
+        "{}: 'contact.tangential_history' = '{}'; expected sticking or always", file, history));
+  }
+  c.law.tangential.history_always = history == "always";
+  const std::string lever = r.get_or<std::string>("contact.lever_arm", "contact_point");
+  if (lever != "contact_point" && lever != "radius") {
+    throw ConfigError(fmt::format(
+        "{}: 'contact.lever_arm' = '{}'; expected contact_point or radius", file, lever));
+  }
+  c.law.lever_arm = lever == "radius" ? LeverArm::radius : LeverArm::contact_point;
   const std::string rolling = r.get_or<std::string>("contact.rolling_model", "coulomb");
   const double mu_r = r.get_or("contact.rolling_friction", 0.07);
   if (rolling == "coulomb") {
@@ -320,6 +334,17 @@ std::string tidy_numbers(const std::string& toml) {
   return out;
 }
 
+/// The LAMMPS-compatible contact keys, written only when they differ from 4C's defaults (so a
+/// default run's configuration text, and the heaps it may reuse, stay as they were).
+std::string lammps_contact_keys(const ContactLaw& law) {
+  std::string s;
+  if (law.tangential.damping_ratio != 1.0)
+    s += fmt::format("tangential_damping_ratio = {}\n", law.tangential.damping_ratio);
+  if (law.tangential.history_always) s += "tangential_history = \"always\"\n";
+  if (law.lever_arm == LeverArm::radius) s += "lever_arm = \"radius\"\n";
+  return s;
+}
+
 std::string heap_part(const SpreadConfig& c) {
   const auto* a = std::get_if<AdhesionVdWDMT>(&c.law.adhesion);
   std::string rolling = "none";
@@ -332,7 +357,7 @@ std::string heap_part(const SpreadConfig& c) {
       "seed = {}\n\n[material]\nname = \"{}\"\ndensity_kg_m3 = {}\n\n"
       "[contact]\nstiffness_n_m = {}\nrestitution = {}\ntension_cutoff = {}\npoisson_ratio = {}\n"
       "friction = {}\nrolling_model = \"{}\"\nrolling_friction = {}\nhamaker_j = {}\n"
-      "adhesion_cutoff_um = {}\nvdw_shifted = {}\n\n"
+      "adhesion_cutoff_um = {}\nvdw_shifted = {}\n{}\n"
       "[particles]\ncount = {}\ndose_layers = {}\ndose_packing_fraction = {}\n"
       "median_radius_um = {}\nsigma = {}\nmin_radius_um = {}\nmax_radius_um = {}\n"
       "cutoff_mode = \"{}\"\n\n"
@@ -341,8 +366,8 @@ std::string heap_part(const SpreadConfig& c) {
       c.seed, c.material, c.density_kg_m3, c.law.normal.stiffness_n_m, c.law.normal.restitution,
       c.law.normal.tension_cutoff, c.law.tangential.poisson_ratio, c.law.tangential.friction,
       rolling, mu_r, a ? a->hamaker_j : 4e-19, a ? a->cutoff_m / kUm : 2.5, a ? a->shifted : true,
-      c.count, c.dose_layers, c.dose_packing_fraction, c.radii.median_m / kUm, c.radii.sigma,
-      c.radii.min_m / kUm, c.radii.max_m / kUm,
+      lammps_contact_keys(c.law), c.count, c.dose_layers, c.dose_packing_fraction,
+      c.radii.median_m / kUm, c.radii.sigma, c.radii.min_m / kUm, c.radii.max_m / kUm,
       c.radii.mode == CutoffMode::clamp ? "clamp" : "truncate", c.bed_length_m / kMm,
       c.width_m / kMm, c.gap_m / kUm, c.heap_length_m / kMm, c.settle_rms_speed_m_s * 1e3,
       c.settle_min_time_s * 1e3, c.settle_max_time_s * 1e3);

@@ -263,7 +263,7 @@ void Simulation::wall_phase(Kicks kicks) {
             const auto i = static_cast<std::size_t>(e.i);
             const ContactGeometry g{e.n, e.gap, p_.radius[i], 0.0, p_.mass[i], true};
             const ContactKinematics kin{p_.velocity(i), p_.omega(i), e.v, {}};
-            const auto c = kernel::contact(g, kin, h, dt_, constants_);
+            const auto c = kernel::contact(g, kin, h, history_dt(), constants_);
             if (e.history) *e.history = h;
             wb.fx[q] = c.force_i.x, wb.fy[q] = c.force_i.y, wb.fz[q] = c.force_i.z;
             wb.tx[q] = c.torque_i.x, wb.ty[q] = c.torque_i.y, wb.tz[q] = c.torque_i.z;

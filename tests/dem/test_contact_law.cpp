@@ -211,3 +211,87 @@ TEST(LawValidation, MessagesNameSlotModelAndKey) {
 
 }  // namespace
 }  // namespace layerscope::dem
+
+namespace layerscope::dem {
+namespace {
+
+/// A wall contact of a sphere overlapping by 1 µm, sliding along x at 1 mm/s and spinning about
+/// y: the closed forms of the LAMMPS-compatible options.
+struct WallSlide {
+  ContactGeometry g;
+  ContactKinematics k;
+  WallSlide() {
+    g.n = {0, 0, -1};  // from the particle down to the wall
+    g.gap = -1e-6;
+    g.r_i = 20e-6;
+    g.m_eff = 1e-10;
+    g.wall = true;
+    k.v_i = {1e-3, 0, 0};
+    k.w_i = {0, 10.0, 0};
+  }
+};
+
+TEST(ContactLawOptions, TangentialDampingRatioScalesTheDashpot) {
+  ContactLaw law;
+  law.tangential.friction = 10.0;  // no slip
+  law.rolling = std::monostate{};
+  const auto lc0 = law.constants();
+  law.tangential.damping_ratio = 0.5;
+  const auto lc = law.constants();
+  WallSlide s;
+  ContactHistory h0, h;
+  const double dt = 1e-7;
+  const auto c0 = law.compute(s.g, s.k, h0, dt, lc0);
+  const auto c = law.compute(s.g, s.k, h, dt, lc);
+  // f_t = −k_T ξ − d_T v_t with ξ = dt v_t on a fresh contact: the dashpot part halves.
+  const double d_n = lc.damping_per_sqrt_m * std::sqrt(s.g.m_eff);
+  const Vec3 v_t = s.k.v_i + cross(s.k.w_i, (s.g.r_i + 0.5 * s.g.gap) * s.g.n);
+  const double want = -(lc.k_t * dt + 0.5 * d_n) * v_t.x;
+  EXPECT_NEAR(c.force_i.x, want, 1e-12 * std::abs(want));
+  EXPECT_NEAR(c0.force_i.x - c.force_i.x, -0.5 * d_n * v_t.x, 1e-12 * std::abs(d_n * v_t.x));
+}
+
+TEST(ContactLawOptions, LeverArmRadiusUsesTheRadiusForVelocityAndTorque) {
+  ContactLaw law;
+  law.tangential.friction = 10.0;
+  law.rolling = std::monostate{};
+  law.lever_arm = LeverArm::radius;
+  const auto lc = law.constants();
+  WallSlide s;
+  ContactHistory h;
+  const auto c = law.compute(s.g, s.k, h, 1e-7, lc);
+  // v_t = v + ω × (R n): with ω = 10 e_y and n = −e_z, ω × R n = −10 R e_x.
+  const double v_t = 1e-3 - 10.0 * s.g.r_i;
+  const double d_n = lc.damping_per_sqrt_m * std::sqrt(s.g.m_eff);
+  EXPECT_NEAR(c.force_i.x, -(lc.k_t * 1e-7 + d_n) * v_t, 1e-12 * std::abs(d_n * v_t));
+  // Torque R n × f_t: (0, 0, −R) × (f, 0, 0) = (0, −R f, 0).
+  EXPECT_NEAR(c.torque_i.y, -s.g.r_i * c.force_i.x + 0.0, 1e-12 * std::abs(s.g.r_i * c.force_i.x));
+}
+
+TEST(ContactLawOptions, HistoryAlwaysGrowsAfterASlip) {
+  // Step 1 slips; step 2 moves back at 1 µm/s. "sticking" (4C) keeps the rescaled spring of the
+  // slip (it did not stick), "always" (LAMMPS) adds dt·v first.
+  ContactLaw law;
+  law.normal.restitution = 1.0;  // no dashpot: the rescaled spring is −f_cap / k
+  law.tangential.friction = 1e-5;
+  law.rolling = std::monostate{};
+  WallSlide s;
+  s.k.w_i = {0, 0, 0};
+  const double dt = 1e-7, v2 = -1e-6;
+  for (bool always : {false, true}) {
+    law.tangential.history_always = always;
+    const auto lc = law.constants();
+    ContactHistory h;
+    law.compute(s.g, s.k, h, dt, lc);
+    ASSERT_FALSE(h.tangential_stick);
+    const double xi1 = h.tangential_spring.x;
+    ContactKinematics back = s.k;
+    back.v_i = {v2, 0, 0};
+    law.compute(s.g, back, h, dt, lc);
+    const double want = always ? xi1 + dt * v2 : xi1;
+    EXPECT_NEAR(h.tangential_spring.x, want, 1e-9 * std::abs(dt * v2)) << always;
+  }
+}
+
+}  // namespace
+}  // namespace layerscope::dem

@@ -32,8 +32,9 @@ LammpsState read_lammps_data(const std::string& file, const std::string& units);
 LammpsState read_lammps_state(const std::string& file, const std::string& units,
                               double dump_density_kg_m3);
 
-/// Writes `p` as a data file in SI units (atom type 1, densities from mass and radius),
-/// atomically; `comment` becomes its first line.
+/// Writes `p` as a data file in SI units (atom type 1, densities from mass and radius, ids
+/// shifted to start at 1 when any is below 1, as LAMMPS requires), atomically; `comment` becomes
+/// its first line.
 void write_lammps_data(const std::filesystem::path& file, const Particles& p,
                        const std::array<double, 3>& box_lo, const std::array<double, 3>& box_hi,
                        const std::string& comment, bool force);

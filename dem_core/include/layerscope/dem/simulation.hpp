@@ -304,6 +304,10 @@ class Simulation {
   std::uint64_t step_ = 0;
   std::size_t builds_ = 0;
   bool forces_valid_ = false;
+  /// LAMMPS's setup evaluation (tangential_history "always"): the first force evaluation of a
+  /// fresh simulation grows no history spring (history time step 0).
+  bool setup_evaluation_ = false;
+  double history_dt() const { return setup_evaluation_ ? 0.0 : dt_; }
   std::optional<double> drift_excess_;  // the last drift's largest skin excess (compute_forces)
   std::size_t first_bad_pair_ = SIZE_MAX, first_nonfinite_ = SIZE_MAX;  // guard findings
   std::size_t first_bad_wall_ = SIZE_MAX;

@@ -18,6 +18,7 @@
 #include <string>
 
 #include "layerscope/dem/contact/law.hpp"
+#include "layerscope/dem/particles.hpp"
 #include "layerscope/dem/size_distribution.hpp"
 #include "layerscope/layer_map.hpp"
 
@@ -144,6 +145,15 @@ struct SpreadResult {
   bool heap_reused = false, settled = true, at_rest = true;
   std::size_t neighbour_builds = 0, plan_resplits = 0;
 };
+
+/// The particles of `c.initial_file` (lammps_data.hpp) in our frame: shifted so that the box's
+/// lower corner is the origin (its lower z face the substrate); `c`'s width, bed length and count
+/// become the box's and the file's. ConfigError naming both when a density differs from the
+/// material's by more than 1e-6 relative.
+Particles load_initial_state(SpreadConfig& c);
+
+/// The particles of a settled heap file (`--heap`, /particles).
+Particles read_heap_file(const std::string& file);
 
 /// Runs the scenario and writes the output HDF5 atomically:
 ///   /layers/<name>   the effective-depth map (NXdata, lib's layout) with the resolved config,

@@ -1,6 +1,6 @@
 #pragma once
-/// The contact kernel of the composed law with precomputed constants (docs/physics.md A.2–A.6), inline
-/// so the simulation's pair and wall loops compile it in place (the per-contact call and the
+/// The contact kernel of the composed law with precomputed constants (docs/physics.md A.2–A.6),
+/// inline so the simulation's pair and wall loops compile it in place (the per-contact call and the
 /// construction of its argument structs then vanish). ContactLaw::compute calls the same code.
 #include <algorithm>
 #include <cmath>
@@ -19,20 +19,42 @@ namespace layerscope::dem::kernel {
   if (new2 > 1e-28) xi = xi * std::sqrt(old2 / new2);  // one square root: |ξ| kept
 }
 
+/// LAMMPS's rotation of a history spring (linear_history): only when its normal part matters,
+/// |ξ·n| k > 1e-10 cap; the length kept (ξ zeroed when nothing is left in the plane).
+[[gnu::always_inline]] inline void rotate_lammps(Vec3& xi, const Vec3& n, double k, double cap) {
+  const double along = dot(xi, n);
+  if (!(std::abs(along) * k > 1e-10 * cap)) return;
+  const double old_len = norm(xi);
+  xi -= along * n;
+  const double new_len = norm(xi);
+  xi = new_len != 0.0 ? xi * (old_len / new_len) : Vec3{};
+}
+
 /// Spring–dashpot with a Coulomb cap and 4C's history update (A.4, reused by A.5): rotate the
 /// spring into the tangent plane keeping its length, grow it by dt·v if it stuck last step, trial
-/// force −k ξ − d v, and on slip cap it and reset the spring consistently.
+/// force −k ξ − d v, and on slip cap it and reset the spring consistently. With `always`
+/// (LAMMPS's linear_history) the spring is rotated by LAMMPS's rule and grown every step, and a
+/// slip with no spring drops the force (LAMMPS's setup evaluation).
 [[gnu::always_inline]] inline Vec3 capped_spring(Vec3& xi, bool& stick, const Vec3& n,
                                                  const Vec3& v, double k, double inv_k, double d,
-                                                 double cap, double dt) {
-  rotate_keep_length(xi, n);
-  if (stick) xi += dt * v;
+                                                 double cap, double dt, bool always = false) {
+  if (always) {
+    rotate_lammps(xi, n, k, cap);
+    xi += dt * v;
+  } else {
+    rotate_keep_length(xi, n);
+    if (stick) xi += dt * v;
+  }
   Vec3 f = -k * xi - d * v;
   const double fm2 = dot(f, f);
   if (fm2 > cap * cap) {
     const double fm = std::sqrt(fm2);
-    f = fm > 0.0 ? f * (cap / fm) : Vec3{};
-    xi = -(f + d * v) * inv_k;  // 1/k precomputed: no division per contact
+    if (always && dot(xi, xi) == 0.0) {
+      f = Vec3{};
+    } else {
+      f = fm > 0.0 ? f * (cap / fm) : Vec3{};
+      xi = -(f + d * v) * inv_k;  // 1/k precomputed: no division per contact
+    }
     stick = false;
   } else {
     stick = true;
@@ -68,10 +90,15 @@ namespace layerscope::dem::kernel {
     h = ContactHistory{};
     return c;
   }
-  // Geometry: lever arms and relative velocity at the contact point (A.2).
+  // Geometry: lever arms and relative velocity at the contact point (A.2). With
+  // LeverArm::radius (LAMMPS) the velocity uses the radii, and the torques too at a wall; a
+  // pair's torques keep the contact point, as LAMMPS's pair granular does.
   const Vec3 r_ci = (g.r_i + 0.5 * g.gap) * n;
   const Vec3 r_cj = -(g.r_j + 0.5 * g.gap) * n;
-  const Vec3 v_rel = (k.v_i + cross(k.w_i, r_ci)) - (k.v_j + cross(k.w_j, r_cj));
+  const Vec3 a_i = lc.lever_radius ? g.r_i * n : r_ci;
+  const Vec3 a_j = lc.lever_radius ? -g.r_j * n : r_cj;
+  const Vec3 v_rel = (k.v_i + cross(k.w_i, a_i)) - (k.v_j + cross(k.w_j, a_j));
+  const Vec3& t_i = lc.lever_radius && g.wall ? a_i : r_ci;
   const double v_n = dot(v_rel, n);
   const Vec3 v_t = v_rel - v_n * n;
   // Normal spring and damping (A.3).
@@ -89,10 +116,11 @@ namespace layerscope::dem::kernel {
 
   // Tangential spring–dashpot with Coulomb cap (A.4).
   if (lc.mu_t > 0.0) {
-    const Vec3 f_t = capped_spring(h.tangential_spring, h.tangential_stick, n, v_t, lc.k_t,
-                                   lc.inv_k_t, d_n, lc.mu_t * limit_n, dt);
+    const Vec3 f_t =
+        capped_spring(h.tangential_spring, h.tangential_stick, n, v_t, lc.k_t, lc.inv_k_t,
+                      lc.damping_ratio_t * d_n, lc.mu_t * limit_n, dt, lc.history_always);
     c.force_i += f_t;
-    c.torque_i += cross(r_ci, f_t);
+    c.torque_i += cross(t_i, f_t);
     c.torque_j += cross(f_t, r_cj);
   }
 

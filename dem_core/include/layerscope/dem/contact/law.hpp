@@ -26,13 +26,22 @@ struct NormalLinear {
   double damping(double m_eff) const;
 };
 
-/// Tangential slot: spring k_T = κ k_N with κ = 2(1 − ν)/(2 − ν), dashpot d_T = d_N, Coulomb cap
-/// μ|f_n| (contact normal force only), history ξ rotated into the tangent plane keeping its length.
+/// Tangential slot: spring k_T = κ k_N with κ = 2(1 − ν)/(2 − ν), dashpot d_T = ratio · d_N,
+/// Coulomb cap μ|f_n| (contact normal force only), history ξ rotated into the tangent plane
+/// keeping its length, then grown by dt·v_t: only when the contact stuck in the previous step
+/// (4C, "sticking") or every step before the Coulomb rescale (LAMMPS linear_history, "always").
 struct TangentialLinear {
   double poisson_ratio = 0.342;
-  double friction = 0.4;  ///< μ_T (0 switches the slot off)
+  double friction = 0.4;        ///< μ_T (0 switches the slot off)
+  double damping_ratio = 1.0;   ///< d_T / d_N (4C: 1; LAMMPS linear_history's xgammat)
+  bool history_always = false;  ///< grow ξ every step (LAMMPS) instead of only after sticking
   double kappa() const { return 2.0 * (1.0 - poisson_ratio) / (2.0 - poisson_ratio); }
 };
+
+/// The lever arm from a particle's centre to the contact: R_i + g/2 (the contact point, 4C) for
+/// the relative velocity and the torques; or LAMMPS's choice, R_i for the relative velocity (pairs
+/// and walls) and for the torque at a wall, R_i + g/2 for a pair's torque.
+enum class LeverArm : int { contact_point, radius };
 
 /// Rolling slot, Coulomb type (default): spring k_R = κ k_N, dashpot d_R = d_N, torque limit
 /// μ_R |f_n| r_R, history like the tangential spring; r_R = (R_i + g/2)(R_j + g/2)/(R_i + R_j + g)
@@ -103,6 +112,9 @@ struct LawConstants {
   double damping_reg_factor = 0;
   bool tension_cutoff = true;
   double k_t = 0, mu_t = 0;
+  double damping_ratio_t = 1.0;  ///< d_T = damping_ratio_t · d_N
+  bool history_always = false;   ///< TangentialLinear::history_always
+  bool lever_radius = false;     ///< LeverArm::radius
   RollingKind rolling = RollingKind::none;
   double k_r = 0, mu_r = 0;
   double inv_k_t = 0, inv_k_r = 0;  ///< 1/k_T, 1/k_R (the slip update multiplies)
@@ -115,6 +127,7 @@ struct LawConstants {
 struct ContactLaw {
   NormalLinear normal;
   TangentialLinear tangential;
+  LeverArm lever_arm = LeverArm::contact_point;
   RollingModel rolling = RollingCoulomb{};
   AdhesionModel adhesion;  ///< none by default
 
