@@ -109,6 +109,15 @@ foreach(_case IN LISTS _compare_cases)
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
 set_tests_properties(cli.compare_self_identification PROPERTIES PROCESSORS 2)
+# LAMMPS both ways (tests/cli/lammps_cases.sh): skipped (77) where lmp is not installed.
+set(_lammps_cases lammps_exact_cross_check lammps_touching_roller lammps_quick_deck_mpirun
+    lammps_bad_data)
+foreach(_case IN LISTS _lammps_cases)
+  add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/lammps_cases.sh ${_case})
+  set_tests_properties(cli.${_case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 ENVIRONMENT
+    "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
+endforeach()
+set_tests_properties(cli.lammps_quick_deck_mpirun PROPERTIES PROCESSORS 2)
 # Defects and DEM renders (tests/cli/defects_cases.sh).
 set(_defects_cases defects_matches_scipy defects_overlay defects_bad_input render_discs
     render_spread_report)
