@@ -12,6 +12,7 @@
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/memory_budget.hpp"
 #include "layerscope/version.hpp"
 
 int main(int argc, char** argv) {
@@ -28,6 +29,10 @@ int main(int argc, char** argv) {
                        fmt::format("layerscope {} (git {})", kVersion, kGitRevision));
   bool quiet = false;
   app.add_flag("-q,--quiet", quiet, "Only warnings and errors on stderr");
+  std::string max_memory;
+  app.add_option("--max-memory", max_memory,
+                 "Largest allocation an input file may ask for (its pixels, a dataset, a frame), "
+                 "e.g. 512M or 8G; default half the machine's memory");
   app.require_subcommand(1);
   app.fallthrough();
   cli::add_metrics(app);
@@ -40,8 +45,10 @@ int main(int argc, char** argv) {
   cli::add_compare(app);
   cli::add_defects(app);
   cli::add_demo(app);
-  app.parse_complete_callback(
-      [&] { spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info); });
+  app.parse_complete_callback([&] {
+    spdlog::set_level(quiet ? spdlog::level::warn : spdlog::level::info);
+    if (!max_memory.empty()) set_memory_budget_bytes(parse_memory_size(max_memory, "--max-memory"));
+  });
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

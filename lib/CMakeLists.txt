@@ -10,7 +10,8 @@ add_library(layerscope_core
   src/washboard.cpp
   src/store_h5.cpp
   src/tiff_map.cpp
-  src/io_util.cpp)
+  src/io_util.cpp
+  src/memory_budget.cpp)
 add_library(layerscope::core ALIAS layerscope_core)
 # The generated version header (build tree only: no public header includes it) is used by the
 # sources of core, xray, dem and the CLI.

@@ -220,8 +220,12 @@ void run_depth_cmd(const DepthCli& o) {
                   (spec.y0_m + static_cast<double>(spec.pixels_y()) * spec.pixel_m) * 1e3);
   prov["periodic_y_mm"] = fmt::format("{:.9g}", spec.period_y_m * 1e3);
   prov["subsample"] = std::to_string(spec.subsample);
-  write_layers_h5(o.output, {map}, o.force);
-  if (!o.tiff.empty()) write_map_tiff(o.tiff, map, o.force);
+  // The layer file and its TIFF together or neither.
+  std::vector<FileWriter> files = {
+      {o.output, [&](const fs::path& tmp) { write_layers_h5(tmp, {map}, true); }}};
+  if (!o.tiff.empty())
+    files.push_back({o.tiff, [&](const fs::path& tmp) { write_map_tiff(tmp, map, true); }});
+  write_files_together(files, o.force);
   SummaryOptions sopt;
   const Summary s = summarize(map, sopt);
   std::cout << fmt::format(

@@ -93,12 +93,20 @@ void run_metrics(const MetricsOptions& o) {
   } else {
     text = summary_table(names, sums, set.get());
   }
-  // Both outputs are composed before either is written, so a failure leaves neither behind.
+  // Both outputs are composed first and written together, so a failure leaves neither behind.
   std::string cdf_text;
   if (set && !o.cdf_output.empty())
     cdf_text = csv_preamble(config, maps) + cdf_csv(*set, maps, names);
-  if (!o.cdf_output.empty()) emit(o.cdf_output, o.force, cdf_text);
-  emit(o.output, o.force, text);
+  if (o.cdf_output.empty() || o.output.empty() || o.output == "-") {
+    if (!o.cdf_output.empty()) emit(o.cdf_output, o.force, cdf_text);
+    emit(o.output, o.force, text);
+    return;
+  }
+  auto text_writer = [](const std::string& t) {
+    return [t](const fs::path& tmp) { write_text_atomically(tmp, true, t); };
+  };
+  write_files_together({{o.cdf_output, text_writer(cdf_text)}, {o.output, text_writer(text)}},
+                       o.force);
 }
 
 }  // namespace

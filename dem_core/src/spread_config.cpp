@@ -123,8 +123,14 @@ void SpreadConfig::resolve() {
        overlap_limit_fraction, "in (0, 2]");
   need(rest_rms_speed_m_s > 0, "run.rest_rms_speed_mm_s", rest_rms_speed_m_s * 1e3, "> 0");
   need(rest_max_time_s > 0, "run.rest_max_time_ms", rest_max_time_s * 1e3, "> 0");
-  need(pixel_m > 0, "output.pixel_um", pixel_m / kUm, "> 0");
+  need(pixel_m >= 0.1e-6 && pixel_m <= 1e-3, "output.pixel_um", pixel_m / kUm,
+       "in 0.1 … 1000 (µm)");
+  need(bed_length_m <= 1.0, "geometry.bed_length_mm", bed_length_m / kMm, "≤ 1000 (a 1 m bed)");
+  need(width_m <= 1.0, "geometry.width_mm", width_m / kMm, "≤ 1000");
   need(subsample >= 1 && subsample <= 64, "output.subsample", subsample, "in 1..64");
+  const double window_px = (window_x_m ? (*window_x_m)[1] - (*window_x_m)[0] : window_m) / pixel_m;
+  need(window_px * (width_m / pixel_m) <= 2e8, "output.pixel_um", pixel_m / kUm,
+       "coarse enough that the map has at most 2e8 pixels (window × width)");
   need(window_m >= 4 * pixel_m && window_m <= bed_length_m, "output.window_mm", window_m / kMm,
        "at least 4 pixels and at most the bed length");
   need(force_sample_s > 0, "output.force_sample_us", force_sample_s / kUm, "> 0");

@@ -89,4 +89,70 @@ std::string sha256_file(const fs::path& path) {
   return hex;
 }
 
+namespace {
+fs::path sibling(const fs::path& target, const char* what) {
+  std::random_device rd;
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  return dir / fmt::format(".{}.{}-{}-{:08x}", target.filename().string(), what,
+                           static_cast<long>(::getpid()), rd());
+}
+}  // namespace
+
+void write_files_together(const std::vector<FileWriter>& files, bool force) {
+  std::error_code ec;
+  for (const auto& f : files) {
+    if (fs::exists(f.target, ec) && !force) {
+      throw OutputError(
+          fmt::format("{}: exists; refusing to overwrite it (use --force)", f.target.string()));
+    }
+    const fs::path dir = f.target.has_parent_path() ? f.target.parent_path() : fs::path(".");
+    if (!fs::is_directory(dir, ec)) {
+      throw OutputError(
+          fmt::format("{}: directory {} does not exist", f.target.string(), dir.string()));
+    }
+  }
+  std::vector<fs::path> tmps, olds(files.size());
+  std::size_t committed = 0;
+  auto clean = [&] {
+    for (const auto& t : tmps)
+      fs::remove(t, ec);
+  };
+  try {
+    for (const auto& f : files) {
+      tmps.push_back(sibling(f.target, "tmp"));
+      f.write(tmps.back());
+      if (const int fd = ::open(tmps.back().c_str(), O_RDONLY); fd >= 0) {
+        ::fsync(fd);
+        ::close(fd);
+      }
+    }
+    for (; committed < files.size(); ++committed) {
+      const fs::path& target = files[committed].target;
+      if (fs::exists(target, ec)) {
+        olds[committed] = sibling(target, "old");
+        if (::rename(target.c_str(), olds[committed].c_str()) != 0) {
+          olds[committed].clear();
+          throw OutputError(fmt::format("{}: cannot move the previous file aside: {}",
+                                        target.string(), std::strerror(errno)));
+        }
+      }
+      const unsigned flags = force ? 0U : RENAME_NOREPLACE;
+      if (::renameat2(AT_FDCWD, tmps[committed].c_str(), AT_FDCWD, target.c_str(), flags) != 0) {
+        throw OutputError(fmt::format("{}: cannot move the finished file into place: {}",
+                                      target.string(), std::strerror(errno)));
+      }
+    }
+  } catch (...) {
+    // Undo: the renamed files removed, the previous ones back, the temporaries gone.
+    for (std::size_t k = 0; k <= committed && k < files.size(); ++k) {
+      if (k < committed) fs::remove(files[k].target, ec);
+      if (!olds[k].empty()) ::rename(olds[k].c_str(), files[k].target.c_str());
+    }
+    clean();
+    throw;
+  }
+  for (const auto& o : olds)
+    if (!o.empty()) fs::remove(o, ec);
+}
+
 }  // namespace layerscope

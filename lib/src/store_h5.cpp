@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "layerscope/error.hpp"
+#include "layerscope/memory_budget.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
 
@@ -256,6 +257,16 @@ Grid read_grid(hid_t g, const char* name, hid_t mem_type, const std::string& wha
   }
   hsize_t dims[2];
   H5Sget_simple_extent_dims(space.get(), dims, nullptr);
+  // Sizes the file claims are checked before the grid is allocated: the budget, and data that
+  // was never written (a dataset with no storage reads as its fill value).
+  const double bytes = static_cast<double>(dims[0]) * static_cast<double>(dims[1]) *
+                       static_cast<double>(sizeof(typename Grid::Scalar));
+  check_memory_budget(bytes, fmt::format("{}: dataset '{}'", what, name),
+                      fmt::format("{} × {} values", dims[0], dims[1]));
+  if (dims[0] * dims[1] > 0 && H5Dget_storage_size(ds.get()) == 0) {
+    throw InputError(fmt::format("{}: dataset '{}' ({} × {}) holds no data (never written)", what,
+                                 name, dims[0], dims[1]));
+  }
   Grid grid(static_cast<Eigen::Index>(dims[0]), static_cast<Eigen::Index>(dims[1]));
   if (H5Dread(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, grid.data()) < 0) {
     throw InputError(fmt::format("{}: dataset '{}' cannot be read (corrupt file?)", what, name));

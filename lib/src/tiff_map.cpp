@@ -9,11 +9,62 @@
 #include <memory>
 
 #include "layerscope/error.hpp"
+#include "layerscope/memory_budget.hpp"
 #include "layerscope/store.hpp"
+#include "layerscope/tiff_checks.hpp"
 #include "layerscope/tiff_errors.hpp"
 #include "layerscope/version.hpp"
 
 namespace layerscope {
+
+void check_tiff_page(TIFF* t, std::uint64_t file_size, const std::string& where) {
+  uint32_t w = 0, h = 0;
+  uint16_t bps = 0, spp = 1, compression = COMPRESSION_NONE;
+  TIFFGetField(t, TIFFTAG_IMAGEWIDTH, &w);
+  TIFFGetField(t, TIFFTAG_IMAGELENGTH, &h);
+  TIFFGetFieldDefaulted(t, TIFFTAG_BITSPERSAMPLE, &bps);
+  TIFFGetFieldDefaulted(t, TIFFTAG_SAMPLESPERPIXEL, &spp);
+  TIFFGetFieldDefaulted(t, TIFFTAG_COMPRESSION, &compression);
+  const double bytes = static_cast<double>(w) * h * spp * std::max<uint16_t>(bps, 8) / 8.0;
+  check_memory_budget(bytes, where, fmt::format("{} × {} pixels of {} bits", w, h, bps));
+  const bool tiled = TIFFIsTiled(t) != 0;
+  if (tiled) {
+    uint32_t tw = 0, th = 0;
+    TIFFGetField(t, TIFFTAG_TILEWIDTH, &tw);
+    TIFFGetField(t, TIFFTAG_TILELENGTH, &th);
+    check_memory_budget(static_cast<double>(tw) * th * spp * std::max<uint16_t>(bps, 8) / 8.0,
+                        where, fmt::format("a tile of {} × {} pixels", tw, th));
+  }
+  const uint32_t n = tiled ? TIFFNumberOfTiles(t) : TIFFNumberOfStrips(t);
+  uint64_t* offsets = nullptr;
+  uint64_t* counts = nullptr;
+  if (!TIFFGetField(t, tiled ? TIFFTAG_TILEOFFSETS : TIFFTAG_STRIPOFFSETS, &offsets) ||
+      !TIFFGetField(t, tiled ? TIFFTAG_TILEBYTECOUNTS : TIFFTAG_STRIPBYTECOUNTS, &counts) ||
+      !offsets || !counts) {
+    throw InputError(fmt::format("{}: the page has no {} offsets or byte counts", where,
+                                 tiled ? "tile" : "strip"));
+  }
+  double stored = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    if (offsets[k] > file_size || counts[k] > file_size - offsets[k]) {
+      throw InputError(fmt::format(
+          "{}: {} {} ({} bytes at offset {}) lies beyond the end of the file ({} bytes)", where,
+          tiled ? "tile" : "strip", k, counts[k], offsets[k], file_size));
+    }
+    stored += static_cast<double>(counts[k]);
+  }
+  if (compression == COMPRESSION_NONE && stored < bytes) {
+    throw InputError(fmt::format(
+        "{}: the page claims {} × {} pixels ({} bytes) but stores {} bytes: truncated or corrupt",
+        where, w, h, bytes, stored));
+  }
+  if (compression != COMPRESSION_NONE && bytes > 4096.0 * stored) {
+    throw InputError(fmt::format(
+        "{}: the page claims {} × {} pixels ({} bytes) from {} compressed bytes: corrupt", where, w,
+        h, bytes, stored));
+  }
+}
+
 namespace {
 
 struct TiffClose {
@@ -147,6 +198,7 @@ LayerMap read_map_tiff(const fs::path& path, double fallback_pixel_size_um) {
         p, spp, bps, kind));
   }
   if (nx == 0 || ny == 0) throw InputError(fmt::format("{}: empty image", p));
+  check_tiff_page(t.get(), fs::file_size(path, ec), p);
   LayerMap m;
   m.name = path.stem().string();
   m.depth_um.resize(ny, nx);

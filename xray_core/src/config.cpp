@@ -101,6 +101,15 @@ void positive(const std::string& file, const std::string& key, double v) {
   if (!(v > 0.0)) throw ConfigError(fmt::format("{}: '{}' = {}; expected > 0", file, key, v));
 }
 
+/// A key that sizes a grid or a table: [lo, hi], from what is physical and what fits in memory.
+void in_range(const std::string& file, const std::string& key, double v, double lo, double hi,
+              const char* why) {
+  if (!(v >= lo && v <= hi)) {
+    throw ConfigError(
+        fmt::format("{}: '{}' = {}; expected {} to {} ({})", file, key, v, lo, hi, why));
+  }
+}
+
 }  // namespace
 
 /// Dry air near sea level (NIST): mass fractions and density.
@@ -220,9 +229,22 @@ XrayConfig parse_xray_config(const std::string& text, const std::string& file) {
   }
   r.check_unknown();
 
-  positive(file, "source.kv", c.tube.kv);
-  positive(file, "frames.pixel_size_um", c.frames.pixel_size_um);
-  positive(file, "detector.thickness_um", c.detector.thickness_um);
+  in_range(file, "source.kv", c.tube.kv, 5.0, 450.0, "kV of a radiography tube");
+  in_range(file, "energy.min_kev", c.energy.min_kev, 1.0, 450.0,
+           "keV; the attenuation tables start at 1 keV");
+  in_range(file, "energy.step_kev", c.energy.step_kev, 1e-3, 10.0, "keV per spectrum bin");
+  in_range(file, "inversion.depth_step_um", c.inversion.depth_step_um, 1e-3, 100.0,
+           "µm per lookup-table entry");
+  in_range(file, "inversion.depth_max_um", c.inversion.depth_max_um, 1.0, 1e5,
+           "µm of powder; 10 cm of metal transmits nothing");
+  if ((c.inversion.depth_max_um / c.inversion.depth_step_um) > 2e7) {
+    throw ConfigError(fmt::format(
+        "{}: 'inversion.depth_max_um' / 'inversion.depth_step_um' = {:.3g} lookup-table entries; "
+        "at most 2e7 (160 MB)",
+        file, c.inversion.depth_max_um / c.inversion.depth_step_um));
+  }
+  in_range(file, "frames.pixel_size_um", c.frames.pixel_size_um, 1e-3, 1e4, "µm per pixel");
+  in_range(file, "detector.thickness_um", c.detector.thickness_um, 1e-3, 1e5, "µm");
   positive(file, "detector.saturation_dn", c.detector.saturation_dn);
   positive(file, "inversion.transmission_max", c.inversion.transmission_max);
   if (c.frames.binning < 1)

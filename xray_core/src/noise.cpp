@@ -20,28 +20,27 @@ PhotonTransferFit photon_transfer(const std::string& dark, const std::vector<std
   const StackSums d = accumulate_stack(dark, "dark", o);
   PhotonTransferFit fit;
   std::vector<double> x, y;
+  o.variance_frames = static_cast<std::size_t>(-1);
   for (const auto& f : flats) {
-    if (count_frames(f, "flat") < 2) {
+    // Every frame of the stack is read and validated (sizes, depths, truncation) and enters the
+    // estimate: per pixel the unbiased temporal variance over the J frames, averaged over pixels
+    // (fixed-pattern noise cancels), against the mean signal above the dark.
+    const StackSums s = accumulate_stack(f, "flat", o);
+    if (s.frames < 2) {
       throw InputError(fmt::format("flat stack {}: needs at least two frames", f));
     }
-    unsigned w = 0, h = 0;
-    const auto f1 = read_frame(f, "flat", 0, o, w, h);
-    const auto f2 = read_frame(f, "flat", 1, o, w, h);
-    if (w != d.width || h != d.height) {
-      throw InputError(fmt::format("flat stack {}: frames are {}×{}, the dark stack's {}×{}", f, w,
-                                   h, d.width, d.height));
+    if (s.width != d.width || s.height != d.height) {
+      throw InputError(fmt::format("flat stack {}: frames are {}×{}, the dark stack's {}×{}", f,
+                                   s.width, s.height, d.width, d.height));
     }
-    double mean = 0.0, dm = 0.0, dd = 0.0;
-    const std::size_t n = f1.size();
+    double mean = 0.0, var = 0.0;
+    const std::size_t n = s.sum.size();
     for (std::size_t i = 0; i < n; ++i) {
-      mean += 0.5 * (f1[i] + f2[i]) - d.mean(i);
-      dm += f1[i] - f2[i];
+      mean += s.mean(i) - d.mean(i);
+      var += s.variance(i);
     }
     mean /= static_cast<double>(n);
-    dm /= static_cast<double>(n);
-    for (std::size_t i = 0; i < n; ++i)
-      dd += (f1[i] - f2[i] - dm) * (f1[i] - f2[i] - dm);
-    const double var = dd / static_cast<double>(n - 1) / 2.0;
+    var /= static_cast<double>(n);
     fit.points.push_back({f, mean, var});
     x.push_back(mean);
     y.push_back(var);

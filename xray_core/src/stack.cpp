@@ -16,6 +16,7 @@
 #include <memory>
 
 #include "layerscope/error.hpp"
+#include "layerscope/tiff_checks.hpp"
 #include "layerscope/tiff_errors.hpp"
 
 namespace layerscope::xray {
@@ -338,6 +339,8 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
     const std::string where =
         fmt::format("{} stack: {}: frame {} (page {})", role, file, s.frames, page);
     const StackFormat f = format_of(t, where);
+    std::error_code ec;
+    check_tiff_page(t, fs::file_size(file, ec), where);  // before a frame's buffers are sized
     if (s.frames == 0 && s.sum.empty()) {
       s.format = f;
       char* dt = nullptr;
@@ -392,6 +395,8 @@ bool accumulate_mapped(const std::string& file, const std::string& role, const A
   if (o.binning != 1) return false;
   std::vector<std::uint64_t> offsets;
   StackFormat fmt0;
+  std::error_code size_ec;
+  const std::uint64_t file_size = fs::file_size(file, size_ec);
   {
     Tiff t = open(file, role);
     if (TIFFIsByteSwapped(t.get()) || TIFFIsTiled(t.get())) return false;
@@ -404,6 +409,7 @@ bool accumulate_mapped(const std::string& file, const std::string& role, const A
           fmt::format("{} stack: {}: frame {} (page {})", role, file, s.frames + page, page);
       const StackFormat f = format_of(t.get(), where);
       if (comp != COMPRESSION_NONE || f.is_float || TIFFIsTiled(t.get())) return false;
+      check_tiff_page(t.get(), file_size, where);
       if (page == 0) {
         fmt0 = f;
       } else if (!(f == fmt0)) {

@@ -34,6 +34,16 @@ namespace fs = std::filesystem;
 void write_atomically(const fs::path& target, bool force,
                       const std::function<void(const fs::path& tmp)>& writer);
 
+/// One file of a multi-file output: its name and what writes it (to the temporary path given).
+struct FileWriter {
+  fs::path target;
+  std::function<void(const fs::path& tmp)> write;
+};
+/// Writes several files all or nothing: each to a temporary file beside its target (fsync'ed),
+/// then all renamed into place, the previous ones (with `force`) kept aside until every rename
+/// succeeded and restored if one fails. Refuses an existing target unless `force` (OutputError).
+void write_files_together(const std::vector<FileWriter>& files, bool force);
+
 /// `text` to `target` through write_atomically (same refusals; a failed write is an OutputError).
 void write_text_atomically(const fs::path& target, bool force, const std::string& text);
 

@@ -23,8 +23,10 @@ struct PhotonTransferFit {
   double r2 = 0;
 };
 
-/// Flat series: one stack per exposure level, each with at least two frames; the first two frames
-/// of each are used. `dark` is a dark stack (mean subtracted). Needs ≥ 2 levels (InputError).
+/// Flat series: one stack per exposure level, each with at least two frames, every frame read,
+/// validated and used: per pixel the unbiased temporal variance over the stack's J frames,
+/// averaged over the pixels, against the mean signal above the dark (`dark`, mean subtracted).
+/// Needs ≥ 2 levels (InputError).
 PhotonTransferFit photon_transfer(const std::string& dark, const std::vector<std::string>& flats,
                                   const AccumulateOptions& options);
 
