@@ -120,12 +120,13 @@ endforeach()
 set_tests_properties(cli.lammps_quick_deck_mpirun PROPERTIES PROCESSORS 2)
 # Reliability (tests/cli/reliability_cases.sh).
 set(_reliability_cases sizes_checked_before_allocation grid_keys_bounded bad_particle_named
-    outputs_all_or_nothing gain_reads_every_frame)
+    outputs_all_or_nothing gain_reads_every_frame spread_sigkill_resume)
 foreach(_case IN LISTS _reliability_cases)
   add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/reliability_cases.sh ${_case})
-  set_tests_properties(cli.${_case} PROPERTIES TIMEOUT 300 ENVIRONMENT
+  set_tests_properties(cli.${_case} PROPERTIES TIMEOUT 600 ENVIRONMENT
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
+set_tests_properties(cli.spread_sigkill_resume PROPERTIES PROCESSORS 2)
 # Defects and DEM renders (tests/cli/defects_cases.sh).
 set(_defects_cases defects_matches_scipy defects_overlay defects_bad_input render_discs
     render_spread_report)

@@ -5,9 +5,13 @@
 #include <hdf5.h>
 #include <spdlog/spdlog.h>
 
+#include <signal.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <numbers>
 #include <random>
@@ -743,8 +747,25 @@ void SpreadRun::write_output(const LayerMap& layer, const DepthGridSpec& spec,
   });
 }
 
+/// Temporaries that a killed writer of `target` left beside it (".<name>.tmp-<pid>-<hex>" of a
+/// process that no longer runs) are removed: the target itself is whole (renamed into place).
+void remove_stale_temporaries(const fs::path& target) {
+  std::error_code ec;
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  const std::string prefix = "." + target.filename().string() + ".tmp-";
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    const long pid = std::strtol(name.c_str() + prefix.size(), nullptr, 10);
+    if (pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)
+      fs::remove(e.path(), ec);
+  }
+}
+
 SpreadResult SpreadRun::run() {
   preflight();
+  remove_stale_temporaries(ckpt_);
+  remove_stale_temporaries(opt_.output);
   if (opt_.resume) {
     resume_from_checkpoint();
   } else if (initial_) {

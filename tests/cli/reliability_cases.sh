@@ -85,5 +85,46 @@ gain_reads_every_frame)
   truncate -s $((size * 3 / 4 + 1000)) l4000/baseline.tif
   expect_rc 3 "${ls_[@]}" xray gain --dark l400/dark.tif --flats l400/baseline.tif l4000/baseline.tif
   err_has "l4000/baseline.tif"; err_has "after page 2" ;;
+spread_sigkill_resume)
+  # dem spread killed with SIGKILL at 10 random moments (checkpoints every ~12 ms of wall time,
+  # so some kills land inside a checkpoint write), resumed each time: the final layer, particles
+  # and spreader-force history are bit-identical to an uninterrupted run.
+  printf 'preset = "quick"\n[particles]\ncount = 1500\n[geometry]\nbed_length_mm = 2.0\nwidth_mm = 0.2\nheap_length_mm = 0.8\n[output]\nwindow_mm = 1.0\ncheckpoint_minutes = 0.0002\n' > k.toml
+  expect_rc 0 "${ls_[@]}" dem spread -c k.toml -o ref.h5
+  RANDOM=7
+  kills=0
+  while [ $kills -lt 10 ]; do
+    args=(dem spread -c k.toml -o run.h5)
+    [ -f run.h5.checkpoint.h5 ] && args+=(--resume)
+    "${ls_[@]}" "${args[@]}" >/dev/null 2>&1 &
+    pid=$!
+    sleep "0.$((RANDOM % 6 + 1))$((RANDOM % 10))"
+    if kill -9 $pid 2>/dev/null; then kills=$((kills + 1)); fi
+    wait $pid 2>/dev/null
+    [ -f run.h5 ] && fail "the run finished before 10 kills ($kills); sleep less"
+    if [ -f run.h5.checkpoint.h5 ]; then
+      "$PY" -c "import h5py; h5py.File('run.h5.checkpoint.h5')['particles/x'][()]" \
+        || fail "a half-written checkpoint after kill $kills"
+    fi
+  done
+  args=(dem spread -c k.toml -o run.h5)
+  [ -f run.h5.checkpoint.h5 ] && args+=(--resume)
+  expect_rc 0 "${ls_[@]}" "${args[@]}"
+  "$PY" - <<'PY' || fail "killed-and-resumed run differs from the uninterrupted one"
+import h5py, numpy as np
+a, b = h5py.File("ref.h5"), h5py.File("run.h5")
+def arrays(f):
+    out = {}
+    f.visititems(lambda n, o: out.__setitem__(n, o[()]) if isinstance(o, h5py.Dataset) else None)
+    return out
+A, B = arrays(a), arrays(b)
+assert A.keys() == B.keys(), (sorted(A), sorted(B))
+for k in A:
+    assert np.array_equal(A[k], B[k]), k
+print(len(A), "datasets bit-identical")
+PY
+  # The temporaries of the killed writers are gone; the finished run left no checkpoint.
+  ! ls -a | grep -q '\.tmp-' || { ls -a >&2; fail "stale temporaries left"; }
+  no_file run.h5.checkpoint.h5 ;;
 *) fail "unknown case $case_name" ;;
 esac
