@@ -11,3 +11,7 @@ if(LAYERSCOPE_SANITIZE)
                                                        -fno-omit-frame-pointer -fno-sanitize-recover=all)
   target_link_options(layerscope_warnings INTERFACE -fsanitize=address,undefined)
 endif()
+if(LAYERSCOPE_FUZZ)
+  # Coverage feedback for libFuzzer in every library the harnesses call.
+  target_compile_options(layerscope_warnings INTERFACE -fsanitize=fuzzer-no-link)
+endif()

@@ -35,8 +35,9 @@ target_link_libraries(layerscope_dem
 layerscope_install_library(layerscope_dem dem)
 # The vectorised pair kernel: conditional square roots and divisions may be vectorised, and no
 # multiply–add contraction, so every instruction-set clone rounds exactly as the scalar kernel.
+# (-mtune-ctrl is GCC's: the clang build of fuzz/ goes without it.)
 set_source_files_properties(src/pair_batch.cpp PROPERTIES COMPILE_OPTIONS
-  "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd;-mtune-ctrl=use_gather")
+  "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-fopenmp-simd;$<$<CXX_COMPILER_ID:GNU>:-mtune-ctrl=use_gather>")
 # The neighbour build's candidate test: its AVX-512 form rounds as the scalar one.
 set_source_files_properties(src/cell_pairs.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 # The simulation's phases round as written (the skin check as the drift's lanes in pair_batch.cpp;

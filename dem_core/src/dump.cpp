@@ -151,7 +151,7 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
         pending_time = number(trim(next_line("TIME")), in, "TIME");
       } else if (item == "TIMESTEP") {
         cur = RawSnapshot{};
-        cur.timestep = static_cast<long long>(number(trim(next_line("TIMESTEP")), in, "TIMESTEP"));
+        cur.timestep = whole_number(trim(next_line("TIMESTEP")), in, "TIMESTEP");
         cur.units = pending_units;
         cur.time = pending_time;
         pending_units.clear(), pending_time.reset();
@@ -159,11 +159,8 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
         have_ts = true;
         have_natoms = false;
       } else if (item == "NUMBER OF ATOMS") {
-        const double v = number(trim(next_line("NUMBER OF ATOMS")), in, "NUMBER OF ATOMS");
-        if (!(v >= 0) || v != std::floor(v)) {
-          throw InputError(fmt::format("{}:{}: bad atom count", file, in.line_number()));
-        }
-        natoms = static_cast<std::size_t>(v);
+        natoms = static_cast<std::size_t>(
+            whole_number(trim(next_line("NUMBER OF ATOMS")), in, "NUMBER OF ATOMS", 0, 20e6));
         have_natoms = true;
       } else if (item.rfind("BOX BOUNDS", 0) == 0) {
         const auto flags = split(std::string_view(item).substr(10));
@@ -228,8 +225,7 @@ ParticleSnapshot read_lammps_dump(const std::vector<std::string>& files,
             cur.wy.push_back(number(f[static_cast<std::size_t>(c.w[1])], in, "omegay"));
             cur.wz.push_back(number(f[static_cast<std::size_t>(c.w[2])], in, "omegaz"));
           }
-          cur.id.push_back(c.id >= 0 ? static_cast<std::int64_t>(
-                                           number(f[static_cast<std::size_t>(c.id)], in, "id"))
+          cur.id.push_back(c.id >= 0 ? whole_number(f[static_cast<std::size_t>(c.id)], in, "id")
                                      : static_cast<std::int64_t>(k + 1));
         }
         if (want && (!best || cur.timestep >= best->timestep)) best = std::move(cur);

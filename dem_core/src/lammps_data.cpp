@@ -78,11 +78,7 @@ LammpsState read_lammps_data(const std::string& file, const std::string& units) 
       break;
     }
     if (f.size() == 2 && f[1] == "atoms") {
-      h.atoms = static_cast<long long>(number(f[0], in, "the atom count"));
-      if (h.atoms < 1 || h.atoms > 20'000'000) {
-        throw InputError(
-            fmt::format("{}:{}: {} atoms: expected 1 to 20 million", file, in.line_number(), f[0]));
-      }
+      h.atoms = whole_number(f[0], in, "the atom count", 1, 20e6);
     } else if (f.size() == 4 && f[2].size() == 3 && f[3].size() == 3 && f[2][1] == 'l' &&
                f[3][1] == 'h' && f[2][0] == f[3][0] && (f[2][0] >= 'x' && f[2][0] <= 'z')) {
       const int a = f[2][0] - 'x';
@@ -149,7 +145,7 @@ LammpsState read_lammps_data(const std::string& file, const std::string& units) 
           throw InputError(fmt::format("{}:{}: more Atoms lines than the header's {} atoms", file,
                                        in.line_number(), h.atoms));
         }
-        AtomRow a{static_cast<std::int64_t>(number(f[0], in, "id")),
+        AtomRow a{whole_number(f[0], in, "id"),
                   number(f[2], in, "diameter"),
                   number(f[3], in, "density"),
                   number(f[4], in, "x"),
@@ -173,7 +169,7 @@ LammpsState read_lammps_data(const std::string& file, const std::string& units) 
               fmt::format("{}:{}: {} fields; sphere Velocities lines are 'id vx vy vz wx wy wz'",
                           file, in.line_number(), f.size()));
         }
-        const auto id = static_cast<std::int64_t>(number(f[0], in, "id"));
+        const auto id = static_cast<std::int64_t>(whole_number(f[0], in, "id"));
         const auto it = index.find(id);
         if (it == index.end()) {
           throw InputError(fmt::format("{}:{}: velocity of atom {}, which the Atoms section lacks",

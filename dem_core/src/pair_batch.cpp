@@ -901,8 +901,17 @@ void walls(WallBlock& w, int n, double dt, const ParticleArrays& p, const LawCon
 Isa best_isa() {
   static const Isa best = [] {
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("x86-64-v4")) return Isa::avx512;
-    if (__builtin_cpu_supports("x86-64-v3")) return Isa::avx2;
+#if defined(__clang__)  // clang 14 knows the features, not the x86-64-v3/v4 level names
+    const bool v3 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+                    __builtin_cpu_supports("bmi2");
+    const bool v4 = v3 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                    __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512dq") &&
+                    __builtin_cpu_supports("avx512vl");
+#else
+    const bool v4 = __builtin_cpu_supports("x86-64-v4"), v3 = __builtin_cpu_supports("x86-64-v3");
+#endif
+    if (v4) return Isa::avx512;
+    if (v3) return Isa::avx2;
     return Isa::baseline;
   }();
   return best;

@@ -87,6 +87,18 @@ inline double number(std::string_view s, const LineReader& in, const char* what)
   return v;
 }
 
+/// A whole number in [lo, hi] (checked before the conversion, so no value is undefined), or an
+/// InputError naming the file, the line and the field.
+inline long long whole_number(std::string_view s, const LineReader& in, const char* what,
+                              double lo = -9.0e15, double hi = 9.0e15) {
+  const double v = number(s, in, what);
+  if (!(v >= lo && v <= hi) || v != std::floor(v)) {
+    throw InputError(fmt::format("{}:{}: {} = '{}'; expected a whole number from {} to {}",
+                                 in.path(), in.line_number(), what, s, lo, hi));
+  }
+  return static_cast<long long>(v);
+}
+
 inline std::string trim(std::string s) {
   const auto a = s.find_first_not_of(" \t");
   if (a == std::string::npos) return {};

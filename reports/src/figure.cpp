@@ -408,8 +408,10 @@ void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) 
     throw AnalysisError(
         fmt::format("{}: figure '{}' has no point to plot", out.string(), fig.title));
   }
-  auto [wx0, wx1] = padded(x0, x1, fig.log_x);
-  auto [wy0, wy1] = padded(y0, y1, fig.log_y);
+  // Plain variables, not structured bindings: the drawing lambda below captures them.
+  const auto wx = padded(x0, x1, fig.log_x), wy = padded(y0, y1, fig.log_y);
+  const double wx0 = wx.first, wx1 = wx.second;
+  double wy0 = wy.first, wy1 = wy.second;
   if (fig.y_min) wy0 = tr_y(*fig.y_min);
   if (fig.y_max) wy1 = tr_y(*fig.y_max);
 

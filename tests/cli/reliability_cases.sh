@@ -63,7 +63,14 @@ PY
 bad_particle_named)
   "$PY" "$HELPERS/evil_files.py" . || fail "evil files"
   expect_rc 3 "${ls_[@]}" dem depth nan.dump -o d.h5
-  err_has "nan.dump:13: expected a finite number for x, found 'nan'"; no_file d.h5 ;;
+  err_has "nan.dump:13: expected a finite number for x, found 'nan'"; no_file d.h5
+  # Found by fuzz_particles: a timestep beyond long long was converted before it was checked.
+  printf 'ITEM: UNITS\nsi\nITEM: TIMESTEP\n4%066d\nITEM: NUMBER OF ATOMS\n1e300\n' 0 > huge_ts.dump
+  expect_rc 3 "${ls_[@]}" dem depth huge_ts.dump -o d.h5
+  err_has "huge_ts.dump:4: TIMESTEP"; err_has "expected a whole number"
+  printf 'ITEM: UNITS\nsi\nITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1e300\n' > huge_n.dump
+  expect_rc 3 "${ls_[@]}" dem depth huge_n.dump -o d.h5
+  err_has "huge_n.dump:6: NUMBER OF ATOMS"; no_file d.h5 ;;
 outputs_all_or_nothing)
   expect_rc 6 "${ls_[@]}" metrics "$set_" --set --csv -o set.csv --cdf missing_dir/band.csv
   no_file set.csv

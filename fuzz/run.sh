@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Runs every libFuzzer harness for SECONDS each (default 30) on seed corpora made from fixtures/,
+# under -rss_limit_mb=1024 -timeout=5. An input that crashes,
+# leaks, times out or needs more memory is a finding (the harness exits non-zero, libFuzzer keeps
+# the input as crash-*/leak-*/timeout-*/oom-* in DIR).
+# The build: CC=clang CXX=clang++ cmake -S . -B build-fuzz -DLAYERSCOPE_FUZZ=ON -DLAYERSCOPE_WERROR=OFF \
+#   -DLAYERSCOPE_BUILD_TESTS=OFF -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF \
+#   -DCMAKE_BUILD_TYPE=RelWithDebInfo && cmake --build build-fuzz -j2
+#   bash fuzz/run.sh BUILD_DIR [SECONDS] [DIR]     e.g. bash fuzz/run.sh build-fuzz 600 /tmp/fz
+set -euo pipefail
+build=${1:?usage: fuzz/run.sh BUILD_DIR [SECONDS] [DIR]}
+secs=${2:-30}
+out=${3:-$(mktemp -d)}
+here=$(cd "$(dirname "$0")/.." && pwd)
+mkdir -p "$out"
+seed() {  # seed DIR FILE...: a corpus of the given files
+  mkdir -p "$out/corpus/$1"; shift_dir=$1; shift
+  for f in "$@"; do [ -f "$f" ] && cp "$f" "$out/corpus/$shift_dir/"; done
+}
+seed tiff_map "$here/fixtures/maps/ti64_layer_1.tif"
+seed h5_layers "$here/fixtures/maps/ti64_set.h5"
+seed configs "$here"/fixtures/xray/*.toml "$here"/fixtures/dem/*.toml "$here"/fixtures/studies/*.toml
+mkdir -p "$out/corpus/particles"
+printf 'ITEM: UNITS\nsi\nITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp ff\n0 1e-3\n0 1e-3\n0 1e-3\nITEM: ATOMS id x y z radius vx vy vz\n1 5e-4 5e-4 2e-5 1.5e-5 0 0 0\n' \
+  > "$out/corpus/particles/one.dump"
+printf 'x,y,z,r\n1e-4,1e-4,2e-5,1.5e-5\n' > "$out/corpus/particles/one.csv"
+mkdir -p "$out/corpus/lammps_data" "$out/corpus/stack"
+printf 'seed\n\n1 atoms\n1 atom types\n\n0 1e-3 xlo xhi\n0 1e-3 ylo yhi\n0 1e-3 zlo zhi\n\nAtoms # sphere\n\n1 1 3e-5 4430 5e-4 5e-4 2e-5\n\nVelocities\n\n1 0 0 0 0 0 0\n' \
+  > "$out/corpus/lammps_data/one.data"
+/usr/bin/python3 - "$out/corpus/stack/frames.tif" <<'PY'
+import sys, numpy as np, tifffile
+tifffile.imwrite(sys.argv[1], np.random.default_rng(1).integers(900, 1100, (3, 16, 16)).astype(np.uint16))
+PY
+status=0
+for h in tiff_map stack particles lammps_data h5_layers configs; do
+  mkdir -p "$out/$h"
+  echo "== fuzz_$h for ${secs} s"
+  if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -max_total_time="$secs" -rss_limit_mb=1024 -timeout=5 \
+        -print_final_stats=1 "$out/corpus/$h" >"$out/$h/log" 2>&1); then
+    status=1
+    tail -30 "$out/$h/log"
+  fi
+  grep -E "stat::number_of_executed_units|stat::peak_rss_mb" "$out/$h/log" | tr '\n' ' '; echo
+done
+echo "findings and logs in $out"
+exit $status
