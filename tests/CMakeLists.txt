@@ -52,7 +52,8 @@ add_executable(layerscope_dem_tests
   dem/test_vtk.cpp
   dem/test_lammps_data.cpp
   dem/test_depth.cpp
-  dem/test_pair_batch.cpp)
+  dem/test_pair_batch.cpp
+  dem/test_narrow_period.cpp)
 # The vectorised pair kernels are internal to dem_core; their test includes the header directly.
 target_include_directories(layerscope_dem_tests PRIVATE ${PROJECT_SOURCE_DIR}/dem_core/src)
 target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::core layerscope_warnings

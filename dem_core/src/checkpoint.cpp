@@ -3,6 +3,7 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -140,6 +141,9 @@ void Simulation::save_checkpoint(const std::string& path, const std::string& con
     }
     put(pg.id, "ij", H5T_NATIVE_UINT32, H5T_STD_U32LE, ij.data(), pair_i_.size(), 2);
     put_d(pg.id, "history", pack(hist), 8);
+    if (narrow_) {  // (a narrow period's images, as exact doubles)
+      put_d(pg.id, "image", std::vector<double>(pair_m_.begin(), pair_m_.end()));
+    }
     Id wg{H5Gcreate2(f.id, "walls", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
     std::vector<double> poses;
     for (const auto& w : walls_)
@@ -211,6 +215,22 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   std::vector<double> hist;
   get(pg.id, "ij", H5T_NATIVE_UINT32, ij, np, 2, path);
   get(pg.id, "history", H5T_NATIVE_DOUBLE, hist, np, 8, path);
+  std::vector<double> image(np, 0.0);
+  if (sim.narrow_) {
+    if (H5Lexists(pg.id, "image", H5P_DEFAULT) <= 0) {
+      throw InputError(fmt::format(
+          "{}: checkpoint of a narrow periodic width has no /pairs/image (written by an older "
+          "version?); start the run again",
+          path));
+    }
+    get(pg.id, "image", H5T_NATIVE_DOUBLE, image, np, 1, path);
+    for (std::size_t k = 0; k < np; ++k) {
+      if (!(std::abs(image[k]) < 1e9 && image[k] == std::nearbyint(image[k]))) {
+        throw InputError(fmt::format("{}: checkpoint pair {} has image {}; expected an integer",
+                                     path, k, image[k]));
+      }
+    }
+  }
   for (std::size_t k = 0; k < np; ++k) {
     if (!(ij[2 * k] < ij[2 * k + 1] && ij[2 * k + 1] < n)) {
       throw InputError(fmt::format(
@@ -219,9 +239,9 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
     }
   }
   {  // each pair once (a pair listed twice would add its force twice)
-    std::vector<std::uint64_t> key(np);
+    std::vector<std::pair<std::uint64_t, double>> key(np);  // (i, j) and the image
     for (std::size_t k = 0; k < np; ++k)
-      key[k] = (std::uint64_t{ij[2 * k]} << 32 | ij[2 * k + 1]);
+      key[k] = {std::uint64_t{ij[2 * k]} << 32 | ij[2 * k + 1], image[k]};
     std::vector<std::uint32_t> ord(np);
     for (std::size_t k = 0; k < np; ++k)
       ord[k] = static_cast<std::uint32_t>(k);
@@ -242,6 +262,7 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   sim.histories_.assign_fresh(np);
   for (std::size_t k = 0; k < np; ++k)
     sim.pair_i_[k] = ij[2 * k], sim.pair_j_[k] = ij[2 * k + 1], sim.histories_.set(k, h[k]);
+  if (sim.narrow_) sim.pair_m_.assign(image.begin(), image.end());
   if (H5Lexists(pg.id, "chunk_split", H5P_DEFAULT) > 0) {  // the saved evaluation order
     const std::size_t nc = length(pg.id, "chunk_split");
     get(pg.id, "chunk_split", H5T_NATIVE_UINT32, sim.chunk_split_, nc, 1, path);

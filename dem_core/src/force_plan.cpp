@@ -75,7 +75,9 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
     // fresh) into a scratch block while counting those in use, then the pairs in use and the
     // rest written to their places in the split order, with their live flags.
     auto &ni = build_scratch_.ni, &nj = build_scratch_.nj;
+    auto& nm = build_scratch_.nm;
     grow(ni, np), grow(nj, np), grow(pair_live_, np);
+    if (narrow_) nm.resize(np);
     const auto hist = histories_.arrays(), spare = spare_histories_.arrays();
     constexpr std::size_t kH = 8;  // the history arrays (PairHistories::arrays order)
     if (hist.size() != kH || spare.size() != kH)
@@ -117,6 +119,7 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
         const bool u = used[q - lo] != 0;
         const std::uint32_t d = u ? wd++ : ws++;
         ni[d] = pair_i_[q], nj[d] = pair_j_[q];
+        if (narrow_) nm[d] = pair_m_[q];
         const double* t = tmp.data() + kH * (q - lo);
         for (std::size_t a = 0; a < kH; ++a)
           to[a][d] = t[a];
@@ -124,6 +127,7 @@ void Simulation::build_force_plan(const std::vector<std::uint32_t>* src) {
       }
     }
     std::swap(pair_i_, ni), std::swap(pair_j_, nj), std::swap(histories_, spare_histories_);
+    if (narrow_) std::swap(pair_m_, nm);
     live_set = true;
   } else if (splitting) {
     std::vector<std::uint32_t> ord(np);
@@ -220,7 +224,7 @@ void Simulation::resplit() {
     for (;;) {
       while (b < b_end && live[b] == 0)
         ++b;
-      if (a < a_end && (b == b_end || pair_key(a) < pair_key(b))) {
+      if (a < a_end && (b == b_end || pair_before(a, b))) {
         ord[w++] = a++;
       } else if (b < b_end) {
         ord[w++] = b++;
@@ -255,6 +259,7 @@ void Simulation::permute_pairs(const std::vector<std::uint32_t>& ord) {
     v.swap(spare);
   };
   into(pair_i_, build_scratch_.ni), into(pair_j_, build_scratch_.nj);
+  if (narrow_) into(pair_m_, build_scratch_.nm);
   const auto hist = histories_.arrays(), spare = spare_histories_.arrays();
   for (std::size_t a = 0; a < hist.size(); ++a)
     into(*hist[a], *spare[a]);
@@ -282,7 +287,7 @@ void Simulation::key_order(std::vector<std::uint32_t>& ord) const {
     std::uint32_t a = chunk_pair_[c], b = chunk_split_[c], w = chunk_pair_[c];
     const std::uint32_t a_end = chunk_split_[c], b_end = chunk_pair_[c + 1];
     while (a < a_end && b < b_end)
-      ord[w++] = pair_key(a) < pair_key(b) ? a++ : b++;
+      ord[w++] = pair_before(a, b) ? a++ : b++;
     while (a < a_end)
       ord[w++] = a++;
     while (b < b_end)
@@ -294,6 +299,7 @@ void Simulation::restore_key_order() {
   if (!split_) return;
   const auto ord = key_order();
   permute(pair_i_, ord), permute(pair_j_, ord);
+  if (narrow_) permute(pair_m_, ord);
   for (auto* v : histories_.arrays())
     permute(*v, ord);
   split_ = false;

@@ -10,7 +10,7 @@
 namespace layerscope::dem {
 
 bool Simulation::uses_records() const {
-  return settings_.vectorised_pairs && batch::supports(constants_) &&
+  return settings_.vectorised_pairs && batch::supports(constants_) && !narrow_ &&
          batch::best_isa() != batch::Isa::baseline;
 }
 

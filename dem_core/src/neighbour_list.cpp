@@ -51,7 +51,7 @@ std::vector<PairContact> Simulation::pairs() const {
   const auto ord = key_order();
   std::vector<PairContact> out(pair_i_.size());
   for (std::size_t k = 0; k < pair_i_.size(); ++k)
-    out[k] = {pair_i_[ord[k]], pair_j_[ord[k]], histories_.get(ord[k])};
+    out[k] = {pair_i_[ord[k]], pair_j_[ord[k]], histories_.get(ord[k]), pair_image(ord[k])};
   return out;
 }
 
@@ -153,7 +153,7 @@ void Simulation::resort_by_cell(double reach) {
   permute(touch_, perm);
   permute(half_skin_, perm);
   // Pairs keep their histories under the new indices (i < j; a swapped pair's tangential spring
-  // changes sign with the relative velocity, the rolling spring does not).
+  // changes sign with the relative velocity, the rolling spring does not, and its image too).
   const std::size_t np = pair_i_.size();
   for (std::size_t k = 0; k < np; ++k) {
     std::uint32_t i = inv[pair_i_[k]], j = inv[pair_j_[k]];
@@ -161,6 +161,7 @@ void Simulation::resort_by_cell(double reach) {
       std::swap(i, j);
       histories_.tsx[k] = histories_.tsx[k] * -1.0, histories_.tsy[k] = histories_.tsy[k] * -1.0;
       histories_.tsz[k] = histories_.tsz[k] * -1.0;
+      if (narrow_) pair_m_[k] = -pair_m_[k];
     }
     pair_i_[k] = i, pair_j_[k] = j;
   }
@@ -172,10 +173,10 @@ void Simulation::sort_pairs_by_key() {
   std::vector<std::uint32_t> ord(np);  // the pairs in (i, j) order
   for (std::size_t k = 0; k < np; ++k)
     ord[k] = static_cast<std::uint32_t>(k);
-  std::sort(ord.begin(), ord.end(), [this](std::uint32_t a, std::uint32_t b) {
-    return pair_i_[a] != pair_i_[b] ? pair_i_[a] < pair_i_[b] : pair_j_[a] < pair_j_[b];
-  });
+  std::sort(ord.begin(), ord.end(),
+            [this](std::uint32_t a, std::uint32_t b) { return pair_before(a, b); });
   permute(pair_i_, ord), permute(pair_j_, ord);
+  if (narrow_) permute(pair_m_, ord);
   for (auto* v : histories_.arrays())
     permute(*v, ord);
   split_ = false;
@@ -188,10 +189,17 @@ void Simulation::build_neighbours() {
   const double s_max = assign_half_skins();
   const CellGrid grid =
       make_grid(p_, 2.0 * r_max_ + constants_.range + 2.0 * s_max, domain_.period_y_m);
-  find_pairs(grid, pack_by_cell(grid));
-  const std::size_t total = sort_found_pairs();
-  match_history_sources(total);
   auto& sc = build_scratch_;
+  if (narrow_) {
+    const CellGrid one = make_grid(p_, grid.reach, 0.0);  // one cell across the period
+    const std::size_t total = find_image_pairs(one, pack_by_cell(one));
+    match_image_history_sources(total);
+    std::swap(pair_m_, sc.nm);
+  } else {
+    find_pairs(grid, pack_by_cell(grid));
+    const std::size_t total = sort_found_pairs();
+    match_history_sources(total);
+  }
   std::swap(pair_i_, sc.ni), std::swap(pair_j_, sc.nj);
   split_ = false;  // the new list is in (i, j) order; build_force_plan splits it
   x0_ = p_.x, y0_ = p_.y, z0_ = p_.z;
@@ -423,6 +431,86 @@ void Simulation::match_history_sources(std::size_t total) {
         src[k] = q < nold && old_key(q) == kk ? old_ord[q] : kFresh;
       }
     }
+  }
+}
+
+std::size_t Simulation::find_image_pairs(const CellGrid& grid, const batch::PackedCells& pk) {
+  // Cells in x and z only (one across the period, positions unwrapped): for each candidate pair
+  // of the 3 × 3 neighbourhood every image m with |Δy + m·L| below the cut-off, tested in full.
+  // Serial and scalar: narrow beds hold a few thousand particles.
+  const long nx = grid.nx, nz = grid.nz;
+  const double ly = domain_.period_y_m, range = constants_.range;
+  auto& sc = build_scratch_;
+  struct Found {
+    std::uint32_t i, j;
+    std::int32_t m;
+  };
+  std::vector<Found> found;
+  const auto scan = [&](std::uint32_t a, std::uint32_t b) {
+    std::uint32_t i = pk.id[a], j = pk.id[b];
+    double dy0 = pk.y[b] - pk.y[a];
+    if (i > j) std::swap(i, j), dy0 = -dy0;
+    const double dx = pk.x[b] - pk.x[a], dz = pk.z[b] - pk.z[a];
+    const double cut = pk.r[a] + pk.r[b] + range, cut2 = cut * cut;
+    const double rest = cut2 - dx * dx - dz * dz;
+    if (!(rest > 0)) return;
+    const auto lo = static_cast<std::int32_t>(std::ceil((-cut - dy0) / ly));
+    const auto hi = static_cast<std::int32_t>(std::floor((cut - dy0) / ly));
+    for (std::int32_t m = lo; m <= hi; ++m) {
+      const double dy = dy0 + m * ly;
+      if (dx * dx + dy * dy + dz * dz < cut2) found.push_back({i, j, m});
+    }
+  };
+  const auto& head = sc.head;
+  for (long ix = 0; ix < nx; ++ix) {
+    for (long iz = 0; iz < nz; ++iz) {
+      const auto c = static_cast<std::size_t>(ix * nz + iz);
+      for (std::uint32_t a = head[c]; a < head[c + 1]; ++a) {
+        for (std::uint32_t b = a + 1; b < head[c + 1]; ++b)
+          scan(a, b);  // (never a with itself: no self-images)
+        for (long dx = 0; dx <= 1; ++dx) {
+          for (long dz = -1; dz <= 1; ++dz) {
+            const long jx = ix + dx, jz = iz + dz;
+            if ((dx == 0 && dz <= 0) || jx >= nx || jz < 0 || jz >= nz) continue;
+            const auto cc = static_cast<std::size_t>(jx * nz + jz);
+            for (std::uint32_t b = head[cc]; b < head[cc + 1]; ++b)
+              scan(a, b);
+          }
+        }
+      }
+    }
+  }
+  std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) {
+    return a.i != b.i ? a.i < b.i : a.j != b.j ? a.j < b.j : a.m < b.m;
+  });
+  const std::size_t total = found.size();
+  grow(sc.ni, total), grow(sc.nj, total), sc.nm.resize(total);
+  for (std::size_t k = 0; k < total; ++k)
+    sc.ni[k] = found[k].i, sc.nj[k] = found[k].j, sc.nm[k] = found[k].m;
+  return total;
+}
+
+void Simulation::match_image_history_sources(std::size_t total) {
+  // match_history_sources with (i, j, image) keys, serially.
+  auto& sc = build_scratch_;
+  auto& src = sc.src;
+  grow(src, total);
+  auto& old_ord = sc.ord;
+  key_order(old_ord);
+  const std::size_t nold = pair_i_.size();
+  const auto before_old = [&](std::size_t q, std::size_t k) {  // old pair q before new pair k
+    const std::uint32_t o = old_ord[q];
+    if (pair_i_[o] != sc.ni[k]) return pair_i_[o] < sc.ni[k];
+    if (pair_j_[o] != sc.nj[k]) return pair_j_[o] < sc.nj[k];
+    return pair_m_[o] < sc.nm[k];
+  };
+  std::size_t q = 0;
+  for (std::size_t k = 0; k < total; ++k) {
+    while (q < nold && before_old(q, k))
+      ++q;
+    const bool same = q < nold && pair_i_[old_ord[q]] == sc.ni[k] &&
+                      pair_j_[old_ord[q]] == sc.nj[k] && pair_m_[old_ord[q]] == sc.nm[k];
+    src[k] = same ? old_ord[q] : kFresh;
   }
 }
 

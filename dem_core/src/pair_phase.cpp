@@ -32,7 +32,7 @@ std::size_t Simulation::pair_phase(bool drift_records, std::size_t resorts) {
   Acc* acc = acc_.data();
   const auto zero_rec = static_cast<std::uint32_t>(n + slots);  // never written but here
   acc[zero_rec] = {};
-  const bool use_batch = settings_.vectorised_pairs && batch::supports(constants_);
+  const bool use_batch = settings_.vectorised_pairs && batch::supports(constants_) && !narrow_;
   const batch::PairArrays pr{
       pair_i_.data(),           pair_j_.data(),        histories_.tsx.data(),
       histories_.tsy.data(),    histories_.tsz.data(), histories_.rsx.data(),
@@ -43,7 +43,7 @@ std::size_t Simulation::pair_phase(bool drift_records, std::size_t resorts) {
     for (int q = 0; q < nb; ++q) {
       const std::uint32_t k = k0 + static_cast<std::uint32_t>(q);
       const std::size_t i = pair_i_[k], j = pair_j_[k];
-      const Vec3 d = separation(i, j);
+      const Vec3 d = pair_separation(k);
       const double dist = norm(d);
       const double gap = dist - p_.radius[i] - p_.radius[j];
       o.gap[q] = gap;

@@ -32,11 +32,17 @@ Simulation::Simulation(Particles particles, ContactLaw law, Domain domain,
   if (!(settings_.skin_m > 0)) throw ConfigError("simulation.skin_m: expected > 0");
   touch_.assign(p_.size(), 0);
   inv_period_y_ = domain_.period_y_m > 0 ? 1.0 / domain_.period_y_m : 0.0;
-  if (domain_.period_y_m > 0 &&
-      domain_.period_y_m < 3.0 * (2.0 * r_max_ + law_.interaction_range_m())) {
+  const double reach = 2.0 * r_max_ + law_.interaction_range_m();  // the interaction diameter
+  if (domain_.period_y_m > 0 && domain_.period_y_m < reach) {
     throw ConfigError(fmt::format(
-        "domain.period_y_m = {} m is less than three interaction diameters", domain_.period_y_m));
+        "domain.period_y_m = {:.6g} m is less than the largest interaction diameter {:.6g} m "
+        "(2 × the largest radius + the interaction range): a particle would touch its own image",
+        domain_.period_y_m, reach));
   }
+  // Wide periods hold three cells of the largest cut-off (with the largest skins) across, so the
+  // ±1 neighbour cells are distinct and each pair meets through one image only.
+  const double h_max = 0.5 * settings_.skin_m * std::max(1.0, settings_.skin_max_factor);
+  narrow_ = domain_.period_y_m > 0 && domain_.period_y_m < 3.0 * (reach + 2.0 * h_max);
 }
 
 void Simulation::add_wall(const PlaneWall& w) {
@@ -74,6 +80,13 @@ Vec3 Simulation::separation(std::size_t i, std::size_t j) const {
   Vec3 d{p_.x[j] - p_.x[i], p_.y[j] - p_.y[i], p_.z[j] - p_.z[i]};
   if (domain_.period_y_m > 0) d.y -= domain_.period_y_m * std::nearbyint(d.y * inv_period_y_);
   return d;
+}
+
+Vec3 Simulation::pair_separation(std::size_t q) const {
+  const std::size_t i = pair_i_[q], j = pair_j_[q];
+  if (!narrow_) return separation(i, j);
+  return {p_.x[j] - p_.x[i], p_.y[j] - p_.y[i] + pair_m_[q] * domain_.period_y_m,
+          p_.z[j] - p_.z[i]};
 }
 
 bool Simulation::remove_wall(const std::string& name) {
@@ -118,11 +131,13 @@ std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) 
   for (std::size_t q = 0; q < pair_i_.size(); ++q) {
     if (!keep[pair_i_[q]] || !keep[pair_j_[q]]) continue;
     pair_i_[k] = new_index[pair_i_[q]], pair_j_[k] = new_index[pair_j_[q]];
+    if (narrow_) pair_m_[k] = pair_m_[q];
     for (auto* v : arrays)
       (*v)[k] = (*v)[q];
     ++k;
   }
   pair_i_.resize(k), pair_j_.resize(k);
+  if (narrow_) pair_m_.resize(k);
   for (auto* v : arrays)
     v->resize(k);
   build_force_plan();
@@ -218,7 +233,7 @@ void Simulation::run(std::size_t steps) {
           "DEM step {} (t = {:.6g} s): particles {} and {} overlap by {:.3g} m, more than {} of "
           "the smaller radius; reduce the time step or check the stiffness",
           step_ + 1, time_ + dt_, p_.id[pc.i], p_.id[pc.j],
-          p_.radius[pc.i] + p_.radius[pc.j] - norm(separation(pc.i, pc.j)),
+          p_.radius[pc.i] + p_.radius[pc.j] - norm(pair_separation(first_bad_pair_)),
           settings_.overlap_limit_fraction));
     }
     if (first_bad_wall_ < p_.size()) throw AnalysisError(wall_overlap_message());
@@ -246,8 +261,7 @@ double Simulation::spring_energy() const {
   double e = 0.0;
   const double k = law_.normal.stiffness_n_m;
   for (std::size_t q = 0; q < pair_i_.size(); ++q) {
-    const double gap =
-        norm(separation(pair_i_[q], pair_j_[q])) - p_.radius[pair_i_[q]] - p_.radius[pair_j_[q]];
+    const double gap = norm(pair_separation(q)) - p_.radius[pair_i_[q]] - p_.radius[pair_j_[q]];
     if (gap < 0) e += 0.5 * k * gap * gap;
   }
   for (const auto& w : walls_) {

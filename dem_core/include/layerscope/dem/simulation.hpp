@@ -38,6 +38,11 @@ struct PlaneWall {
   std::string name = "plane";
 };
 
+/// Periodic in y with period L_y ≥ the largest interaction diameter 2·R_max + range. A period of
+/// fewer than three interaction diameters (with the largest skins) is narrow: a pair may then
+/// interact through more than one image, so each listed pair carries its image m (separation
+/// y_j − y_i + m·L_y, positions unwrapped) and runs in the scalar kernel; a particle never
+/// interacts with its own image.
 struct Domain {
   double period_y_m = 1e-3;  ///< periodic width (y ∈ [0, L_y)); 0: not periodic
   Vec3 gravity{0, 0, -9.81};
@@ -85,6 +90,7 @@ struct CheckpointExtra {
 struct PairContact {
   std::uint32_t i = 0, j = 0;  ///< particle indices (i < j)
   ContactHistory history;
+  std::int32_t image = 0;  ///< narrow periods: j's image, separation y_j − y_i + image·L_y
 };
 
 /// Pair histories as structure of arrays (the SIMD lanes read and write them contiguously):
@@ -139,7 +145,8 @@ class Simulation {
   const Particles& particles() const { return p_; }
   Particles& particles() { return p_; }
   const ContactLaw& law() const { return law_; }
-  /// The listed pairs (i < j, sorted) with their histories (a copy, for tests and tools).
+  /// The listed pairs (i < j, sorted by i, j, image) with their histories (a copy, for tests
+  /// and tools).
   std::vector<PairContact> pairs() const;
   std::size_t pair_count() const { return pair_i_.size(); }
   std::size_t neighbour_builds() const { return builds_; }
@@ -157,6 +164,8 @@ class Simulation {
   double spring_energy() const;
   /// Minimum-image separation x_j − x_i.
   Vec3 separation(std::size_t i, std::size_t j) const;
+  /// The period is narrow (Domain): pairs carry their image.
+  bool narrow_period() const { return narrow_; }
   /// Forces only (no motion): recomputes F and M for the current state (for tests).
   void compute_forces();
 
@@ -201,8 +210,12 @@ class Simulation {
   batch::PackedCells pack_by_cell(const CellGrid& grid);
   void find_pairs(const CellGrid& grid, const batch::PackedCells& cells);  // into scratch.found
   std::size_t sort_found_pairs();  // scratch ni, nj in (i, j) order; returns their count
+  /// Narrow periods: every (i, j, image) within the cut-off into scratch ni, nj, nm in
+  /// (i, j, image) order (no self-images); returns their count.
+  std::size_t find_image_pairs(const CellGrid& grid, const batch::PackedCells& cells);
   /// Each new pair's history source in the old list (scratch src; kFresh for a new pair).
   void match_history_sources(std::size_t total);
+  void match_image_history_sources(std::size_t total);  // the same with images
   void build_force_plan(const std::vector<std::uint32_t>* src = nullptr);
   void plan_targets();  // build_force_plan's slots and prefetch span for the current order
   /// The sparse parts' pairs in contact at the last evaluation (live flags) moved into the dense
@@ -213,6 +226,13 @@ class Simulation {
   std::uint64_t pair_key(std::uint32_t q) const {  // pair q's place in (i, j) order
     return (static_cast<std::uint64_t>(pair_i_[q]) << 32) | pair_j_[q];
   }
+  std::int32_t pair_image(std::size_t q) const { return narrow_ ? pair_m_[q] : 0; }
+  bool pair_before(std::uint32_t a, std::uint32_t b) const {  // (i, j, image) order
+    const std::uint64_t ka = pair_key(a), kb = pair_key(b);
+    return ka != kb ? ka < kb : pair_image(a) < pair_image(b);
+  }
+  /// Pair q's separation x_j − x_i: through its image (narrow), else the minimum image.
+  Vec3 pair_separation(std::size_t q) const;
   std::vector<std::uint32_t> key_order() const;  // the pair list's permutation to (i, j) order
   void key_order(std::vector<std::uint32_t>& ord) const;  // the same into ord
   void restore_key_order();
@@ -242,6 +262,8 @@ class Simulation {
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
   std::vector<std::uint32_t> pair_i_, pair_j_;  // the pair list (order: chunk_split_)
+  bool narrow_ = false;               // a narrow period (Domain): pairs carry their image
+  std::vector<std::int32_t> pair_m_;  // narrow: per pair, j's image (else empty)
   PairHistories histories_, spare_histories_;   // the spare receives the next build's histories
   static constexpr std::uint32_t kFresh = UINT32_MAX;  // a new pair's history source (none)
   // Per pair: 0 when its history is fresh for certain (reset and not in contact since), so the
@@ -256,6 +278,7 @@ class Simulation {
   void refresh_records();
   struct BuildScratch {  // build_neighbours' buffers, kept between builds
     std::vector<std::uint32_t> head, order, cid, start, js, ni, nj, src, ord, fill;
+    std::vector<std::int32_t> nm;                   // narrow: images, beside ni, nj
     std::vector<double> px, py, pz, pr;             // packed copy, in cell order
     std::vector<std::vector<std::uint64_t>> found;  // per thread: (i << 32) | j
   };
