@@ -8,12 +8,25 @@
 #include <CLI/CLI.hpp>
 
 #include <iostream>
+#include <regex>
+#include <string>
 
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/memory_budget.hpp"
 #include "layerscope/version.hpp"
+
+namespace {
+/// A message with the names of unfinished outputs (".NAME.tmp-PID-HEX" files of atomic writes,
+/// ".NAME.tmp-HEX" staged directories, nested) replaced by the outputs' own names.
+std::string user_paths(std::string m) {
+  static const std::regex tmp(R"(\.([^/\s]+?)\.tmp-(?:[0-9]+-)?[0-9a-f]{8}(?![0-9a-f]))");
+  for (std::string prev; prev != m;)
+    prev = m, m = std::regex_replace(m, tmp, "$1");
+  return m;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace layerscope;
@@ -64,7 +77,7 @@ int main(int argc, char** argv) {
     spdlog::warn("{}", e.what());
     return exit_code(e);
   } catch (const Error& e) {
-    spdlog::error("{}", e.what());
+    spdlog::error("{}", user_paths(e.what()));
     return exit_code(e);
   } catch (const std::exception& e) {
     spdlog::error("internal error: {}", e.what());

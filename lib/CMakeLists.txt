@@ -11,7 +11,8 @@ add_library(layerscope_core
   src/store_h5.cpp
   src/tiff_map.cpp
   src/io_util.cpp
-  src/memory_budget.cpp)
+  src/memory_budget.cpp
+  src/output_lock.cpp)
 add_library(layerscope::core ALIAS layerscope_core)
 # The generated version header (build tree only: no public header includes it) is used by the
 # sources of core, xray, dem and the CLI.

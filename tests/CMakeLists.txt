@@ -111,7 +111,7 @@ foreach(_case IN LISTS _compare_cases)
 endforeach()
 set_tests_properties(cli.compare_self_identification PROPERTIES PROCESSORS 2)
 # LAMMPS both ways (tests/cli/lammps_cases.sh): skipped (77) where lmp is not installed.
-set(_lammps_cases lammps_exact_cross_check lammps_touching_roller lammps_quick_deck_mpirun
+set(_lammps_cases lammps_exact_cross_check lammps_narrow_cross_check lammps_touching_roller lammps_quick_deck_mpirun
     lammps_bad_data)
 foreach(_case IN LISTS _lammps_cases)
   add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/lammps_cases.sh ${_case})
@@ -121,7 +121,8 @@ endforeach()
 set_tests_properties(cli.lammps_quick_deck_mpirun PROPERTIES PROCESSORS 2)
 # Reliability (tests/cli/reliability_cases.sh).
 set(_reliability_cases sizes_checked_before_allocation grid_keys_bounded bad_particle_named
-    outputs_all_or_nothing gain_reads_every_frame spread_sigkill_resume)
+    outputs_all_or_nothing gain_reads_every_frame spread_sigkill_resume full_disk
+    concurrent_writers)
 foreach(_case IN LISTS _reliability_cases)
   add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/reliability_cases.sh ${_case})
   set_tests_properties(cli.${_case} PROPERTIES TIMEOUT 600 ENVIRONMENT
@@ -175,3 +176,4 @@ add_test(NAME consumer.find_package
           "-DGENERATOR=${CMAKE_GENERATOR}" "-DCXX_COMPILER=${CMAKE_CXX_COMPILER}"
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
 set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600)
+

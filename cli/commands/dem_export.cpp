@@ -42,13 +42,19 @@ void run_export(const ExportCli& o) {
   } else {
     const std::string heap = o.heap.empty() ? (dir / "heap.h5").string() : o.heap;
     if (!fs::exists(heap)) {
-      fs::create_directories(dir);
+      const bool made = !fs::exists(dir) && fs::create_directories(dir);
       dem::SpreadOptions so;
       so.heap = heap;
       so.settle_only = true;
       so.force = o.force;
       std::cerr << fmt::format("settling the heap first ({})\n", heap);
-      run_spread_with_progress(c, so);
+      try {
+        run_spread_with_progress(c, so);
+      } catch (...) {
+        std::error_code ec;
+        if (made) fs::remove(dir, ec);  // (only when empty)
+        throw;
+      }
     }
     state = dem::read_heap_file(heap);
     from = heap;

@@ -269,9 +269,8 @@ LammpsState read_lammps_state(const std::string& file, const std::string& units,
   return s;
 }
 
-void write_lammps_data(const std::filesystem::path& file, const Particles& p,
-                       const std::array<double, 3>& lo, const std::array<double, 3>& hi,
-                       const std::string& comment, bool force) {
+std::string lammps_data_text(const Particles& p, const std::array<double, 3>& lo,
+                             const std::array<double, 3>& hi, const std::string& comment) {
   std::string out = comment + "\n\n";
   out += fmt::format("{} atoms\n1 atom types\n\n", p.size());
   for (int a = 0; a < 3; ++a)
@@ -293,7 +292,13 @@ void write_lammps_data(const std::filesystem::path& file, const Particles& p,
     out += fmt::format("{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i] + shift,
                        p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i], p.wz[i]);
   }
-  write_text_atomically(file, force, out);
+  return out;
+}
+
+void write_lammps_data(const std::filesystem::path& file, const Particles& p,
+                       const std::array<double, 3>& lo, const std::array<double, 3>& hi,
+                       const std::string& comment, bool force) {
+  write_text_atomically(file, force, lammps_data_text(p, lo, hi, comment));
 }
 
 }  // namespace layerscope::dem

@@ -131,8 +131,6 @@ LammpsDeck write_lammps_deck(const SpreadConfig& c, const Particles& state, cons
                   : static_cast<std::uint64_t>(std::ceil((t_stop + c.rest_max_time_s) / deck.dt_s));
   deck.differences = differences(c, gamma_r);
 
-  std::error_code ec;
-  fs::create_directories(dir, ec);
   const std::array<double, 3> lo{g.x_lost_lo, 0.0, g.z_lost_lo},
       hi{g.x_lost_hi, c.width_m, g.z_lost_hi};
   for (std::size_t i = 0; i < state.size(); ++i) {
@@ -146,10 +144,10 @@ LammpsDeck write_lammps_deck(const SpreadConfig& c, const Particles& state, cons
   Particles wrapped = state;  // y in [0, width): LAMMPS wants atoms inside the periodic box
   for (auto& y : wrapped.y)
     y -= c.width_m * std::floor(y / c.width_m);
-  write_lammps_data(dir / "particles.data", wrapped, lo, hi,
-                    fmt::format("layerscope {} ({}): {} particles, SI units", kVersion,
-                                kGitRevision, state.size()),
-                    force);
+  const std::string data =
+      lammps_data_text(wrapped, lo, hi,
+                       fmt::format("layerscope {} ({}): {} particles, SI units", kVersion,
+                                   kGitRevision, state.size()));
 
   const std::string model = granular_model(c.law, tsuji_e, gamma_r);
   std::string in = "# LAMMPS input deck written by layerscope dem export-lammps (";
@@ -196,7 +194,6 @@ LammpsDeck write_lammps_deck(const SpreadConfig& c, const Particles& state, cons
   in +=
       "write_dump all custom final.dump id x y z radius vx vy vz omegax omegay omegaz modify "
       "units yes format float %.17g sort id\n";
-  write_text_atomically(dir / "in.lammps", force, in);
 
   const double x0 = c.window_x_m ? (*c.window_x_m)[0] : 0.5 * (c.bed_length_m - c.window_m);
   const double x1 = c.window_x_m ? (*c.window_x_m)[1] : x0 + c.window_m;
@@ -216,10 +213,28 @@ LammpsDeck write_lammps_deck(const SpreadConfig& c, const Particles& state, cons
   sh += deck.depth_command.replace(0, o.layerscope.size(),
                                    "\"${LAYERSCOPE:-" + o.layerscope + "}\"") +
         "\n";
-  write_text_atomically(dir / "run.sh", force, sh);
-  fs::permissions(dir / "run.sh",
-                  fs::perms::owner_exec | fs::perms::group_exec | fs::perms::others_exec,
-                  fs::perm_options::add, ec);
+  // The three files together or none of them, in a directory made for them when it is new (and
+  // removed again if they cannot be written).
+  const bool made = !fs::exists(dir) && fs::create_directories(dir);
+  const auto text = [](const std::string& t) {
+    return [t](const fs::path& tmp) { write_text_file(tmp, t); };
+  };
+  try {
+    write_files_together(
+        {{dir / "particles.data", text(data)},
+         {dir / "in.lammps", text(in)},
+         {dir / "run.sh",
+          [&sh](const fs::path& tmp) {
+            write_text_file(tmp, sh);
+            fs::permissions(tmp, fs::perms::owner_exec | fs::perms::group_exec |
+                                     fs::perms::others_exec, fs::perm_options::add);
+          }}},
+        force);
+  } catch (...) {
+    std::error_code ec;
+    if (made) fs::remove(dir, ec);  // (only when empty)
+    throw;
+  }
   return deck;
 }
 

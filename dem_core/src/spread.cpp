@@ -22,6 +22,7 @@
 #include "layerscope/dem/lammps_data.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/output_lock.hpp"
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
@@ -506,6 +507,7 @@ void SpreadRun::settle() {
 }
 
 void SpreadRun::save_heap(const Particles& heap) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors come back as exceptions
   write_atomically(opt_.heap, opt_.force, [&](const fs::path& tmp) {
     H5 f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
     if (f.id < 0) throw OutputError(fmt::format("{}: cannot create", opt_.heap));
@@ -763,6 +765,19 @@ void remove_stale_temporaries(const fs::path& target) {
 }
 
 SpreadResult SpreadRun::run() {
+  // One process per output (and its checkpoint); a heap is settled by one process while the
+  // others that need it wait, then reuse it.
+  std::optional<OutputLock> out_lock, heap_lock;
+  if (!opt_.settle_only) {
+    out_lock.emplace(opt_.output, OutputLock::Wait::no,
+                     "being written (with its checkpoint)");
+  }
+  if (!opt_.heap.empty() && !initial_) {
+    heap_lock.emplace(opt_.heap, OutputLock::Wait::yes, "being settled",
+                      [](const std::string& heap, long pid) {
+                        spdlog::info("{}: being settled by process {}; waiting for it", heap, pid);
+                      });
+  }
   preflight();
   remove_stale_temporaries(ckpt_);
   remove_stale_temporaries(opt_.output);
@@ -778,6 +793,7 @@ SpreadResult SpreadRun::run() {
   last_ckpt_ = Clock::now();
   t_run_ = Clock::now();
   if (st_.phase == "settle") settle();
+  heap_lock.reset();  // the heap is saved (or was there)
   if (opt_.settle_only) {  // the heap is saved (or was there): no spreading
     std::error_code ec;
     fs::remove(ckpt_, ec);

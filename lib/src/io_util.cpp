@@ -1,6 +1,7 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <nettle/sha2.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -15,6 +16,57 @@
 #include "layerscope/store.hpp"
 
 namespace layerscope {
+
+namespace {
+/// " (no space left on the file system holding DIR)" when it has no free block, else "".
+std::string full_disk_note(const fs::path& dir) {
+  struct statvfs s {};
+  if (::statvfs(dir.c_str(), &s) == 0 && s.f_bavail == 0)
+    return fmt::format(" (no space left on the file system holding {})", dir.string());
+  return "";
+}
+
+/// Inside a catch block of a write to `tmp` for `target`: an OutputError again with the target
+/// named instead of the temporary and the full-disk note; any other error as it was.
+[[noreturn]] void rethrow_for_target(const fs::path& tmp, const fs::path& target,
+                                     const fs::path& dir) {
+  try {
+    throw;
+  } catch (const OutputError& e) {
+    std::string m = e.what();
+    for (auto at = m.find(tmp.string()); at != std::string::npos; at = m.find(tmp.string()))
+      m.replace(at, tmp.string().size(), target.string());
+    const std::string note = m.find("no space left") == std::string::npos ? full_disk_note(dir) : "";
+    throw OutputError(m + note);
+  } catch (const fs::filesystem_error& e) {
+    throw OutputError(
+        fmt::format("{}: {}{}", target.string(), e.code().message(), full_disk_note(dir)));
+  }
+}
+
+/// fsync of a finished temporary (its data on disk before a name points at it).
+void sync_file(const fs::path& tmp, const fs::path& target) {
+  const int fd = ::open(tmp.c_str(), O_RDONLY);
+  if (fd < 0) return;  // (a writer that made a directory or nothing)
+  const int rc = ::fsync(fd), err = errno;
+  ::close(fd);
+  if (rc != 0 && err != EINVAL) {
+    throw OutputError(fmt::format("{}: cannot flush to disk: {}", target.string(), std::strerror(err)));
+  }
+}
+}  // namespace
+
+void write_text_file(const fs::path& path, const std::string& text) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) throw OutputError(fmt::format("{}: cannot create: {}", path.string(), std::strerror(errno)));
+  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  int err = ok ? 0 : errno;
+  if (std::fclose(f) != 0 && err == 0) err = errno;
+  if (!ok || err != 0) {
+    throw OutputError(fmt::format("{}: write failed: {}", path.string(),
+                                  std::strerror(err != 0 ? err : EIO)));
+  }
+}
 
 void write_atomically(const fs::path& target, bool force,
                       const std::function<void(const fs::path& tmp)>& writer) {
@@ -33,11 +85,7 @@ void write_atomically(const fs::path& target, bool force,
                                          static_cast<long>(::getpid()), rd());
   try {
     writer(tmp);
-    // Data on disk before the name points at it.
-    if (const int fd = ::open(tmp.c_str(), O_RDONLY); fd >= 0) {
-      ::fsync(fd);
-      ::close(fd);
-    }
+    sync_file(tmp, target);  // data on disk before the name points at it
     // Without --force the rename itself refuses an existing target (no check-then-act race).
     const unsigned flags = force ? 0U : RENAME_NOREPLACE;
     if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, target.c_str(), flags) != 0) {
@@ -49,23 +97,18 @@ void write_atomically(const fs::path& target, bool force,
       throw OutputError(fmt::format("{}: cannot move the finished file into place: {}",
                                     target.string(), std::strerror(err)));
     }
-  } catch (const fs::filesystem_error& e) {
-    fs::remove(tmp, ec);
-    throw OutputError(fmt::format("{}: {}", target.string(), e.code().message()));
   } catch (...) {
-    fs::remove(tmp, ec);
-    throw;
+    try {
+      rethrow_for_target(tmp, target, dir);  // (the note before the space is freed)
+    } catch (...) {
+      fs::remove(tmp, ec);
+      throw;
+    }
   }
 }
 
 void write_text_atomically(const fs::path& target, bool force, const std::string& text) {
-  write_atomically(target, force, [&](const fs::path& tmp) {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw OutputError(fmt::format("{}: cannot create", target.string()));
-    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-    if (std::fclose(f) != 0 || !ok)
-      throw OutputError(fmt::format("{}: write failed", target.string()));
-  });
+  write_atomically(target, force, [&](const fs::path& tmp) { write_text_file(tmp, text); });
 }
 
 std::string sha256_file(const fs::path& path) {
@@ -120,10 +163,12 @@ void write_files_together(const std::vector<FileWriter>& files, bool force) {
   try {
     for (const auto& f : files) {
       tmps.push_back(sibling(f.target, "tmp"));
-      f.write(tmps.back());
-      if (const int fd = ::open(tmps.back().c_str(), O_RDONLY); fd >= 0) {
-        ::fsync(fd);
-        ::close(fd);
+      try {
+        f.write(tmps.back());
+        sync_file(tmps.back(), f.target);
+      } catch (...) {
+        const fs::path dir = f.target.has_parent_path() ? f.target.parent_path() : fs::path(".");
+        rethrow_for_target(tmps.back(), f.target, dir);
       }
     }
     for (; committed < files.size(); ++committed) {

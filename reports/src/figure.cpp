@@ -3,6 +3,7 @@
 #include <cairo-pdf.h>
 #include <cairo-svg.h>
 #include <cairo.h>
+#include <unistd.h>
 #include <fmt/format.h>
 #include <plplot/plstream.h>
 
@@ -11,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -38,19 +40,51 @@ std::string device_of(Format f) {
   return std::string(to_string(f)) + "cairo";
 }
 
+/// PLplot lists its drivers, at its first call, through a temporary file in TMPDIR (else /tmp)
+/// and ends the process ("No device drivers found") when it cannot write one: checked first, so
+/// a full or unwritable temporary directory is an OutputError naming the figure. The exit
+/// handler is the last resort (exit 6, the output-error code, instead of PLplot's 1).
+void check_plplot_temp(const fs::path& figure) {
+  plsexit([](PLCHAR_VECTOR) { return 6; });
+  const char* env = std::getenv("TMPDIR");
+  const std::string dir = env && *env ? env : "/tmp";
+  std::string name = dir + "/layerscope-plplot-XXXXXX";
+  const int fd = ::mkstemp(name.data());
+  bool ok = fd >= 0;
+  int err = errno;
+  if (ok) {
+    const std::string probe(16384, ' ');  // more than PLplot's list of drivers
+    ok = ::write(fd, probe.data(), probe.size()) == static_cast<ssize_t>(probe.size());
+    err = errno;
+    ::close(fd);
+    ::unlink(name.c_str());
+  }
+  if (!ok) {
+    throw OutputError(
+        fmt::format("{}: PLplot needs a temporary file in {} (TMPDIR) and cannot write one: {}",
+                    figure.string(), dir, std::strerror(err)));
+  }
+}
+
 // PLplot ends the process (plexit) on an unknown device, so the device is looked up first.
-void require_device(const std::string& name, Format f) {
-  static std::set<std::string> devices = [] {
-    std::set<std::string> s;
-    int n = 64;
-    std::vector<const char*> m(static_cast<std::size_t>(n)), d(static_cast<std::size_t>(n));
-    const char** menu = m.data();
-    const char** names = d.data();
-    plgDevs(&menu, &names, &n);
-    for (int i = 0; i < n; ++i)
-      s.insert(names[i]);
-    return s;
-  }();
+void require_device(const std::string& name, Format f, const fs::path& figure) {
+  static std::mutex m;
+  static std::set<std::string> devices;
+  static bool listed = false;
+  {
+    const std::lock_guard<std::mutex> lock(m);
+    if (!listed) {
+      check_plplot_temp(figure);
+      int n = 64;
+      std::vector<const char*> mv(static_cast<std::size_t>(n)), dv(static_cast<std::size_t>(n));
+      const char** menu = mv.data();
+      const char** names = dv.data();
+      plgDevs(&menu, &names, &n);
+      for (int i = 0; i < n; ++i)
+        devices.insert(names[i]);
+      listed = true;
+    }
+  }
   if (!devices.count(name)) {
     throw OutputError(fmt::format(
         "PLplot has no '{}' driver for {} figures: install the Debian package plplot-driver-cairo",
@@ -366,7 +400,7 @@ std::string map_figure_csv(const LayerMap& map, const MapFigureOptions& options)
 
 void render_line_figure(const LineFigure& fig, const fs::path& out, bool force) {
   const Format f = format_from_path(out);
-  require_device(device_of(f), f);
+  require_device(device_of(f), f, out);
   for (const auto& s : fig.series) {
     const std::size_t n = s.x.size();
     const bool band_ok = s.lower.empty() == s.upper.empty() &&
@@ -542,7 +576,7 @@ struct PageTransform {
 void draw_mm_figure(const MmFrame& frame, const MapLayout& layout, const fs::path& out, bool force,
                     const std::function<void(cairo_t*, const PageTransform&)>& paint) {
   const Format f = format_from_path(out);
-  require_device("extcairo", f);
+  require_device("extcairo", f, out);
   const PageSize size = layout.page;
   const double w_mm = frame.u1 - frame.u0, h_mm = frame.v1 - frame.v0;
   const std::lock_guard<std::mutex> lock(g_plplot);

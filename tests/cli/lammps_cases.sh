@@ -85,6 +85,28 @@ lammps_exact_cross_check)
   "$PY" "$HELPERS/lammps_exact.py" forces l1.dump one.h5 1e-9 || fail "first-step forces"
   "$PY" "$HELPERS/lammps_exact.py" positions l1000.dump k1000.h5 1e-9 || fail "positions at 1000 steps"
   "$PY" "$HELPERS/lammps_exact.py" forces l1000.dump k1000.h5 1e-9 || fail "forces at 1000 steps" ;;
+lammps_narrow_cross_check)
+  # A width of 48 µm, 1.2 × the largest diameter, where neighbours half a period apart touch
+  # through two images. First-step forces against lmp on the same box; the motion over 1000 steps
+  # against lmp on the state replicated three times across (where each pair meets through one
+  # image): in the narrow box LAMMPS departs from its own replicated run at its first
+  # reneighbouring, as its pair histories are looked up by partner id, which cannot tell two
+  # images of one partner apart (docs/lammps.md).
+  need_lmp
+  export EXACT_WIDTH_M=48e-6
+  "$PY" "$HELPERS/lammps_exact.py" make s.data >made.txt || fail "make state"
+  cat made.txt; grep -q " [1-9][0-9]* pairs overlapping through two images" made.txt || fail "no two-image pair"
+  "$PY" "$HELPERS/lammps_exact.py" replicate s.data r.data || fail "replicate"
+  cross_config c.toml s.data
+  cross_config r.toml r.data
+  ours c.toml 1 one.h5
+  ours c.toml 1000 k1000.h5
+  theirs c.toml 1 1 d1
+  theirs r.toml 1000 1000 r1000
+  last_dump d1/steps.dump 1 l1.dump
+  last_dump r1000/steps.dump 1000 r.dump
+  "$PY" "$HELPERS/lammps_exact.py" forces l1.dump one.h5 1e-9 || fail "first-step forces"
+  "$PY" "$HELPERS/lammps_exact.py" copies r.dump k1000.h5 1e-9 || fail "1000 steps against the replicated run" ;;
 lammps_touching_roller)
   # The same pack pushed against the roller (2000 facets here; LAMMPS's cylinder is exact):
   # agreement at 1000 steps within 1e-7 m and 5 % of the largest force.

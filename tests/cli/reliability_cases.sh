@@ -133,5 +133,113 @@ PY
   # The temporaries of the killed writers are gone; the finished run left no checkpoint.
   ! ls -a | grep -q '\.tmp-' || { ls -a >&2; fail "stale temporaries left"; }
   no_file run.h5.checkpoint.h5 ;;
+full_disk)
+  # Every kind of writer on a full file system (a 64 MiB tmpfs when the test may mount one, else
+  # a file-size limit): exit 6 naming the output, no partial file or temporary, the previous
+  # output untouched.
+  mkdir full
+  if [ "$(id -u)" -eq 0 ] && [ -z "${LAYERSCOPE_TEST_NO_MOUNT:-}" ] && mount -t tmpfs -o size=64m tmpfs full 2>/dev/null; then
+    trap 'umount "$work/full"; rm -rf "$work"' EXIT
+    mode=tmpfs
+  else
+    echo "not root or no mount: a file-size limit (ulimit -f) stands in for the full disk"
+    mode=ulimit
+  fi
+  mkdir st && "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth "$set_:layer_1" -o st \
+    --baseline-frames 2 --sample-frames 2 --dark-frames 2 >/dev/null 2>&1 || fail "simulate"
+  printf 'preset = "quick"\n[particles]\ncount = 300\n[geometry]\nbed_length_mm = 1.5\nwidth_mm = 0.2\nheap_length_mm = 0.6\n[output]\nwindow_mm = 0.8\n' > s.toml
+  "${ls_[@]}" dem spread -c s.toml -o sp.h5 --heap heap.h5 >/dev/null 2>&1 || fail "spread"
+  mkdir -p full/st
+  # name|output(s) to compare|command (each writes under full/)
+  writers=(
+    "metrics|full/m.json|metrics $set_ --json -o full/m.json"
+    "psd|full/p.csv|psd $set_:layer_1 -o full/p.csv"
+    "curve|full/c.csv|xray curve -c $FIXTURES/xray/ti64.toml -o full/c.csv"
+    "report|full/rep|report $set_ -o full/rep"
+    "defects|full/d.csv full/ov|defects $set_:layer_1 -o full/d.csv --overlay full/ov"
+    "invert|full/inv.h5|xray invert -c $FIXTURES/xray/ti64.toml --dark st/dark.tif --baseline st/baseline.tif --sample st/sample.tif -o full/inv.h5"
+    "simulate|full/st|xray simulate -c $FIXTURES/xray/ti64.toml --truth $set_:layer_1 -o full/st --baseline-frames 2 --sample-frames 2 --dark-frames 2"
+    "depth|full/dd.h5 full/dd.tif|dem depth sp.h5 -o full/dd.h5 --tiff full/dd.tif"
+    "render|full/r.png|dem render sp.h5 -o full/r.png"
+    "spread|full/s.h5|dem spread -c s.toml --heap heap.h5 -o full/s.h5"
+    "export|full/deck|dem export-lammps -c s.toml --heap heap.h5 -o full/deck"
+  )
+  digest() { find "$@" -type f -print0 | sort -z | xargs -0 sha256sum; }
+  for w in "${writers[@]}"; do
+    IFS='|' read -r name outs cmd <<<"$w"
+    # shellcheck disable=SC2086
+    expect_rc 0 "${ls_[@]}" $cmd --force
+    # shellcheck disable=SC2086
+    before=$(digest $outs)
+    if [ $mode = tmpfs ]; then
+      dd if=/dev/zero of=full/filler bs=64k 2>/dev/null
+      # shellcheck disable=SC2086
+      expect_rc 6 "${ls_[@]}" $cmd --force
+      err_has "no space left"
+    else
+      # shellcheck disable=SC2086
+      # (no file may grow; messages reach the err file through a pipe, which the limit spares)
+      expect_rc 6 bash -c 'set -o pipefail; trap "" XFSZ; (ulimit -f 0; exec "$@") 2>&1 | cat >&2' \
+        _ "${ls_[@]}" $cmd --force
+    fi
+    named=no
+    for o in $outs; do grep -qF "$o" "$work/err" && named=yes; done
+    [ $named = yes ] || { cat "$work/err" >&2; fail "$name: the message names none of $outs"; }
+    ! grep -q '\.tmp-' "$work/err" || { cat "$work/err" >&2; fail "$name: the message names a temporary"; }
+    # shellcheck disable=SC2086
+    [ "$(digest $outs)" = "$before" ] || fail "$name: the previous output changed"
+    ! find full -name '.*tmp-*' | grep -q . || { find full >&2; fail "$name: temporaries left"; }
+    rm -f full/filler
+    echo "$name: exit 6, previous output untouched"
+  done
+  # PLplot lists its drivers through a file in TMPDIR and ends the process when it cannot: a
+  # full TMPDIR is an output error naming the figure, before anything is written.
+  if [ $mode = tmpfs ]; then
+    dd if=/dev/zero of=full/filler bs=64k 2>/dev/null
+    TMPDIR=$work/full expect_rc 6 "${ls_[@]}" dem render sp.h5 -o fig.png
+    err_has "fig.png: PLplot needs a temporary file in $work/full (TMPDIR)"; no_file fig.png
+  fi ;;
+concurrent_writers)
+  # Two processes settling the same heap: one settles, the other waits and reuses it (the layers
+  # spread from it are then identical). Two writing the same output: one wins, the other refuses
+  # naming the holder. Nothing is corrupted.
+  printf 'preset = "quick"\n[particles]\ncount = 400\n[geometry]\nbed_length_mm = 1.5\nwidth_mm = 0.2\nheap_length_mm = 0.6\n[output]\nwindow_mm = 0.8\n' > c.toml
+  "${ls_[@]}" dem spread -c c.toml --heap shared.h5 -o a.h5 2>a.log & pa=$!
+  sleep 0.3
+  "${ls_[@]}" dem spread -c c.toml --heap shared.h5 -o b.h5 2>b.log & pb=$!
+  wait $pa || { cat a.log >&2; fail "first spread"; }
+  wait $pb || { cat b.log >&2; fail "second spread"; }
+  grep -q "settled heap saved to shared.h5" a.log || { cat a.log >&2; fail "a did not settle"; }
+  grep -q "shared.h5: being settled by process $pa; waiting for it" b.log || { cat b.log >&2; fail "b did not wait"; }
+  grep -q "reusing the settled heap shared.h5" b.log || { cat b.log >&2; fail "b did not reuse the heap"; }
+  "$PY" -c "
+import h5py, numpy as np
+def depth(f):
+    g = h5py.File(f)['layers']
+    return g[list(g)[0]]['depth'][()]
+a, b = depth('a.h5'), depth('b.h5')
+assert np.array_equal(a, b), 'layers from one heap differ'
+print('two layers from one heap bit-identical, mean %.2f um' % a.mean())" || fail "layers"
+  "${ls_[@]}" dem spread -c c.toml --heap shared.h5 -o same.h5 2>s1.log & p1=$!
+  sleep 0.3
+  expect_rc 6 "${ls_[@]}" dem spread -c c.toml --heap shared.h5 -o same.h5
+  err_has "same.h5: being written (with its checkpoint) by another layerscope process (pid $p1)"
+  wait $p1 || { cat s1.log >&2; fail "the first writer of same.h5"; }
+  "$PY" -c "import h5py; g = h5py.File('same.h5')['layers']; g[list(g)[0]]['depth'][()]" || fail "same.h5 corrupted"
+  # Plain writers: without --force the second refuses (exists), with it one whole file remains.
+  for force in "" --force; do
+    rm -f m.json
+    rcs=""
+    for k in 1 2 3 4; do "${ls_[@]}" metrics "$set_" --json -o m.json $force >/dev/null 2>m$k.err & eval "p$k=\$!"; done
+    for k in 1 2 3 4; do eval "wait \$p$k"; rcs="$rcs $?"; done
+    "$PY" -c "import json; json.load(open('m.json'))" || fail "m.json corrupted ($force)"
+    if [ -z "$force" ]; then
+      [ "$(echo $rcs | tr ' ' '\n' | grep -c '^0$')" -eq 1 ] || fail "without --force exactly one writer wins: $rcs"
+      cat m?.err | grep -q "m.json: exists; refusing to overwrite it" || fail "no refusal message"
+    else
+      [ "$rcs" = " 0 0 0 0" ] || fail "with --force every writer succeeds: $rcs"
+    fi
+  done
+  ! ls -a | grep -q '\.tmp-\|\.lock$' || { ls -a >&2; fail "temporaries or locks left"; } ;;
 *) fail "unknown case $case_name" ;;
 esac

@@ -44,6 +44,8 @@ struct FileWriter {
 /// succeeded and restored if one fails. Refuses an existing target unless `force` (OutputError).
 void write_files_together(const std::vector<FileWriter>& files, bool force);
 
+/// `text` to `path` as it is (no temporary; OutputError with the reason when a write fails).
+void write_text_file(const fs::path& path, const std::string& text);
 /// `text` to `target` through write_atomically (same refusals; a failed write is an OutputError).
 void write_text_atomically(const fs::path& target, bool force, const std::string& text);
 

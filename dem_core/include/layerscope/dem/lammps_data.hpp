@@ -35,6 +35,9 @@ LammpsState read_lammps_state(const std::string& file, const std::string& units,
 /// Writes `p` as a data file in SI units (atom type 1, densities from mass and radius, ids
 /// shifted to start at 1 when any is below 1, as LAMMPS requires), atomically; `comment` becomes
 /// its first line.
+/// The text of such a data file (write_lammps_data's content).
+std::string lammps_data_text(const Particles& p, const std::array<double, 3>& lo,
+                             const std::array<double, 3>& hi, const std::string& comment);
 void write_lammps_data(const std::filesystem::path& file, const Particles& p,
                        const std::array<double, 3>& box_lo, const std::array<double, 3>& box_hi,
                        const std::string& comment, bool force);
