@@ -7,6 +7,7 @@
 #   -DLAYERSCOPE_BUILD_TESTS=OFF -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF \
 #   -DCMAKE_BUILD_TYPE=RelWithDebInfo && cmake --build build-fuzz -j2
 #   bash fuzz/run.sh BUILD_DIR [SECONDS] [DIR]     e.g. bash fuzz/run.sh build-fuzz 600 /tmp/fz
+# ONLY="stack configs" runs those harnesses only.
 set -euo pipefail
 build=${1:?usage: fuzz/run.sh BUILD_DIR [SECONDS] [DIR]}
 secs=${2:-30}
@@ -32,7 +33,7 @@ import sys, numpy as np, tifffile
 tifffile.imwrite(sys.argv[1], np.random.default_rng(1).integers(900, 1100, (3, 16, 16)).astype(np.uint16))
 PY
 status=0
-for h in tiff_map stack particles lammps_data h5_layers configs; do
+for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers configs}; do
   mkdir -p "$out/$h"
   echo "== fuzz_$h for ${secs} s"
   if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -max_total_time="$secs" -rss_limit_mb=1024 -timeout=5 \

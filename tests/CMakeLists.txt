@@ -177,3 +177,22 @@ add_test(NAME consumer.find_package
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
 set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600)
 
+# The whole suite again under AddressSanitizer + UndefinedBehaviorSanitizer (GCC; but the Python
+# module and the package consumer) and every libFuzzer harness for 20 s (clang), each in a tree
+# of its own (tests/sanitized.sh). The harnesses are skipped, with the reason, without clang.
+if(NOT LAYERSCOPE_SANITIZE)
+  set(_san bash ${CMAKE_CURRENT_SOURCE_DIR}/sanitized.sh)
+  add_test(NAME sanitized.build COMMAND ${_san} build ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/asan)
+  set_tests_properties(sanitized.build PROPERTIES FIXTURES_SETUP asan PROCESSORS 2 TIMEOUT 3600)
+  add_test(NAME sanitized.suite COMMAND ${_san} suite ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/asan)
+  set_tests_properties(sanitized.suite PROPERTIES FIXTURES_REQUIRED asan PROCESSORS 2 TIMEOUT 5400)
+  add_test(NAME fuzz.build COMMAND ${_san} fuzz-build ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/fuzz)
+  set_tests_properties(fuzz.build PROPERTIES FIXTURES_SETUP fuzz PROCESSORS 2 TIMEOUT 3600
+                       SKIP_RETURN_CODE 77)
+  foreach(_h tiff_map stack particles lammps_data h5_layers configs)
+    add_test(NAME fuzz.${_h}
+             COMMAND ${_san} fuzz ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/fuzz ${_h} 20)
+    set_tests_properties(fuzz.${_h} PROPERTIES FIXTURES_REQUIRED fuzz TIMEOUT 300
+                         SKIP_RETURN_CODE 77)
+  endforeach()
+endif()

@@ -173,13 +173,16 @@ full_disk)
     before=$(digest $outs)
     if [ $mode = tmpfs ]; then
       dd if=/dev/zero of=full/filler bs=64k 2>/dev/null
+      # (in the sanitized suite: HDF5 1.10.8 itself leaks 1 KiB when H5Fcreate fails on a full
+      # disk, as a bare C program calling H5Fcreate shows; no leak check for these runs)
       # shellcheck disable=SC2086
-      expect_rc 6 "${ls_[@]}" $cmd --force
+      ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 expect_rc 6 "${ls_[@]}" $cmd --force
       err_has "no space left"
     else
       # shellcheck disable=SC2086
       # (no file may grow; messages reach the err file through a pipe, which the limit spares)
-      expect_rc 6 bash -c 'set -o pipefail; trap "" XFSZ; (ulimit -f 0; exec "$@") 2>&1 | cat >&2' \
+      ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 \
+        expect_rc 6 bash -c 'set -o pipefail; trap "" XFSZ; (ulimit -f 0; exec "$@") 2>&1 | cat >&2' \
         _ "${ls_[@]}" $cmd --force
     fi
     named=no

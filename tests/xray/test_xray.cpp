@@ -369,6 +369,14 @@ void reset_peak_rss() {
 }
 
 TEST_F(Stack, SummingManyFramesUsesNoMoreMemoryThanSummingFew) {
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LAYERSCOPE_TEST_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(LAYERSCOPE_TEST_ASAN)
+  GTEST_SKIP() << "AddressSanitizer keeps freed frames in its quarantine: the peak RSS measures it";
+#endif
   // 256 × 256 × 2 B = 128 KiB per frame: 8 frames (1 MiB) vs 320 frames (40 MiB).
   write_u16(p("few.tif"), 256, 256, 8, 500);
   write_u16(p("many.tif"), 256, 256, 320, 500);
