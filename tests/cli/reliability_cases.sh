@@ -78,6 +78,13 @@ outputs_all_or_nothing)
   printf 'ITEM: UNITS\nsi\nITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp ff\n0 1e-3\n0 1e-3\n0 1e-3\nITEM: ATOMS id x y z radius\n1 5e-4 5e-4 2e-5 1.5e-5\n' > one.dump
   expect_rc 6 "${ls_[@]}" dem depth one.dump -o out.h5 --tiff missing_dir/out.tif --window-mm 0.5
   no_file out.h5
+  # A write that fails after the checks (a name of 250 characters: valid, but its temporary's
+  # is too long), for either file: the other one is not left behind.
+  long=$(printf 'n%.0s' $(seq 246))
+  expect_rc 6 "${ls_[@]}" dem depth one.dump -o out.h5 --tiff "$long.tif" --window-mm 0.5
+  no_file out.h5
+  expect_rc 6 "${ls_[@]}" dem depth one.dump -o "$long.h5" --tiff out.tif --window-mm 0.5
+  no_file out.tif
   expect_rc 0 "${ls_[@]}" dem depth one.dump -o out.h5 --tiff out.tif --window-mm 0.5
   [ -s out.h5 ] && [ -s out.tif ] || fail "both outputs" ;;
 gain_reads_every_frame)
