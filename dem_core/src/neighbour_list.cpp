@@ -187,12 +187,12 @@ void Simulation::build_neighbours() {
   resort_if_due();
   // The cells cover the largest pair cut-off.
   const double s_max = assign_half_skins();
-  const CellGrid grid =
-      make_grid(p_, 2.0 * r_max_ + constants_.range + 2.0 * s_max, domain_.period_y_m);
+  // (Narrow periods: one cell across, positions unwrapped.)
+  const CellGrid grid = make_grid(p_, 2.0 * r_max_ + constants_.range + 2.0 * s_max,
+                                  narrow_ ? 0.0 : domain_.period_y_m);
   auto& sc = build_scratch_;
   if (narrow_) {
-    const CellGrid one = make_grid(p_, grid.reach, 0.0);  // one cell across the period
-    const std::size_t total = find_image_pairs(one, pack_by_cell(one));
+    const std::size_t total = find_image_pairs(grid, pack_by_cell(grid));
     match_image_history_sources(total);
     std::swap(pair_m_, sc.nm);
   } else {
