@@ -118,7 +118,8 @@ foreach(_case IN LISTS _lammps_cases)
   set_tests_properties(cli.${_case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 ENVIRONMENT
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
-set_tests_properties(cli.lammps_quick_deck_mpirun PROPERTIES PROCESSORS 2)
+set_tests_properties(cli.lammps_quick_deck_mpirun cli.lammps_exact_cross_check
+                     cli.lammps_narrow_cross_check PROPERTIES PROCESSORS 2)
 # Reliability (tests/cli/reliability_cases.sh).
 set(_reliability_cases sizes_checked_before_allocation grid_keys_bounded bad_particle_named
     outputs_all_or_nothing gain_reads_every_frame spread_sigkill_resume full_disk
@@ -128,7 +129,10 @@ foreach(_case IN LISTS _reliability_cases)
   set_tests_properties(cli.${_case} PROPERTIES TIMEOUT 600 ENVIRONMENT
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
-set_tests_properties(cli.spread_sigkill_resume PROPERTIES PROCESSORS 2)
+# These run dem spread (OpenMP on both cores): next to another test they oversubscribe the cores,
+# which under ASan slowed cli.full_disk past its timeout.
+set_tests_properties(cli.spread_sigkill_resume cli.full_disk cli.concurrent_writers
+                     PROPERTIES PROCESSORS 2)
 # Defects and DEM renders (tests/cli/defects_cases.sh).
 set(_defects_cases defects_matches_scipy defects_overlay defects_bad_input render_discs
     render_spread_report)
@@ -146,6 +150,7 @@ set_tests_properties(cli.report_in_browser PROPERTIES SKIP_RETURN_CODE 77 ENVIRO
 # The DEM runs use both cores (OpenMP); two at once would oversubscribe them, so ctest -j2 runs
 # each of these alone.
 set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_spread_resume cli.demo_writes_tables
+                     cli.render_spread_report
                      PROPERTIES TIMEOUT 900 PROCESSORS 2)
 
 # The Python module (python/): pytest against the CLI and numpy/scipy, and `pip install .` into a
@@ -194,5 +199,18 @@ if(NOT LAYERSCOPE_SANITIZE)
              COMMAND ${_san} fuzz ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/fuzz ${_h} 20)
     set_tests_properties(fuzz.${_h} PROPERTIES FIXTURES_REQUIRED fuzz TIMEOUT 300
                          SKIP_RETURN_CODE 77)
+  endforeach()
+endif()
+
+# Under ASan + UBSan everything runs 3-10 times slower: the CLI cases' timeouts are tripled there.
+if(LAYERSCOPE_SANITIZE)
+  get_directory_property(_all_tests TESTS)
+  foreach(_t IN LISTS _all_tests)
+    get_test_property(${_t} TIMEOUT _timeout)
+    if(NOT _timeout)
+      set(_timeout 300)
+    endif()
+    math(EXPR _timeout "${_timeout} * 3")
+    set_tests_properties(${_t} PROPERTIES TIMEOUT ${_timeout})
   endforeach()
 endif()
