@@ -53,7 +53,8 @@ add_executable(layerscope_dem_tests
   dem/test_lammps_data.cpp
   dem/test_depth.cpp
   dem/test_pair_batch.cpp
-  dem/test_narrow_period.cpp)
+  dem/test_narrow_period.cpp
+  dem/test_hopper.cpp)
 # The vectorised pair kernels are internal to dem_core; their test includes the header directly.
 target_include_directories(layerscope_dem_tests PRIVATE ${PROJECT_SOURCE_DIR}/dem_core/src)
 target_link_libraries(layerscope_dem_tests PRIVATE layerscope::dem layerscope::core layerscope_warnings
@@ -86,7 +87,8 @@ set(_cli_cases
   xray_help xray_curve_matches_python xray_spectrum_csv xray_roundtrip_cli xray_bad_config
   xray_missing_stack xray_gain_cli xray_budget_matches_python xray_budget_bad_input counts_do_not_wrap
   xray_calibrate_cli xray_invert_systematics
-  dem_depth_hand_dump dem_depth_lammps dem_spread_quick_cohesion dem_spread_resume)
+  dem_depth_hand_dump dem_depth_lammps dem_spread_quick_cohesion dem_spread_resume
+  dem_spread_hopper)
 foreach(_case IN LISTS _cli_cases)
   add_test(NAME cli.${_case} COMMAND bash ${_cli} ${_case})
   set_tests_properties(cli.${_case} PROPERTIES ENVIRONMENT
@@ -150,6 +152,7 @@ set_tests_properties(cli.report_in_browser PROPERTIES SKIP_RETURN_CODE 77 ENVIRO
 # The DEM runs use both cores (OpenMP); two at once would oversubscribe them, so ctest -j2 runs
 # each of these alone.
 set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_spread_resume cli.demo_writes_tables
+                     cli.dem_spread_hopper
                      cli.render_spread_report
                      PROPERTIES TIMEOUT 900 PROCESSORS 2)
 

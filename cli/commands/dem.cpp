@@ -162,7 +162,7 @@ void run_spread_cmd(const SpreadCli& o) {
   std::cout << fmt::format(
       "dem spread: {} {}, γ = {} mJ/m², {} at {} mm/s{}\n"
       "  particles: {} initial, {} on the bed, {} in the heap beyond it, {} lost\n"
-      "  steps: {} settling{} + {} spreading at dt {:.4g} µs; {:.1f} s wall, {:.3g} "
+      "  steps: {} {}{} + {} spreading at dt {:.4g} µs; {:.1f} s wall, {:.3g} "
       "particle-steps/s\n"
       "  layer {} ({} × {} px of {} µm): mean {:.4g} µm, variance {:.4g} µm², skewness {:.3g}, "
       "coverage {:.3f}, packing fraction {:.3f}\n"
@@ -171,7 +171,8 @@ void run_spread_cmd(const SpreadCli& o) {
       c.spreader == "roller"
           ? fmt::format(", {} rpm {}", c.rpm, c.counter_rotation ? "counter-rotating" : "forward")
           : std::string(),
-      r.initial, r.in_bed, r.in_heap, r.lost, r.settle_steps, r.heap_reused ? " (heap reused)" : "",
+      r.initial, r.in_bed, r.in_heap, r.lost, r.settle_steps,
+      c.scenario == "hopper" ? "depositing" : "settling", r.heap_reused ? " (heap reused)" : "",
       r.spread_steps, r.dt_s * 1e6, r.wall_s, r.particle_steps_per_s, r.layer.name, r.layer.cols(),
       r.layer.rows(), r.layer.pixel_size_um, s.mean_um, s.variance_um2, s.skewness_g1, s.coverage,
       s.packing_fraction.value_or(0.0), o.output);

@@ -1,6 +1,8 @@
 #include "layerscope/dem/particles.hpp"
 
+#include <algorithm>
 #include <numbers>
+#include <utility>
 
 namespace layerscope::dem {
 
@@ -15,6 +17,33 @@ std::int64_t Particles::add(const Vec3& p, double r, double rho, const Vec3& v) 
   inertia.push_back(0.4 * m * r * r);
   id.push_back(next_id_);
   return next_id_++;
+}
+
+void Particles::append(const Particles& more) {
+  const Particles* src = &more;
+  for (auto [to, from] : {std::pair{&x, &src->x},
+                          {&y, &src->y},
+                          {&z, &src->z},
+                          {&vx, &src->vx},
+                          {&vy, &src->vy},
+                          {&vz, &src->vz},
+                          {&wx, &src->wx},
+                          {&wy, &src->wy},
+                          {&wz, &src->wz},
+                          {&fx, &src->fx},
+                          {&fy, &src->fy},
+                          {&fz, &src->fz},
+                          {&tx, &src->tx},
+                          {&ty, &src->ty},
+                          {&tz, &src->tz},
+                          {&radius, &src->radius},
+                          {&mass, &src->mass},
+                          {&inertia, &src->inertia}}) {
+    to->insert(to->end(), from->begin(), from->end());
+  }
+  id.insert(id.end(), more.id.begin(), more.id.end());
+  for (const std::int64_t k : more.id)
+    next_id_ = std::max(next_id_, k + 1);
 }
 
 void Particles::compact(const std::vector<std::uint8_t>& keep) {

@@ -101,6 +101,40 @@ bool Simulation::remove_wall(const std::string& name) {
   return false;
 }
 
+void Simulation::add_particles(const Particles& more) {
+  if (more.size() == 0) return;
+  double r_max = r_max_;
+  for (const double r : more.radius)
+    r_max = std::max(r_max, r);
+  const double reach = 2.0 * r_max + law_.interaction_range_m();
+  const double h_max = 0.5 * settings_.skin_m * std::max(1.0, settings_.skin_max_factor);
+  const bool narrow = domain_.period_y_m > 0 && domain_.period_y_m < 3.0 * (reach + 2.0 * h_max);
+  if (narrow != narrow_ || (domain_.period_y_m > 0 && domain_.period_y_m < reach)) {
+    throw ConfigError(fmt::format(
+        "adding particles of radius up to {:.6g} m to a period of {:.6g} m would change how its "
+        "images are found; start with the largest particle",
+        r_max, domain_.period_y_m));
+  }
+  r_max_ = r_max;
+  const std::size_t n0 = p_.size();
+  p_.append(more);
+  const std::size_t n = p_.size();
+  for (std::size_t i = n0; i < n; ++i) {  // the weight alone (no partner within reach)
+    p_.fx[i] = p_.mass[i] * domain_.gravity.x, p_.fy[i] = p_.mass[i] * domain_.gravity.y;
+    p_.fz[i] = p_.mass[i] * domain_.gravity.z;
+    p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
+  }
+  for (auto& h : wall_history_)
+    h.resize(n);
+  if (roller_) roller_history_.resize(n), roller_f_.resize(n), roller_t_.resize(n);
+  if (blade_) blade_history_.resize(n);
+  touch_.resize(n, 0);
+  // Reference positions of the old size: the next evaluation rebuilds the list (skin_exceeded).
+  x0_.clear(), y0_.clear(), z0_.clear(), half_skin_.clear();
+  drift_excess_.reset();
+  records_valid_ = false;
+}
+
 std::size_t Simulation::remove_particles(const std::vector<std::uint8_t>& keep) {
   const std::size_t n = p_.size();
   if (keep.size() != n)

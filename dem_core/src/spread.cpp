@@ -17,6 +17,7 @@
 #include <random>
 
 #include "h5_util.hpp"
+#include "hopper.hpp"
 #include "layerscope/dem/depth.hpp"
 #include "layerscope/dem/io/vtk.hpp"
 #include "layerscope/dem/lammps_data.hpp"
@@ -176,7 +177,7 @@ std::vector<PlaneWall> settle_walls(const SpreadConfig& c) {
 /// The driver's state beside the simulation: exactly what a checkpoint's /scenario group saves
 /// (to_extra) and a resume restores (from_extra, where a missing key is an error naming it).
 struct SpreadState {
-  std::string phase = "settle";  // "settle" or "spread"
+  std::string phase = "settle";  // "settle", "deposit" (the hopper) or "spread"
   std::string heap_source;       // the reused heap file and its SHA-256, or empty
   double settle_time_s = 0, rest_since_s = -1, next_snapshot_s = 0;
   std::uint64_t settle_steps = 0;
@@ -185,6 +186,12 @@ struct SpreadState {
   ForceHistory forces;
   PvdSeries pvd;                     // the snapshots written so far
   std::optional<HeapExtent> extent;  // fixed when spreading starts
+  // The hopper: the next layer, the particles released so far, when the last left (−1: not
+  // yet), and the settled deposit (its map is written beside the layer's).
+  std::uint64_t hopper_layer = 0;
+  std::size_t hopper_released = 0;
+  double hopper_done_s = -1;
+  std::vector<double> deposit_x, deposit_y, deposit_z, deposit_r;
 
   CheckpointExtra to_extra(const SpreadConfig& c, const std::optional<Geometry>& geo) const;
   static SpreadState from_extra(const CheckpointExtra& e, const std::string& file);
@@ -217,6 +224,13 @@ CheckpointExtra SpreadState::to_extra(const SpreadConfig& c,
     st.push_back(en.first);
   e.arrays["snapshot_times"] = st;
   if (extent) e.arrays["heap_extent"] = {extent->xmin, extent->top, extent->rmax};
+  if (c.scenario == "hopper") {
+    e.numbers["hopper_layer"] = static_cast<double>(hopper_layer);
+    e.numbers["hopper_released"] = static_cast<double>(hopper_released);
+    e.numbers["hopper_done_s"] = hopper_done_s;
+    e.arrays["deposit_x"] = deposit_x, e.arrays["deposit_y"] = deposit_y;
+    e.arrays["deposit_z"] = deposit_z, e.arrays["deposit_r"] = deposit_r;
+  }
   if (geo) {  // for progress estimates outside (bench/spread_seed.sh); not read back
     e.numbers["spreader_start_x_m"] =
         c.spreader == "roller" ? geo->roller.centre_x0_m : geo->blade.x_max_m;
@@ -250,9 +264,9 @@ SpreadState SpreadState::from_extra(const CheckpointExtra& e, const std::string&
   };
   SpreadState s;
   s.phase = text("phase");
-  if (s.phase != "settle" && s.phase != "spread")
-    throw InputError(
-        fmt::format("{}: checkpoint phase '{}' is neither settle nor spread", file, s.phase));
+  if (s.phase != "settle" && s.phase != "deposit" && s.phase != "spread")
+    throw InputError(fmt::format("{}: checkpoint phase '{}' is none of settle, deposit and spread",
+                                 file, s.phase));
   s.heap_source = text("heap_source");
   s.settle_time_s = number("settle_time_s");
   s.settle_steps = static_cast<std::uint64_t>(number("settle_steps"));
@@ -272,6 +286,16 @@ SpreadState SpreadState::from_extra(const CheckpointExtra& e, const std::string&
     const auto hx = array("heap_extent", 3);
     s.extent = HeapExtent{hx[0], hx[1], hx[2]};
   }
+  if (e.numbers.count("hopper_layer")) {
+    s.hopper_layer = static_cast<std::uint64_t>(number("hopper_layer"));
+    s.hopper_released = static_cast<std::size_t>(number("hopper_released"));
+    s.hopper_done_s = number("hopper_done_s");
+    s.deposit_x = array("deposit_x", 0), s.deposit_y = array("deposit_y", 0);
+    s.deposit_z = array("deposit_z", 0), s.deposit_r = array("deposit_r", 0);
+    const std::size_t n = s.deposit_x.size();
+    if (s.deposit_y.size() != n || s.deposit_z.size() != n || s.deposit_r.size() != n)
+      throw InputError(fmt::format("{}: checkpoint deposit arrays differ in length", file));
+  }
   return s;
 }
 
@@ -289,6 +313,10 @@ class SpreadRun {
   void make_heap();
   void use_initial();
   void settle();
+  void start_deposit();  // the hopper's first layer on the plate's simulation
+  void deposit();        // the hopper's release and the deposit's settling
+  void release_layer();
+  void keep_deposit(const Particles& p);  // the settled deposit, for its map
   void save_heap(const Particles& heap);
   void start_spreading();
   void spread();
@@ -297,7 +325,9 @@ class SpreadRun {
   /// The rms speed of the bed's particles away from the parked spreader.
   double bed_rms_speed(double t) const;
   LayerMap depth_map(DepthGridSpec& spec, SpreadResult& res) const;
-  void write_output(const LayerMap& layer, const DepthGridSpec& spec,
+  /// The map of spheres over the analysis window (spec filled), named and described.
+  LayerMap window_map(const SphereSet& spheres, DepthGridSpec& spec, const std::string& name) const;
+  void write_output(const std::vector<LayerMap>& layers, const DepthGridSpec& spec,
                     const SpreadResult& res) const;
   void run_batch(std::uint64_t steps);
   void between_batches();  // checkpoint on time, stop on request
@@ -322,7 +352,8 @@ class SpreadRun {
   SpreadState st_;
   std::optional<Simulation> sim_;
   std::optional<Geometry> geo_;
-  std::optional<Particles> initial_;  // --initial: the LAMMPS state, shifted to our origin
+  std::optional<Particles> initial_;    // --initial: the LAMMPS state, shifted to our origin
+  std::optional<HopperSource> hopper_;  // scenario hopper
   Clock::time_point last_ckpt_, t_run_;
   std::uint64_t steps_this_run_ = 0;
   double particle_steps_ = 0;
@@ -334,6 +365,7 @@ SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
     : c_(config), opt_(opt), cb_(cb) {
   if (!c_.initial_file.empty()) initial_ = load_initial_state(c_);
   c_.resolve();
+  if (c_.scenario == "hopper") hopper_.emplace(c_);
   wall_start_ = Clock::now();
   config_toml_ = c_.to_toml();
   heap_toml_ = c_.heap_toml();
@@ -387,6 +419,10 @@ void SpreadRun::resume_from_checkpoint() {
   if (st_.phase == "settle") {
     sim_.emplace(Simulation::load_checkpoint(ckpt_, c_.law, domain_, settings_, settle_walls(c_),
                                              std::nullopt));
+  } else if (st_.phase == "deposit") {
+    sim_.emplace(Simulation::load_checkpoint(ckpt_, c_.law, domain_, settings_,
+                                             {PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"}},
+                                             std::nullopt));
   } else {
     geo_ = spreader_geometry(c_, *st_.extent);
     std::optional<Roller> ro;
@@ -411,6 +447,7 @@ void SpreadRun::reuse_heap() {
   }
   st_.heap_reused = true;
   st_.heap_source = opt_.heap + " (" + sha256_file(opt_.heap) + ")";
+  if (hopper_) keep_deposit(heap);
   st_.initial = heap.size();
   st_.phase = "spread";
   sim_.emplace(std::move(heap), c_.law, domain_, settings_);
@@ -473,7 +510,9 @@ void SpreadRun::between_batches() {
 void SpreadRun::report(double end_estimate) const {
   if (!cb_.progress) return;
   SpreadProgress pr;
-  pr.phase = st_.phase == "settle" ? "settling" : "spreading";
+  pr.phase = st_.phase == "settle"    ? "settling"
+             : st_.phase == "deposit" ? "depositing"
+                                      : "spreading";
   pr.time_s = sim().time_s();
   pr.end_estimate_s = end_estimate;
   pr.steps = sim().steps_done();
@@ -520,6 +559,74 @@ void SpreadRun::save_heap(const Particles& heap) {
   });
   st_.heap_source = opt_.heap + " (made by this run)";
   spdlog::info("settled heap saved to {}", opt_.heap);
+}
+
+void SpreadRun::start_deposit() {
+  st_.phase = "deposit";
+  const Particles none;
+  Particles first = hopper_->layer(0, 0, 0.0, none);
+  st_.hopper_layer = 1, st_.hopper_released = first.size();
+  st_.initial = hopper_->dose();
+  sim_.emplace(std::move(first), c_.law, domain_, settings_);
+  sim().add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
+  spdlog::info(
+      "hopper: {} particles in {} layers from {:.3g} to {:.3g} mm at {:.3g} mm/s, exit {:.3g} mm "
+      "above the plate (dt {:.3g} µs)",
+      hopper_->dose(), hopper_->layers(), c_.hopper.start_x_m * 1e3, c_.hopper.end_x_m * 1e3,
+      c_.hopper.traverse_m_s * 1e3, c_.hopper.height_m * 1e3, sim().dt_s() * 1e6);
+}
+
+void SpreadRun::release_layer() {
+  Particles p =
+      hopper_->layer(st_.hopper_layer, st_.hopper_released, sim().time_s(), sim().particles());
+  ++st_.hopper_layer;
+  st_.hopper_released += p.size();
+  sim().add_particles(p);
+  if (st_.hopper_released == hopper_->dose()) st_.hopper_done_s = sim().time_s();
+  // The exit stays blocked only when the deposit reaches it.
+  if (st_.hopper_layer > 2 * hopper_->layers() + 1000) {
+    throw AnalysisError(fmt::format(
+        "hopper: {} of {} particles released after {} layers; the deposit blocks the exit "
+        "(raise hopper.height_mm or widen hopper.slot_width_mm)",
+        st_.hopper_released, hopper_->dose(), st_.hopper_layer));
+  }
+}
+
+void SpreadRun::deposit() {
+  const double dt = sim().dt_s();
+  const std::uint64_t per_layer = c_.hopper_steps_per_layer();
+  const auto check = static_cast<std::uint64_t>(std::max(1.0, std::round(0.5e-3 / dt)));
+  const double end_estimate = c_.hopper.release_time_s() + c_.settle_min_time_s;
+  while (true) {
+    const bool releasing = st_.hopper_released < hopper_->dose();
+    if (releasing) release_layer();
+    run_batch(releasing ? per_layer : check);
+    report(end_estimate);
+    if (st_.hopper_done_s >= 0) {
+      const double since = sim().time_s() - st_.hopper_done_s;
+      const double v = rms_speed(sim().particles(), [](std::size_t) { return true; });
+      if (since >= c_.settle_min_time_s && v < c_.settle_rms_speed_m_s) break;
+      if (since >= c_.settle_max_time_s) {
+        st_.settled = false;
+        spdlog::warn(
+            "the deposit did not settle within {:.4g} ms (rms speed {:.3g} mm/s); going on",
+            c_.settle_max_time_s * 1e3, v * 1e3);
+        break;
+      }
+    }
+    between_batches();
+  }
+  st_.settle_time_s = sim().time_s();
+  st_.settle_steps = sim().steps_done();
+  Particles heap = sim().particles();
+  keep_deposit(heap);
+  if (!opt_.heap.empty()) save_heap(heap);
+  st_.phase = "spread";
+  sim_.emplace(std::move(heap), c_.law, domain_, settings_);
+}
+
+void SpreadRun::keep_deposit(const Particles& p) {
+  st_.deposit_x = p.x, st_.deposit_y = p.y, st_.deposit_z = p.z, st_.deposit_r = p.radius;
 }
 
 void SpreadRun::start_spreading() {
@@ -616,24 +723,7 @@ LayerMap SpreadRun::depth_map(DepthGridSpec& spec, SpreadResult& res) const {
   SphereSet spheres;
   for (std::size_t i = 0; i < p.size(); ++i)
     spheres.add(p.x[i], p.y[i], p.z[i], p.radius[i]);
-  spec.pixel_m = c_.pixel_m;
-  spec.subsample = c_.subsample;
-  spec.x0_m = c_.window_x_m ? (*c_.window_x_m)[0] : 0.5 * (c_.bed_length_m - c_.window_m);
-  spec.length_x_m = c_.window_x_m ? (*c_.window_x_m)[1] - (*c_.window_x_m)[0] : c_.window_m;
-  spec.y0_m = 0;
-  spec.length_y_m = c_.width_m;
-  spec.period_y_m = c_.width_m;
-  LayerMap layer = effective_depth_map(spheres, spec);
-  layer.name = c_.layer_name;
-  layer.info.source = LayerSource::dem;
-  layer.info.material = c_.material;
-  layer.info.nominal_thickness_um = c_.gap_m * 1e6;
-  layer.info.traverse_mm_s = c_.traverse_m_s * 1e3;
-  if (c_.spreader == "roller") {
-    layer.info.roller_rpm = c_.counter_rotation ? c_.rpm : -c_.rpm;
-    layer.info.roller_diameter_mm = c_.roller_diameter_m * 1e3;
-    layer.info.runout_um = 0.0;
-  }
+  LayerMap layer = window_map(spheres, spec, c_.layer_name);
   res.in_heap = 0, res.in_bed = 0;
   for (std::size_t i = 0; i < p.size(); ++i)
     (p.x[i] < c_.bed_length_m ? res.in_bed : res.in_heap) += 1;
@@ -652,6 +742,33 @@ LayerMap SpreadRun::depth_map(DepthGridSpec& spec, SpreadResult& res) const {
   res.wall_s = std::chrono::duration<double>(Clock::now() - wall_start_).count();
   res.particle_steps_per_s = throughput();
   auto& prov = layer.info.provenance;
+  prov["particles"] = fmt::format("initial {}, in bed {}, in heap beyond the bed {}, lost {}",
+                                  st_.initial, res.in_bed, res.in_heap, st_.lost);
+  prov["at_rest"] = at_rest_ ? "true" : "false";
+  return layer;
+}
+
+LayerMap SpreadRun::window_map(const SphereSet& spheres, DepthGridSpec& spec,
+                               const std::string& name) const {
+  spec.pixel_m = c_.pixel_m;
+  spec.subsample = c_.subsample;
+  spec.x0_m = c_.window_x_m ? (*c_.window_x_m)[0] : 0.5 * (c_.bed_length_m - c_.window_m);
+  spec.length_x_m = c_.window_x_m ? (*c_.window_x_m)[1] - (*c_.window_x_m)[0] : c_.window_m;
+  spec.y0_m = 0;
+  spec.length_y_m = c_.width_m;
+  spec.period_y_m = c_.width_m;
+  LayerMap layer = effective_depth_map(spheres, spec);
+  layer.name = name;
+  layer.info.source = LayerSource::dem;
+  layer.info.material = c_.material;
+  layer.info.nominal_thickness_um = c_.gap_m * 1e6;
+  layer.info.traverse_mm_s = c_.traverse_m_s * 1e3;
+  if (c_.spreader == "roller") {
+    layer.info.roller_rpm = c_.counter_rotation ? c_.rpm : -c_.rpm;
+    layer.info.roller_diameter_mm = c_.roller_diameter_m * 1e3;
+    layer.info.runout_um = 0.0;
+  }
+  auto& prov = layer.info.provenance;
   for (const auto& [k, v] : opt_.provenance)
     prov[k] = v;
   prov["config"] = config_toml_;
@@ -664,20 +781,20 @@ LayerMap SpreadRun::depth_map(DepthGridSpec& spec, SpreadResult& res) const {
       fmt::format("0 {:.9g}", static_cast<double>(spec.pixels_y()) * c_.pixel_m * 1e3);
   prov["periodic_y_mm"] = fmt::format("{:.9g}", spec.period_y_m * 1e3);
   prov["subsample"] = std::to_string(spec.subsample);
-  prov["particles"] = fmt::format("initial {}, in bed {}, in heap beyond the bed {}, lost {}",
-                                  st_.initial, res.in_bed, res.in_heap, st_.lost);
-  prov["heap"] = st_.heap_source.empty() ? "settled in this run" : st_.heap_source;
+  prov["heap"] = st_.heap_source.empty()
+                     ? (hopper_ ? "deposited by the hopper in this run" : "settled in this run")
+                     : st_.heap_source;
   prov["settled"] = st_.settled ? "true" : "false";
-  prov["at_rest"] = at_rest_ ? "true" : "false";
+  prov["scenario"] = c_.scenario;
   return layer;
 }
 
-void SpreadRun::write_output(const LayerMap& layer, const DepthGridSpec& spec,
+void SpreadRun::write_output(const std::vector<LayerMap>& layers, const DepthGridSpec& spec,
                              const SpreadResult& res) const {
   const auto& p = sim().particles();
-  const auto& prov = layer.info.provenance;
+  const auto& prov = layers.back().info.provenance;
   write_atomically(opt_.output, opt_.force, [&](const fs::path& tmp) {
-    write_layers_h5(tmp, {layer}, true);
+    write_layers_h5(tmp, layers, true);
     H5 f{H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose};
     if (f.id < 0) throw OutputError(fmt::format("{}: cannot reopen", tmp.string()));
     h5::write_attr(f.id, "config", config_toml_);
@@ -732,6 +849,12 @@ void SpreadRun::write_output(const LayerMap& layer, const DepthGridSpec& spec,
       h5::write_attr(g.id, "wall_time_s", res.wall_s);
       h5::write_attr(g.id, "particle_steps_per_s", res.particle_steps_per_s);
       h5::write_attr(g.id, "heap", prov.at("heap"));
+      h5::write_attr(g.id, "scenario", c_.scenario);
+      if (hopper_) {
+        h5::write_attr(g.id, "hopper_layers", static_cast<double>(st_.hopper_layer));
+        h5::write_attr(g.id, "hopper_released", static_cast<double>(st_.hopper_released));
+        h5::write_attr(g.id, "hopper_last_release_s", st_.hopper_done_s);
+      }
       h5::write_attr(g.id, "settled", st_.settled ? 1.0 : 0.0);
       h5::write_attr(g.id, "at_rest", at_rest_ ? 1.0 : 0.0);
     }
@@ -769,8 +892,7 @@ SpreadResult SpreadRun::run() {
   // others that need it wait, then reuse it.
   std::optional<OutputLock> out_lock, heap_lock;
   if (!opt_.settle_only) {
-    out_lock.emplace(opt_.output, OutputLock::Wait::no,
-                     "being written (with its checkpoint)");
+    out_lock.emplace(opt_.output, OutputLock::Wait::no, "being written (with its checkpoint)");
   }
   if (!opt_.heap.empty() && !initial_) {
     heap_lock.emplace(opt_.heap, OutputLock::Wait::yes, "being settled",
@@ -787,13 +909,16 @@ SpreadResult SpreadRun::run() {
     use_initial();
   } else if (!opt_.heap.empty() && fs::exists(opt_.heap)) {
     reuse_heap();
+  } else if (hopper_) {
+    start_deposit();
   } else {
     make_heap();
   }
   last_ckpt_ = Clock::now();
   t_run_ = Clock::now();
   if (st_.phase == "settle") settle();
-  heap_lock.reset();  // the heap is saved (or was there)
+  if (st_.phase == "deposit") deposit();
+  heap_lock.reset();       // the heap is saved (or was there)
   if (opt_.settle_only) {  // the heap is saved (or was there): no spreading
     std::error_code ec;
     fs::remove(ckpt_, ec);
@@ -812,11 +937,20 @@ SpreadResult SpreadRun::run() {
   spread();
   SpreadResult res;
   DepthGridSpec spec;
-  LayerMap layer = depth_map(spec, res);
-  write_output(layer, spec, res);
+  std::vector<LayerMap> layers;
+  if (hopper_) {  // the deposit before the spreader, in the same window
+    SphereSet spheres;
+    for (std::size_t i = 0; i < st_.deposit_x.size(); ++i)
+      spheres.add(st_.deposit_x[i], st_.deposit_y[i], st_.deposit_z[i], st_.deposit_r[i]);
+    layers.push_back(window_map(spheres, spec, c_.layer_name + "_deposit"));
+    layers.back().info.provenance["particles"] = fmt::format(
+        "the hopper's settled deposit of {} particles, before the spreader", st_.deposit_x.size());
+  }
+  layers.push_back(depth_map(spec, res));
+  write_output(layers, spec, res);
   std::error_code ec;
   fs::remove(ckpt_, ec);  // the run is complete
-  res.layer = std::move(layer);
+  res.layer = std::move(layers.back());
   return res;
 }
 }  // namespace

@@ -23,10 +23,48 @@ void need(bool ok, const std::string& key, double v, const char* expected) {
     throw ConfigError(fmt::format("spread config: '{}' = {}; expected {}", key, v, expected));
 }
 
+void validate_hopper(const SpreadConfig& c);
+
 std::string material_key(const std::string& m) {
   if (m == "Ti-6Al-4V" || m == "ti64" || m == "Ti64") return "Ti-6Al-4V";
   if (m == "Al-10Si-Mg" || m == "alsimg" || m == "AlSi10Mg") return "Al-10Si-Mg";
   return {};
+}
+}  // namespace
+
+namespace {
+void validate_hopper(const SpreadConfig& c) {
+  const HopperConfig& h = c.hopper;
+  const double a = c.hopper_pitch_m();
+  need(h.slot_width_m >= a, "hopper.slot_width_mm", h.slot_width_m / kMm,
+       "at least one lattice pitch (2 R_max + interaction range + R_max / 10)");
+  need(c.width_m >= a, "geometry.width_mm", c.width_m / kMm, "at least one hopper lattice pitch");
+  need(h.height_m >= 2 * a && h.height_m <= 0.05, "hopper.height_mm", h.height_m / kMm,
+       "at least two lattice pitches and at most 50 mm");
+  need(h.start_x_m >= 0 && h.start_x_m <= c.bed_length_m, "hopper.start_x_mm", h.start_x_m / kMm,
+       "on the bed");
+  need(h.end_x_m >= h.start_x_m && h.end_x_m <= c.bed_length_m, "hopper.end_x_mm", h.end_x_m / kMm,
+       "on the bed, not before hopper.start_x_mm");
+  need(h.traverse_m_s >= 0, "hopper.traverse_mm_s", h.traverse_m_s * 1e3,
+       "≥ 0 (0: a fixed line source)");
+  need(h.traverse_m_s > 0 ? h.end_x_m > h.start_x_m : h.release_s > 0,
+       h.traverse_m_s > 0 ? "hopper.end_x_mm" : "hopper.release_ms",
+       h.traverse_m_s > 0 ? h.end_x_m / kMm : h.release_s * 1e3,
+       h.traverse_m_s > 0 ? "beyond hopper.start_x_mm" : "> 0 (the fixed source's release time)");
+  need(h.exit_speed_m_s > 0 && h.exit_speed_m_s <= 10, "hopper.exit_speed_mm_s",
+       h.exit_speed_m_s * 1e3, "in (0, 10000]");
+  // Each layer holds the dose's share of its interval: it must fit the slot's sites.
+  const double layers = std::floor(
+      h.release_time_s() / (static_cast<double>(c.hopper_steps_per_layer()) * c.time_step_s()));
+  const double per_layer = static_cast<double>(c.particle_count()) / std::max(1.0, layers);
+  const std::size_t sites = c.hopper_sites();
+  if (per_layer > 0.8 * static_cast<double>(sites)) {
+    throw ConfigError(fmt::format(
+        "spread config: the hopper releases {:.0f} particles per layer but its slot holds {} "
+        "sites ({} of which may be used); widen hopper.slot_width_mm, raise "
+        "hopper.exit_speed_mm_s or slow hopper.traverse_mm_s",
+        per_layer, sites, static_cast<std::size_t>(0.8 * static_cast<double>(sites))));
+  }
 }
 }  // namespace
 
@@ -95,7 +133,14 @@ void SpreadConfig::resolve() {
   }
   need(width_m > 0, "geometry.width_mm", width_m / kMm, "> 0");
   need(gap_m > 0, "geometry.gap_um", gap_m / kUm, "> 0");
-  need(!initial_file.empty() || (heap_length_m > 4 * radii.max_m && heap_length_m < bed_length_m),
+  if (scenario != "heap" && scenario != "hopper") {
+    throw ConfigError(
+        fmt::format("spread config: 'scenario' = '{}'; expected heap or hopper", scenario));
+  }
+  if (scenario == "hopper" && !initial_file.empty())
+    throw ConfigError("spread config: scenario 'hopper' and [initial] exclude each other");
+  need(scenario == "hopper" || !initial_file.empty() ||
+           (heap_length_m > 4 * radii.max_m && heap_length_m < bed_length_m),
        "geometry.heap_length_mm", heap_length_m / kMm, "longer than 4 R_max, shorter than the bed");
   if (spreader != "roller" && spreader != "blade") {
     throw ConfigError(
@@ -141,6 +186,22 @@ void SpreadConfig::resolve() {
         fmt::format("spread config: 'output.layer_name' = '{}' is not a valid name", layer_name));
   }
   if (particle_count() == 0) throw ConfigError("spread config: the dose holds no particle");
+  if (scenario == "hopper") validate_hopper(*this);
+}
+
+double SpreadConfig::hopper_pitch_m() const {
+  return 2.0 * radii.max_m + law.interaction_range_m() + 0.1 * radii.max_m;
+}
+
+std::size_t SpreadConfig::hopper_sites() const {
+  const double a = hopper_pitch_m();
+  return static_cast<std::size_t>(std::floor(hopper.slot_width_m / a)) *
+         static_cast<std::size_t>(std::floor(width_m / a));
+}
+
+std::uint64_t SpreadConfig::hopper_steps_per_layer() const {
+  return static_cast<std::uint64_t>(
+      std::max(1.0, std::ceil(hopper_pitch_m() / (hopper.exit_speed_m_s * time_step_s()))));
 }
 
 std::size_t SpreadConfig::particle_count() const {
@@ -193,6 +254,15 @@ SpreadConfig parse_spread_config(const std::string& text, const std::string& fil
   SpreadConfig c = spread_preset(preset_override ? *preset_override : file_preset.value_or("seed"));
   c.source_file = file;
   c.seed = static_cast<std::uint64_t>(r.get_or<double>("seed", static_cast<double>(c.seed)));
+  c.scenario = r.get_or("scenario", c.scenario);
+  auto& hp = c.hopper;
+  hp.slot_width_m = r.get_or("hopper.slot_width_mm", hp.slot_width_m / kMm) * kMm;
+  hp.height_m = r.get_or("hopper.height_mm", hp.height_m / kMm) * kMm;
+  hp.start_x_m = r.get_or("hopper.start_x_mm", hp.start_x_m / kMm) * kMm;
+  hp.end_x_m = r.get_or("hopper.end_x_mm", hp.end_x_m / kMm) * kMm;
+  hp.traverse_m_s = r.get_or("hopper.traverse_mm_s", hp.traverse_m_s * 1e3) * 1e-3;
+  hp.release_s = r.get_or("hopper.release_ms", hp.release_s * 1e3) * 1e-3;
+  hp.exit_speed_m_s = r.get_or("hopper.exit_speed_mm_s", hp.exit_speed_m_s * 1e3) * 1e-3;
   if (auto s = r.get<std::string>("material.preset"))
     c.set_material_preset(*s, file + ": 'material.preset'");
   c.material = r.get_or("material.name", c.material);
@@ -351,6 +421,17 @@ std::string lammps_contact_keys(const ContactLaw& law) {
   return s;
 }
 
+/// The scenario and [hopper] keys, only for the hopper (a heap run's text stays as it was).
+std::string hopper_part(const SpreadConfig& c) {
+  if (c.scenario != "hopper") return {};
+  const HopperConfig& h = c.hopper;
+  return fmt::format(
+      "\n[hopper]\nslot_width_mm = {}\nheight_mm = {}\nstart_x_mm = {}\n"
+      "end_x_mm = {}\ntraverse_mm_s = {}\nrelease_ms = {}\nexit_speed_mm_s = {}\n",
+      h.slot_width_m / kMm, h.height_m / kMm, h.start_x_m / kMm, h.end_x_m / kMm,
+      h.traverse_m_s * 1e3, h.release_s * 1e3, h.exit_speed_m_s * 1e3);
+}
+
 std::string heap_part(const SpreadConfig& c) {
   const auto* a = std::get_if<AdhesionVdWDMT>(&c.law.adhesion);
   std::string rolling = "none";
@@ -359,7 +440,7 @@ std::string heap_part(const SpreadConfig& c) {
     rolling = "coulomb", mu_r = rc->friction;
   if (const auto* rv = std::get_if<RollingViscous>(&c.law.rolling))
     rolling = "viscous", mu_r = rv->friction;
-  return fmt::format(
+  std::string s = fmt::format(
       "seed = {}\n\n[material]\nname = \"{}\"\ndensity_kg_m3 = {}\n\n"
       "[contact]\nstiffness_n_m = {}\nrestitution = {}\ntension_cutoff = {}\npoisson_ratio = {}\n"
       "friction = {}\nrolling_model = \"{}\"\nrolling_friction = {}\nhamaker_j = {}\n"
@@ -377,6 +458,8 @@ std::string heap_part(const SpreadConfig& c) {
       c.radii.mode == CutoffMode::clamp ? "clamp" : "truncate", c.bed_length_m / kMm,
       c.width_m / kMm, c.gap_m / kUm, c.heap_length_m / kMm, c.settle_rms_speed_m_s * 1e3,
       c.settle_min_time_s * 1e3, c.settle_max_time_s * 1e3);
+  if (c.scenario == "hopper") s.insert(s.find('\n') + 1, "scenario = \"hopper\"\n");
+  return s + hopper_part(c);
 }
 }  // namespace
 

@@ -511,6 +511,56 @@ PY
     || fail "dem depth of the spread output differs from its map"
   expect_rc 6 "${ls_[@]}" dem spread --preset quick --heap heap.h5 -o low.h5
   err_has "use --force" ;;
+dem_spread_hopper)
+  # The hopper scenario: the dose released along the bed, settled, levelled by the roller.
+  cfg=$HELPERS/../dem/tiny_hopper.toml
+  expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5 --heap deposit.h5
+  out_has "2000 initial"; out_has "depositing"
+  "$PY" - <<'PY' || fail "hopper run"
+import h5py, numpy as np
+f = h5py.File("full.h5"); r = f["run"].attrs
+# Particles conserved: the dose, all released, all accounted for after the pass.
+assert r["scenario"] == "hopper" and r["hopper_released"] == r["particles_initial"] == 2000, dict(r)
+assert r["particles_in_bed"] + r["particles_in_heap"] + r["particles_lost"] == 2000, dict(r)
+assert f["particles/x"].shape == (2000 - r["particles_lost"],)
+# The deposit's volume is the dose's: the deposit map over the whole bed integrates to the
+# spheres' volumes (4/3 π r³) between those wholly on it and those touching it.
+d = h5py.File("deposit.h5")["particles"]
+x, rad = d["x"][()], d["radius"][()]
+assert x.shape == (2000,)
+lay = f["layers/dem_quick_deposit"]
+px = lay.attrs["pixel_size_um"] * 1e-6
+v_map = (lay["depth"][()] * 1e-6).sum() * px * px
+lo, hi = 0.0, lay["depth"].shape[1] * px
+v = 4 / 3 * np.pi * rad**3
+inside = v[(x - rad >= lo) & (x + rad <= hi)].sum()
+touching = v[(x + rad > lo) & (x - rad < hi)].sum()
+assert inside * 0.995 <= v_map <= touching * 1.005, (inside, v_map, touching)
+print("deposit volume %.4g mm³ on the bed map; spheres wholly on it %.4g, touching it %.4g"
+      % (v_map * 1e9, inside * 1e9, touching * 1e9))
+# The roller levels the cohesive deposit: lower variance where the deposit lay.
+dep = lay["depth"][()][:, 30:75]
+fin = f["layers/dem_quick/depth"][()][:, 30:75]
+print("x 0.47-1.16 mm: deposit mean %.2f µm variance %.2f µm², levelled mean %.2f µm variance %.2f µm²"
+      % (dep.mean(), dep.var(), fin.mean(), fin.var()))
+assert fin.var() < dep.var(), (fin.var(), dep.var())
+PY
+  # Stopped while depositing, then while spreading: the resumed run is the same run.
+  expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --stop-after-steps 30000
+  "$PY" -c "import h5py; p = h5py.File('part.h5.checkpoint.h5')['scenario'].attrs['phase']; assert p in ('deposit', b'deposit'), p" \
+    || fail "not stopped while depositing"
+  expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --stop-after-steps 150000
+  "$PY" -c "import h5py; p = h5py.File('part.h5.checkpoint.h5')['scenario'].attrs['phase']; assert p in ('spread', b'spread'), p" \
+    || fail "not stopped while spreading"
+  expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume
+  "$PY" - <<'PY' || fail "resumed hopper run differs"
+import h5py, numpy as np
+a, b = h5py.File("full.h5"), h5py.File("part.h5")
+for k in ("layers/dem_quick_deposit/depth", "layers/dem_quick/depth", "particles/x",
+          "particles/z", "particles/vx", "roller_forces/force_x_n"):
+    assert np.array_equal(a[k][()], b[k][()]), k
+PY
+  ;;
 dem_spread_resume)
   cfg=$HELPERS/../dem/tiny_spread.toml
   OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5 --snapshots-ms 10

@@ -1,10 +1,10 @@
 #pragma once
-/// Effective depth of a particle layer by vertical ray casting (docs/physics.md B): for a vertical ray
-/// at (x, y), t = Σ_k 2 sqrt(R_k² − ρ_k²) over the spheres it crosses (z does not enter). Rays are
-/// cast at the centres of a fine grid of spacing h = p/n, and n×n fine samples are block-averaged
-/// into one pixel of pitch p (default p = 15.5 µm, n = 16). The window is cropped to whole pixels
-/// (never padded). With a period L_y > 0 every sphere also contributes through its images at
-/// y ± L_y (minimum image), so a sphere across the boundary counts once in full.
+/// Effective depth of a particle layer by vertical ray casting (docs/physics.md B): for a vertical
+/// ray at (x, y), t = Σ_k 2 sqrt(R_k² − ρ_k²) over the spheres it crosses (z does not enter). Rays
+/// are cast at the centres of a fine grid of spacing h = p/n, and n×n fine samples are
+/// block-averaged into one pixel of pitch p (default p = 15.5 µm, n = 16). The window is cropped to
+/// whole pixels (never padded). With a period L_y > 0 every sphere also contributes through its
+/// images at y ± L_y (minimum image), so a sphere across the boundary counts once in full.
 #include <string>
 #include <vector>
 

@@ -19,6 +19,8 @@ struct Particles {
   Vec3 position(std::size_t i) const { return {x[i], y[i], z[i]}; }
   Vec3 velocity(std::size_t i) const { return {vx[i], vy[i], vz[i]}; }
   Vec3 omega(std::size_t i) const { return {wx[i], wy[i], wz[i]}; }
+  /// Appends every particle of `more`, keeping its ids, velocities, forces and torques.
+  void append(const Particles& more);
   /// Removes particles with keep[i] == 0 (order of the rest preserved).
   void compact(const std::vector<std::uint8_t>& keep);
 

@@ -126,6 +126,11 @@ class Simulation {
   }
   /// Removes a plane wall by name (e.g. a settling wall); false if there is none by that name.
   bool remove_wall(const std::string& name);
+  /// Adds particles between steps (a hopper's release). Each must be clear of every particle and
+  /// wall by more than the interaction range, so that its force is its weight alone (set here);
+  /// the neighbour list is rebuilt at the next evaluation. ConfigError when a new radius would
+  /// change whether the period is narrow.
+  void add_particles(const Particles& more);
   /// Removes the particles with keep[i] == 0 between steps (lost particles). Pair histories,
   /// wall and roller histories and neighbour lists of the others are kept, so the run goes on
   /// exactly as it would have; returns the number removed.
@@ -262,8 +267,8 @@ class Simulation {
   Vec3 roller_force_, roller_torque_;
   double force_time_ = 0;
   std::vector<std::uint32_t> pair_i_, pair_j_;  // the pair list (order: chunk_split_)
-  bool narrow_ = false;               // a narrow period (Domain): pairs carry their image
-  std::vector<std::int32_t> pair_m_;  // narrow: per pair, j's image (else empty)
+  bool narrow_ = false;                         // a narrow period (Domain): pairs carry their image
+  std::vector<std::int32_t> pair_m_;            // narrow: per pair, j's image (else empty)
   PairHistories histories_, spare_histories_;   // the spare receives the next build's histories
   static constexpr std::uint32_t kFresh = UINT32_MAX;  // a new pair's history source (none)
   // Per pair: 0 when its history is fresh for certain (reset and not in contact since), so the

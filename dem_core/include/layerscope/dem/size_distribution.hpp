@@ -1,7 +1,7 @@
 #pragma once
-/// Log-normal particle radii (docs/physics.md A.9): ln R ~ N(ln R_med, σ²), σ the standard deviation of
-/// ln R, with cut-offs [R_min, R_max] applied by clamping (4C, default) or by redrawing
-/// (truncate). Seeded and reproducible (std::mt19937_64 and libstdc++'s normal sampler).
+/// Log-normal particle radii (docs/physics.md A.9): ln R ~ N(ln R_med, σ²), σ the standard
+/// deviation of ln R, with cut-offs [R_min, R_max] applied by clamping (4C, default) or by
+/// redrawing (truncate). Seeded and reproducible (std::mt19937_64 and libstdc++'s normal sampler).
 #include <string>
 #include <vector>
 

@@ -24,9 +24,28 @@
 
 namespace layerscope::dem {
 
+/// [hopper] (scenario "hopper", docs/dem.md): instead of a heap settled in a box, a slot of
+/// width slot_width along x, its exit at height above the plate, moves from start_x to end_x at
+/// traverse (0: a fixed line source at start_x releasing for release_s) and releases the dose
+/// evenly along its path: every a / exit_speed (a = 2 R_max + interaction range + R_max / 10,
+/// whole steps) a lattice layer of a's pitch leaves the exit downwards at exit_speed with the
+/// slot's velocity, holding the dose's share of that interval (sites too close to a particle
+/// already there wait for the next layer). The deposit then settles ([settle]) and the spreader
+/// passes over it as over a heap.
+struct HopperConfig {
+  double slot_width_m = 0.6e-3, height_m = 1e-3;
+  double start_x_m = 0.5e-3, end_x_m = 11.5e-3;
+  double traverse_m_s = 0.05, release_s = 0.1, exit_speed_m_s = 0.1;
+  double release_time_s() const {
+    return traverse_m_s > 0 ? (end_x_m - start_x_m) / traverse_m_s : release_s;
+  }
+};
+
 struct SpreadConfig {
   std::string preset = "seed";  ///< "seed" (the paper's case) or "quick" (demo and tests)
   std::uint64_t seed = 1;
+  std::string scenario = "heap";  ///< heap (a settled supply heap) | hopper (HopperConfig)
+  HopperConfig hopper;
   // [material]
   std::string material = "Ti-6Al-4V";
   double density_kg_m3 = 4430;
@@ -92,6 +111,12 @@ struct SpreadConfig {
   double roller_omega_rad_s() const;  ///< signed, about +y
   /// The whole resolved configuration as TOML (stored in every output).
   std::string to_toml() const;
+  /// The hopper's lattice pitch a (m): 2 R_max + the interaction range + R_max / 10.
+  double hopper_pitch_m() const;
+  /// Sites of one released layer: floor(slot width / a) × floor(width / a).
+  std::size_t hopper_sites() const;
+  /// Steps between released layers: ceil(a / (exit speed · dt)).
+  std::uint64_t hopper_steps_per_layer() const;
   /// The part that determines the settled heap (all but the spreader, the surface energy and the
   /// outputs): a heap made with an equal text can be reused.
   std::string heap_toml() const;
