@@ -12,6 +12,7 @@ add_executable(layerscope
   commands/dem.cpp
   commands/dem_render.cpp
   commands/dem_export.cpp
+  commands/dem_repose.cpp
   commands/report.cpp
   commands/sweep.cpp
   commands/compare.cpp

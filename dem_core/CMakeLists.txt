@@ -24,7 +24,8 @@ add_library(layerscope_dem
   src/lammps_deck.cpp
   src/spread_config.cpp
   src/spread.cpp
-  src/hopper.cpp)
+  src/hopper.cpp
+  src/repose.cpp)
 add_library(layerscope::dem ALIAS layerscope_dem)
 target_include_directories(layerscope_dem
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

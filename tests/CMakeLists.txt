@@ -88,7 +88,7 @@ set(_cli_cases
   xray_missing_stack xray_gain_cli xray_budget_matches_python xray_budget_bad_input counts_do_not_wrap
   xray_calibrate_cli xray_invert_systematics
   dem_depth_hand_dump dem_depth_lammps dem_spread_quick_cohesion dem_spread_resume
-  dem_spread_hopper)
+  dem_spread_hopper dem_repose_monotone dem_calibrate_repose)
 foreach(_case IN LISTS _cli_cases)
   add_test(NAME cli.${_case} COMMAND bash ${_cli} ${_case})
   set_tests_properties(cli.${_case} PROPERTIES ENVIRONMENT
@@ -152,7 +152,7 @@ set_tests_properties(cli.report_in_browser PROPERTIES SKIP_RETURN_CODE 77 ENVIRO
 # The DEM runs use both cores (OpenMP); two at once would oversubscribe them, so ctest -j2 runs
 # each of these alone.
 set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_spread_resume cli.demo_writes_tables
-                     cli.dem_spread_hopper
+                     cli.dem_spread_hopper cli.dem_repose_monotone cli.dem_calibrate_repose
                      cli.render_spread_report
                      PROPERTIES TIMEOUT 900 PROCESSORS 2)
 

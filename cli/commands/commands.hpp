@@ -16,5 +16,6 @@ void add_compare(CLI::App& app);
 void add_defects(CLI::App& app);
 void add_dem_render(CLI::App& dem);  ///< under `dem`
 void add_dem_export(CLI::App& dem);  ///< under `dem`
+void add_dem_repose(CLI::App& dem);  ///< under `dem`: repose, calibrate-repose
 
 }  // namespace layerscope::cli

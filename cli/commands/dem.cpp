@@ -326,6 +326,7 @@ void add_dem(CLI::App& app) {
   dp->callback([d] { run_depth_cmd(*d); });
   add_dem_render(*dem);
   add_dem_export(*dem);
+  add_dem_repose(*dem);
 }
 
 }  // namespace layerscope::cli

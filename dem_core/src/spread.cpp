@@ -27,25 +27,14 @@
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
+#include "particles_h5.hpp"
 #include "spread_geometry.hpp"
 
 namespace layerscope::dem {
 
-namespace {
-
-namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-
-using H5 = h5::Handle;
-using h5::read_text_attr;
-std::vector<double> read_vec(hid_t g, const char* name, const std::string& file) {
-  return h5::read_vector(g, name, file, "/particles");
-}
-
-/// /particles group of a particle state (full double precision, SI).
 void write_particles_group(hid_t loc, const char* name, const Particles& p,
                            const std::map<std::string, double>& attrs) {
-  H5 g{H5Gcreate2(loc, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
+  h5::Handle g{H5Gcreate2(loc, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
   if (g.id < 0) throw OutputError(fmt::format("cannot create group {}", name));
   const std::pair<const char*, const std::vector<double>*> cols[] = {
       {"x", &p.x},   {"y", &p.y},           {"z", &p.z},       {"vx", &p.vx},
@@ -63,6 +52,17 @@ void write_particles_group(hid_t loc, const char* name, const Particles& p,
   h5::write_vector(g.id, "id", id);
   for (const auto& [k, v] : attrs)
     h5::write_attr(g.id, k.c_str(), v);
+}
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+using H5 = h5::Handle;
+using h5::read_text_attr;
+std::vector<double> read_vec(hid_t g, const char* name, const std::string& file) {
+  return h5::read_vector(g, name, file, "/particles");
 }
 
 Particles read_particles_group(const std::string& file, std::string& heap_config) {
@@ -384,7 +384,7 @@ SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
 }
 
 void SpreadRun::preflight() const {
-  if (opt_.settle_only && opt_.heap.empty())
+  if (opt_.settle_only && opt_.heap.empty() && !(opt_.settled && !opt_.checkpoint.empty()))
     throw ConfigError("dem spread: no heap file to settle");
   if (!opt_.settle_only && opt_.output.empty()) throw ConfigError("dem spread: no output file");
   if (!opt_.settle_only && fs::exists(opt_.output) && !opt_.force) {
@@ -920,6 +920,7 @@ SpreadResult SpreadRun::run() {
   if (st_.phase == "deposit") deposit();
   heap_lock.reset();       // the heap is saved (or was there)
   if (opt_.settle_only) {  // the heap is saved (or was there): no spreading
+    if (opt_.settled) *opt_.settled = sim().particles();
     std::error_code ec;
     fs::remove(ckpt_, ec);
     SpreadResult res;

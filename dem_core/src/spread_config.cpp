@@ -62,7 +62,8 @@ void validate_hopper(const SpreadConfig& c) {
     throw ConfigError(fmt::format(
         "spread config: the hopper releases {:.0f} particles per layer but its slot holds {} "
         "sites ({} of which may be used); widen hopper.slot_width_mm, raise "
-        "hopper.exit_speed_mm_s or slow hopper.traverse_mm_s",
+        "hopper.exit_speed_mm_s or lengthen the release (a slower hopper.traverse_mm_s, or a "
+        "longer hopper.release_ms for a fixed source)",
         per_layer, sites, static_cast<std::size_t>(0.8 * static_cast<double>(sites))));
   }
 }

@@ -511,6 +511,84 @@ PY
     || fail "dem depth of the spread output differs from its map"
   expect_rc 6 "${ls_[@]}" dem spread --preset quick --heap heap.h5 -o low.h5
   err_has "use --force" ;;
+dem_repose_monotone)
+  # The angle rises with the surface energy; a frictionless, cohesionless heap spreads flat.
+  cfg=$HELPERS/../dem/repose_box.toml
+  for g in 0 0.02 0.08; do
+    expect_rc 0 "${ls_[@]}" dem repose -c "$cfg" --surface-energy-mj-m2 $g -o r$g.h5 --json
+    cp "$work/out" r$g.json
+  done
+  printf '[contact]\nfriction = 0\nrolling_model = "none"\n' | cat "$cfg" - > smooth.toml
+  expect_rc 0 "${ls_[@]}" dem repose -c smooth.toml --surface-energy-mj-m2 0 -o smooth.h5 --json
+  cp "$work/out" smooth.json
+  "$PY" - <<'PY' || fail "angles of repose"
+import json, h5py, numpy as np
+a = [json.load(open("r%s.json" % g))["angle_deg"] for g in ("0", "0.02", "0.08")]
+print("angle of repose at 0, 0.02, 0.08 mJ/m²: %.2f, %.2f, %.2f°" % tuple(a))
+assert a[0] < a[1] < a[2], a
+s = json.load(open("smooth.json"))["angle_deg"]
+print("frictionless, cohesionless: %.2f°" % s)
+assert s < 5, s
+# The file: the angles and a profile whose flanks (recomputed here with numpy from the stored
+# particles) give the stored angle.
+f = h5py.File("r0.02.h5"); g = f["repose"]
+assert abs(g.attrs["angle_deg"] - a[1]) < 1e-9
+assert len(g["flank_angles_deg"]) == 2 * g.attrs["strips"]
+x, y, z, r = (f["particles"][k][()] for k in ("x", "y", "z", "radius"))
+bin_, axis = g.attrs["bin_m"], g.attrs["axis_x_m"]
+n = len(g["profile_x_m"]); x0 = axis - 0.5 * n * bin_
+ly = 0.25e-3; strips = int(g.attrs["strips"])
+h = np.zeros((strips, n))
+b = np.floor((x - x0) / bin_).astype(int); ok = (b >= 0) & (b < n)
+s_ = np.minimum((np.mod(y, ly) / ly * strips).astype(int), strips - 1)
+np.maximum.at(h, (s_[ok], b[ok]), (z + r)[ok])
+mean = h.mean(axis=0)
+assert np.allclose(mean, g["profile_height_m"][()], atol=1e-15)
+angles = []
+for d in (-1, 1):
+    p = int(np.argmax(mean)); top = mean[p]; band = []
+    k = p
+    while 0 <= k < n and mean[k] >= 0.2 * top:
+        if mean[k] <= 0.8 * top: band.append(k)
+        k += d
+    dist = (x0 + (np.array(band) + 0.5) * bin_ - axis) * d
+    for row in h:
+        angles.append(np.degrees(np.arctan(-np.polyfit(dist, row[band], 1)[0])))
+assert np.allclose(angles, g["flank_angles_deg"][()], atol=1e-9), (angles, g["flank_angles_deg"][()])
+PY
+  ;;
+dem_calibrate_repose)
+  # A synthetic target: the tool's own angle at γ = 0.02 mJ/m², the mean over seeds 7–9 (σ: its
+  # standard error); the calibration, from seed 1 (and unseen seeds 2–5 for its scatter), must
+  # hold that γ within its 95 % interval.
+  cfg=$HELPERS/../dem/repose_box.toml
+  for s in 7 8 9; do
+    expect_rc 0 "${ls_[@]}" dem repose -c "$cfg" --surface-energy-mj-m2 0.02 --seed $s -o t$s.h5 --json
+    cp "$work/out" t$s.json
+  done
+  read -r theta sigma < <("$PY" -c "
+import json, numpy as np
+a = [json.load(open('t%d.json' % s))['angle_deg'] for s in (7, 8, 9)]
+print(np.mean(a), np.std(a, ddof=1) / np.sqrt(3))")
+  expect_rc 0 "${ls_[@]}" dem calibrate-repose -c "$cfg" --target-deg "$theta" --sigma-deg "$sigma" \
+    --range 0.005,0.08 --steps 4 --seeds 4 -o cal.json
+  out_has "surface energy"
+  "$PY" - "$theta" "$sigma" <<'PY' || fail "calibration"
+import json, sys
+c = json.load(open("cal.json"))
+lo, hi = c["interval_95_mj_m2"]
+print("target %.2f ± %.2f°: γ = %.4g mJ/m², 95 %% interval %.4g … %.4g, scatter %.2f°" % (
+    float(sys.argv[1]), float(sys.argv[2]), c["surface_energy_mj_m2"], lo, hi,
+    c["simulation_scatter_deg"]))
+assert lo <= 0.02 <= hi, (lo, hi)
+assert lo <= c["surface_energy_mj_m2"] <= hi
+assert c["interval_68_mj_m2"][0] >= lo and c["interval_68_mj_m2"][1] <= hi
+assert len(c["runs"]) == 2 + 4 and len(c["scatter_angles_deg"]) == 4
+assert "surface_energy_mj_m2" in c["config"]
+PY
+  expect_rc 5 "${ls_[@]}" dem calibrate-repose -c "$cfg" --target-deg 89 --range 0.005,0.01 --steps 1 --seeds 0 -o bad.json
+  err_has "widen --range"; no_file bad.json
+  ;;
 dem_spread_hopper)
   # The hopper scenario: the dose released along the bed, settled, levelled by the roller.
   cfg=$HELPERS/../dem/tiny_hopper.toml

@@ -143,6 +143,9 @@ struct SpreadOptions {
   /// Only settle the heap and save it to `heap` (no spreading, no output file; nothing to do
   /// when the heap exists). Its checkpoint defaults to heap + ".checkpoint.h5".
   bool settle_only = false;
+  /// With settle_only: also hand the settled heap (or deposit) here; `heap` may then be empty
+  /// (nothing saved), and the checkpoint must be given.
+  Particles* settled = nullptr;
   std::uint64_t stop_after_steps = 0;  ///< > 0: checkpoint and stop (Interrupted) after this
   double walltime_minutes = 0;         ///< > 0: checkpoint and stop before this wall time
   std::map<std::string, std::string> provenance;  ///< added to the layer (command line ...)
