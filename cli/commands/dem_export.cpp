@@ -56,7 +56,7 @@ void run_export(const ExportCli& o) {
         throw;
       }
     }
-    state = dem::read_heap_file(heap);
+    state = dem::read_heap_file(heap, &c);
     from = heap;
   }
   c.resolve();

@@ -976,9 +976,20 @@ Particles load_initial_state(SpreadConfig& c) {
   return std::move(b.particles);
 }
 
-Particles read_heap_file(const std::string& file) {
+Particles read_heap_file(const std::string& file, const SpreadConfig* config) {
   std::string made_with;
-  return read_particles_group(file, made_with);
+  Particles p = read_particles_group(file, made_with);
+  if (config) {
+    SpreadConfig c = *config;
+    c.resolve();
+    const std::string want = c.heap_toml();
+    if (made_with != want) {
+      throw ConfigError(
+          fmt::format("{}: this settled heap was made with another configuration ({})", file,
+                      first_difference(made_with, want)));
+    }
+  }
+  return p;
 }
 
 SpreadResult run_spread(const SpreadConfig& config, const SpreadOptions& opt,

@@ -160,6 +160,13 @@ lammps_bad_data)
   printf "${base}Atoms # sphere\n\n1 1 3e-5 4.43 1e-4 1e-4 1e-4\n2 1 3e-5 4.43 2e-4 1e-4 1e-4\n" > rho.data
   expect_rc 4 "${ls_[@]}" dem spread --preset quick --initial rho.data -o a.h5
   err_has "density 4.43"; err_has "4430"
-  only_entries 5 ;;
+  only_entries 5
+  # A settled heap made with another configuration is refused, as a run reusing it would be.
+  printf 'preset = "quick"\n[particles]\ncount = 300\n[geometry]\nbed_length_mm = 1.2\nwidth_mm = 0.2\nheap_length_mm = 0.5\n' > h1.toml
+  expect_rc 0 "${ls_[@]}" dem export-lammps -c h1.toml --heap h.h5 -o d1
+  sed 's/count = 300/count = 320/' h1.toml > h2.toml
+  expect_rc 4 "${ls_[@]}" dem export-lammps -c h2.toml --heap h.h5 -o d2
+  err_has "h.h5: this settled heap was made with another configuration"; err_has "count = 320"
+  no_file d2 ;;
 *) fail "unknown case $case_name" ;;
 esac

@@ -180,8 +180,10 @@ struct SpreadResult {
 /// material's by more than 1e-6 relative.
 Particles load_initial_state(SpreadConfig& c);
 
-/// The particles of a settled heap file (`--heap`, /particles).
-Particles read_heap_file(const std::string& file);
+/// The particles of a settled heap file (`--heap`, /particles). With `config`: ConfigError naming
+/// the first differing key when the heap was made with another configuration (as a run reusing
+/// it would refuse).
+Particles read_heap_file(const std::string& file, const SpreadConfig* config = nullptr);
 
 /// Runs the scenario and writes the output HDF5 atomically:
 ///   /layers/<name>   the effective-depth map (NXdata, lib's layout) with the resolved config,
