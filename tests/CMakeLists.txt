@@ -97,7 +97,7 @@ endforeach()
 # Sweeps (tests/cli/sweep_cases.sh); the engines' cases are skipped (77) where the engine is not
 # installed.
 set(_sweep_cases sweep_plan sweep_bad_input sweep_local_jobs sweep_kill_resume sweep_parallel
-    sweep_slurm_scripts sweep_slurm_cluster)
+    sweep_repose sweep_slurm_scripts sweep_slurm_cluster)
 foreach(_case IN LISTS _sweep_cases)
   add_test(NAME cli.${_case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/sweep_cases.sh ${_case})
   set_tests_properties(cli.${_case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 ENVIRONMENT
@@ -145,7 +145,7 @@ foreach(_case IN LISTS _defects_cases)
 endforeach()
 # The member runs use both cores.
 set_tests_properties(cli.sweep_local_jobs cli.sweep_kill_resume cli.sweep_parallel
-                     cli.sweep_slurm_cluster PROPERTIES PROCESSORS 2)
+                     cli.sweep_repose cli.sweep_slurm_cluster PROPERTIES PROCESSORS 2)
 set_tests_properties(cli.dem_depth_lammps PROPERTIES SKIP_RETURN_CODE 77)
 set_tests_properties(cli.report_in_browser PROPERTIES SKIP_RETURN_CODE 77 ENVIRONMENT
   "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli;ARTIFACTS=${PROJECT_BINARY_DIR}/artifacts")

@@ -33,7 +33,7 @@ suite)
   heavy='consumer\.find_package|cli\.(sweep_slurm_cluster|sweep_parallel|sweep_kill_resume'
   heavy+='|sweep_local_jobs|lammps_quick_deck_mpirun|compare_self_identification|demo_writes_tables'
   heavy+='|dem_spread_quick_cohesion|dem_spread_hopper|dem_repose_monotone|dem_calibrate_repose'
-  heavy+='|spread_sigkill_resume'
+  heavy+='|sweep_repose|spread_sigkill_resume'
   heavy+='|concurrent_writers)'
   ctest --test-dir "$tree" --output-on-failure -j2 -E "^($heavy)\$"
   echo "sanitized suite: $SECONDS s" ;;

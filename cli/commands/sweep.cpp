@@ -38,7 +38,7 @@ void run_plan(const SweepCli& o) {
   double total_ps = 0, total_ch = 0, peak = 0;
   std::string rows;
   for (const auto& m : plan.members) {
-    const auto e = studies::estimate_member(m.config, o.rate);
+    const auto e = studies::estimate_member(m.config, o.rate, plan.kind);
     total_ps += e.particle_steps, total_ch += e.core_hours,
         peak = std::max(peak, e.peak_memory_mib);
     rows += fmt::format(
@@ -51,13 +51,14 @@ void run_plan(const SweepCli& o) {
     settle_ps +=
         studies::estimate_member(plan.members[g.front()].config, o.rate).settle_particle_steps;
   std::cout << fmt::format(
-      "sweep {}: {} members, {} heap group(s){}\n{}"
+      "sweep {}: {} {}members, {} heap group(s){}\n{}"
       "total: {:.3g} particle-steps spreading + {:.3g} settling the heaps = {:.1f} core-hours "
       "at {:.3g} particle-steps/s per core\n"
       "  (the rate is --rate-per-core: by default the engine's bench_dem_seed figure on an AMD "
       "EPYC Zen 5 core; measure this machine's with build/bench/bench_dem_seed); peak memory "
       "per member about {:.0f} MiB\n",
-      o.dir, plan.members.size(), plan.heap_groups.size(),
+      o.dir, plan.members.size(),
+      plan.kind == studies::MemberKind::repose ? "angle-of-repose " : "", plan.heap_groups.size(),
       written ? "" : " (already planned from this manifest: left as it was)", rows, total_ps,
       settle_ps, total_ch + settle_ps / o.rate / 3600.0, o.rate, peak);
 }
@@ -141,8 +142,10 @@ void run_status(const SweepCli& o) {
     std::string what = studies::state_name(s.state);
     if (s.state == studies::MemberState::done) {
       ++done;
-      what +=
-          fmt::format(" in {:.1f} s ({:.3g} particle-steps/s)", s.wall_s, s.particle_steps_per_s);
+      what += s.angle_deg
+                  ? fmt::format(" in {:.1f} s (angle of repose {:.2f}°)", s.wall_s, *s.angle_deg)
+                  : fmt::format(" in {:.1f} s ({:.3g} particle-steps/s)", s.wall_s,
+                                s.particle_steps_per_s);
       if (s.particle_steps_per_s > 0) rate_sum += s.particle_steps_per_s, ++rated;
     } else if (s.state == studies::MemberState::failed) {
       what += fmt::format(" (exit {}): {}", s.exit_code, s.message);
@@ -162,7 +165,7 @@ void run_status(const SweepCli& o) {
     double left = 0;
     for (const auto& m : plan.members)
       if (studies::member_status(o.dir, m).state != studies::MemberState::done)
-        left += studies::estimate_member(m.config, 1.0).particle_steps;
+        left += studies::estimate_member(m.config, 1.0, plan.kind).particle_steps;
     std::cout << fmt::format(
         "; ETA of the rest at the measured {:.3g} particle-steps/s per member: {:.2g} h",
         rate_sum / static_cast<double>(rated),
@@ -177,9 +180,11 @@ void run_status(const SweepCli& o) {
 void run_collect(const SweepCli& o) {
   const auto plan = studies::read_sweep_plan(o.dir);
   const auto missing = studies::collect_sweep(o.dir, plan, o.results, o.force, command_line());
-  std::cout << fmt::format(
-      "collected {} of {} members into {}/{{layers.h5, sweep.csv, study.toml, collect.json}}\n",
-      plan.members.size() - missing.size(), plan.members.size(), o.results);
+  std::cout << fmt::format("collected {} of {} members into {}/{}\n",
+                           plan.members.size() - missing.size(), plan.members.size(), o.results,
+                           plan.kind == studies::MemberKind::repose
+                               ? "{repose.csv, collect.json}"
+                               : "{layers.h5, sweep.csv, study.toml, collect.json}");
   for (const auto& [id, why] : missing)
     std::cout << fmt::format("  missing {}: {}\n", id, why);
 }

@@ -1,6 +1,7 @@
 #include "layerscope/dem/particles.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <numbers>
 #include <utility>
 
@@ -62,6 +63,16 @@ void Particles::compact(const std::vector<std::uint8_t>& keep) {
     a->resize(o);
   }
   id.resize(o);
+}
+
+double rms_speed(const Particles& p, const std::function<bool(std::size_t)>& include) {
+  double mv2 = 0, m = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (include && !include(i)) continue;
+    mv2 += p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
+    m += p.mass[i];
+  }
+  return m > 0 ? std::sqrt(mv2 / m) : 0.0;
 }
 
 }  // namespace layerscope::dem

@@ -135,27 +135,16 @@ SpreadOptions pour_options(Particles& heap, const std::string& checkpoint, bool 
 }
 
 Particles collapse(const SpreadConfig& c, Particles heap, bool& at_rest) {
-  SimulationSettings set;
-  set.dt_s = c.time_step_s();
-  set.skin_m = c.skin_m;
-  set.skin_max_factor = c.skin_max_factor;
-  set.skin_lookahead_steps = c.skin_lookahead_steps;
-  set.overlap_limit_fraction = c.overlap_limit_fraction;
   Domain d;
   d.period_y_m = c.width_m;
-  Simulation sim(std::move(heap), c.law, d, set);
+  Simulation sim(std::move(heap), c.law, d, simulation_settings(c));
   sim.add_wall(PlaneWall{{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
   const auto check = static_cast<std::size_t>(std::max(1.0, std::round(0.5e-3 / sim.dt_s())));
   at_rest = false;
   while (sim.time_s() < c.settle_max_time_s) {
     sim.run(check);
-    double mv2 = 0, m = 0;
-    const Particles& p = sim.particles();
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      mv2 += p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
-      m += p.mass[i];
-    }
-    if (sim.time_s() >= c.settle_min_time_s && std::sqrt(mv2 / m) < c.settle_rms_speed_m_s) {
+    if (sim.time_s() >= c.settle_min_time_s &&
+        rms_speed(sim.particles()) < c.settle_rms_speed_m_s) {
       at_rest = true;
       break;
     }
@@ -209,6 +198,32 @@ void write_repose(const std::string& path, const ReposeRun& run, bool force,
     h5::write_vector(g.id, "profile_x_m", m.profile_x_m, "m");
     h5::write_vector(g.id, "profile_height_m", m.profile_h_m, "m");
   });
+}
+
+ReposeMeasurement read_repose(const std::string& path, bool* at_rest) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  if (H5Fis_hdf5(path.c_str()) <= 0)
+    throw InputError(fmt::format("{}: not an HDF5 file (or unreadable)", path));
+  h5::Handle f{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  if (f.id < 0) throw InputError(fmt::format("{}: cannot open", path));
+  if (h5::read_text_attr(f.id, "format").value_or("") != "layerscope-dem-repose/1" ||
+      H5Lexists(f.id, "repose", H5P_DEFAULT) <= 0)
+    throw InputError(fmt::format("{}: not a layerscope-dem-repose/1 file", path));
+  h5::Handle g{H5Gopen2(f.id, "repose", H5P_DEFAULT), H5Gclose};
+  const auto need = [&](const char* name) {
+    const auto v = h5::read_double_attr(g.id, name);
+    if (!v || !std::isfinite(*v))
+      throw InputError(fmt::format("{}: /repose has no finite attribute '{}'", path, name));
+    return *v;
+  };
+  ReposeMeasurement m;
+  m.angle_deg = need("angle_deg"), m.spread_deg = need("spread_deg");
+  m.height_m = need("height_m");
+  m.radius_left_m = need("radius_left_m"), m.radius_right_m = need("radius_right_m");
+  m.axis_x_m = need("axis_x_m"), m.bin_m = need("bin_m");
+  m.strips = static_cast<std::size_t>(std::clamp(need("strips"), 0.0, 1e9));
+  if (at_rest) *at_rest = need("at_rest") != 0;
+  return m;
 }
 
 }  // namespace layerscope::dem

@@ -140,16 +140,6 @@ Particles make_heap_particles(const SpreadConfig& c) {
   return p;
 }
 
-double rms_speed(const Particles& p, const std::function<bool(std::size_t)>& include) {
-  double mv2 = 0, m = 0;
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    if (!include(i)) continue;
-    mv2 += p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
-    m += p.mass[i];
-  }
-  return m > 0 ? std::sqrt(mv2 / m) : 0.0;
-}
-
 struct ForceHistory {
   std::vector<double> t, x, fx, fy, fz, tx, ty, tz;
   void add(double time, double cx, const Vec3& f, const Vec3& m) {
@@ -316,6 +306,7 @@ class SpreadRun {
   void start_deposit();  // the hopper's first layer on the plate's simulation
   void deposit();        // the hopper's release and the deposit's settling
   void release_layer();
+  void finish_settling();  // times, the deposit's map, the heap saved; a fresh simulation spreads
   void keep_deposit(const Particles& p);  // the settled deposit, for its map
   void save_heap(const Particles& heap);
   void start_spreading();
@@ -376,11 +367,7 @@ SpreadRun::SpreadRun(const SpreadConfig& config, const SpreadOptions& opt,
                                              .string()
                                        : opt.snapshot_dir;
   domain_.period_y_m = c_.width_m;
-  settings_.dt_s = c_.time_step_s();
-  settings_.skin_m = c_.skin_m;
-  settings_.skin_max_factor = c_.skin_max_factor;
-  settings_.skin_lookahead_steps = c_.skin_lookahead_steps;
-  settings_.overlap_limit_fraction = c_.overlap_limit_fraction;
+  settings_ = simulation_settings(c_);
 }
 
 void SpreadRun::preflight() const {
@@ -526,7 +513,7 @@ void SpreadRun::settle() {
   const auto check = static_cast<std::uint64_t>(std::max(1.0, std::round(0.5e-3 / dt)));
   while (true) {
     run_batch(check);
-    const double v = rms_speed(sim().particles(), [](std::size_t) { return true; });
+    const double v = rms_speed(sim().particles());
     report(c_.settle_max_time_s);
     if (sim().time_s() >= c_.settle_min_time_s && v < c_.settle_rms_speed_m_s) break;
     if (sim().time_s() >= c_.settle_max_time_s) {
@@ -537,9 +524,14 @@ void SpreadRun::settle() {
     }
     between_batches();
   }
+  finish_settling();
+}
+
+void SpreadRun::finish_settling() {
   st_.settle_time_s = sim().time_s();
   st_.settle_steps = sim().steps_done();
   Particles heap = sim().particles();
+  if (st_.phase == "deposit") keep_deposit(heap);
   if (!opt_.heap.empty()) save_heap(heap);
   st_.phase = "spread";
   sim_.emplace(std::move(heap), c_.law, domain_, settings_);
@@ -604,7 +596,7 @@ void SpreadRun::deposit() {
     report(end_estimate);
     if (st_.hopper_done_s >= 0) {
       const double since = sim().time_s() - st_.hopper_done_s;
-      const double v = rms_speed(sim().particles(), [](std::size_t) { return true; });
+      const double v = rms_speed(sim().particles());
       if (since >= c_.settle_min_time_s && v < c_.settle_rms_speed_m_s) break;
       if (since >= c_.settle_max_time_s) {
         st_.settled = false;
@@ -616,13 +608,7 @@ void SpreadRun::deposit() {
     }
     between_batches();
   }
-  st_.settle_time_s = sim().time_s();
-  st_.settle_steps = sim().steps_done();
-  Particles heap = sim().particles();
-  keep_deposit(heap);
-  if (!opt_.heap.empty()) save_heap(heap);
-  st_.phase = "spread";
-  sim_.emplace(std::move(heap), c_.law, domain_, settings_);
+  finish_settling();
 }
 
 void SpreadRun::keep_deposit(const Particles& p) {
@@ -955,6 +941,16 @@ SpreadResult SpreadRun::run() {
   return res;
 }
 }  // namespace
+
+SimulationSettings simulation_settings(const SpreadConfig& c) {
+  SimulationSettings s;
+  s.dt_s = c.time_step_s();
+  s.skin_m = c.skin_m;
+  s.skin_max_factor = c.skin_max_factor;
+  s.skin_lookahead_steps = c.skin_lookahead_steps;
+  s.overlap_limit_fraction = c.overlap_limit_fraction;
+  return s;
+}
 
 Particles load_initial_state(SpreadConfig& c) {
   // The state's box gives the periodic width, the bed and the substrate (its lower z face).

@@ -5,6 +5,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "layerscope/dem/repose.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/reports/compare.hpp"
 #include "layerscope/reports/format.hpp"
@@ -83,6 +84,79 @@ std::string study_manifest(const SweepPlan& plan, const std::vector<const SweepM
   return t;
 }
 
+/// The member's value of `key` as written in the manifest (empty when it does not set it).
+std::string key_text(const SweepMember& m, const std::string& key) {
+  for (const auto& [k, v] : m.keys)
+    if (k == key) return v.text;
+  return "";
+}
+
+/// collect.json: what was collected and what is missing, with why.
+json collect_record(const fs::path& dir, const std::vector<const SweepMember*>& done,
+                    const std::vector<std::pair<std::string, std::string>>& missing,
+                    const std::string& command_line) {
+  json j = {{"sweep", fs::absolute(dir).lexically_normal().string()},
+            {"layerscope", reports::version_json()},
+            {"command_line", command_line},
+            {"collected", json::array()},
+            {"missing", json::array()}};
+  for (const auto* m : done)
+    j["collected"].push_back(m->id);
+  for (const auto& [id, why] : missing)
+    j["missing"].push_back({{"member", id}, {"why", why}});
+  return j;
+}
+
+/// The done members, and the others with why.
+std::vector<const SweepMember*> done_members(
+    const fs::path& dir, const SweepPlan& plan,
+    std::vector<std::pair<std::string, std::string>>& missing) {
+  std::vector<const SweepMember*> done;
+  for (const auto& m : plan.members) {
+    const MemberStatus s = member_status(dir, m);
+    if (s.state == MemberState::done) {
+      done.push_back(&m);
+      continue;
+    }
+    missing.emplace_back(
+        m.id, std::string(state_name(s.state)) + (s.message.empty() ? "" : ": " + s.message));
+  }
+  if (done.empty())
+    throw AnalysisError(
+        fmt::format("{}: no member is done yet ('sweep status' tells)", dir.string()));
+  return done;
+}
+
+/// A repose sweep's table: one row per done member (angles in degrees, lengths in mm).
+void collect_repose(const fs::path& dir, const SweepPlan& plan,
+                    const std::vector<const SweepMember*>& done, const fs::path& out,
+                    const std::string& command_line) {
+  std::vector<std::string> keys = plan.case_keys;
+  keys.insert(keys.end(), plan.axes.begin(), plan.axes.end());
+  std::string csv = reports::csv_preamble(
+      {{"command", "sweep collect"}, {"sweep", fs::absolute(dir).string()}}, {}, command_line);
+  std::vector<std::string> h = {"member"};
+  h.insert(h.end(), keys.begin(), keys.end());
+  for (const char* c : {"surface_energy_mj_m2", "seed", "angle_deg", "spread_deg", "height_mm",
+                        "foot_left_mm", "foot_right_mm", "at_rest"})
+    h.emplace_back(c);
+  csv += reports::join_csv(h);
+  for (const auto* m : done) {
+    bool at_rest = false;
+    const dem::ReposeMeasurement r = dem::read_repose(member_output(dir, *m).string(), &at_rest);
+    std::vector<std::string> row = {m->id};
+    for (const auto& k : keys)
+      row.push_back(key_text(*m, k));
+    for (const double v :
+         {m->config.surface_energy_mj_m2, static_cast<double>(m->config.seed), r.angle_deg,
+          r.spread_deg, r.height_m * 1e3, r.radius_left_m * 1e3, r.radius_right_m * 1e3})
+      row.push_back(reports::format_number(v));
+    row.emplace_back(at_rest ? "1" : "0");
+    csv += reports::join_csv(row);
+  }
+  write_text_atomically(out / "repose.csv", false, csv);
+}
+
 }  // namespace
 
 std::vector<std::pair<std::string, std::string>> collect_sweep(const fs::path& dir,
@@ -90,29 +164,26 @@ std::vector<std::pair<std::string, std::string>> collect_sweep(const fs::path& d
                                                                const fs::path& results, bool force,
                                                                const std::string& command_line) {
   std::vector<std::pair<std::string, std::string>> missing;
+  const std::vector<const SweepMember*> done = done_members(dir, plan, missing);
+  reports::OutputDirectory out(results, force);
+  if (plan.kind == MemberKind::repose) {
+    collect_repose(dir, plan, done, out.path(), command_line);
+    write_text_atomically(out.path() / "collect.json", false,
+                          collect_record(dir, done, missing, command_line).dump(2) + "\n");
+    out.commit();
+    return missing;
+  }
   std::vector<LayerMap> layers;
-  std::vector<const SweepMember*> done;
-  for (const auto& m : plan.members) {
-    const MemberStatus s = member_status(dir, m);
-    if (s.state != MemberState::done) {
-      missing.emplace_back(
-          m.id, std::string(state_name(s.state)) + (s.message.empty() ? "" : ": " + s.message));
-      continue;
-    }
-    auto maps = load_maps(member_layer(dir, m).string(), {});
+  for (const auto* m : done) {
+    auto maps = load_maps(member_output(dir, *m).string(), {});
     if (maps.size() != 1)
       throw InputError(fmt::format("{}: expected one layer, found {}",
-                                   member_layer(dir, m).string(), maps.size()));
-    maps[0].name = m.id;
-    for (const auto& [k, v] : m.keys)
+                                   member_output(dir, *m).string(), maps.size()));
+    maps[0].name = m->id;
+    for (const auto& [k, v] : m->keys)
       if (v.number) maps[0].info.parameters[k] = *v.number;
     layers.push_back(std::move(maps[0]));
-    done.push_back(&m);
   }
-  if (layers.empty())
-    throw AnalysisError(
-        fmt::format("{}: no member is done yet ('sweep status' tells)", dir.string()));
-  reports::OutputDirectory out(results, force);
   write_layers_h5(out.path() / "layers.h5", layers, false);
   for (const auto* m : done)
     write_text_sweep_attributes(out.path() / "layers.h5", *m);
@@ -132,27 +203,15 @@ std::vector<std::pair<std::string, std::string>> collect_sweep(const fs::path& d
       csv += reports::join_csv(h);
     }
     std::vector<std::string> vals;
-    for (const auto& k : keys) {
-      std::string v;
-      for (const auto& [mk, mv] : done[i]->keys)
-        if (mk == k) v = mv.text;
-      vals.push_back(v);
-    }
+    for (const auto& k : keys)
+      vals.push_back(key_text(*done[i], k));
     row.insert(row.begin() + 1, vals.begin(), vals.end());
     csv += reports::join_csv(row);
   }
   write_text_atomically(out.path() / "sweep.csv", false, csv);
   write_text_atomically(out.path() / "study.toml", false, study_manifest(plan, done));
-  json j = {{"sweep", fs::absolute(dir).lexically_normal().string()},
-            {"layerscope", reports::version_json()},
-            {"command_line", command_line},
-            {"collected", json::array()},
-            {"missing", json::array()}};
-  for (const auto* m : done)
-    j["collected"].push_back(m->id);
-  for (const auto& [id, why] : missing)
-    j["missing"].push_back({{"member", id}, {"why", why}});
-  write_text_atomically(out.path() / "collect.json", false, j.dump(2) + "\n");
+  write_text_atomically(out.path() / "collect.json", false,
+                        collect_record(dir, done, missing, command_line).dump(2) + "\n");
   out.commit();
   return missing;
 }

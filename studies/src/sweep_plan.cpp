@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "layerscope/config_reader.hpp"
+#include "layerscope/dem/repose.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/reports/study.hpp"
 #include "layerscope/store.hpp"
@@ -113,7 +114,23 @@ struct ManifestText {
   toml::table base;                   // the base configuration's table
   std::optional<std::string> preset;  // base_preset
   std::string base_source;            // for messages
+  MemberKind kind = MemberKind::spread;
 };
+
+constexpr const char* kind_name(MemberKind k) {
+  return k == MemberKind::repose ? "repose" : "spread";
+}
+
+/// `kind` ("spread", the default, or "repose"); ConfigError naming the file and line otherwise.
+MemberKind read_kind(const toml::table& root, const std::string& file) {
+  const auto* n = root.get("kind");
+  if (!n) return MemberKind::spread;
+  const auto s = n->value<std::string>();
+  if (s && *s == "spread") return MemberKind::spread;
+  if (s && *s == "repose") return MemberKind::repose;
+  throw ConfigError(
+      fmt::format("{}: 'kind' (line {}) must be \"spread\" or \"repose\"", file, line_of(*n)));
+}
 
 ManifestText read_base(const toml::table& root, const fs::path& manifest) {
   ManifestText b;
@@ -151,6 +168,7 @@ dem::SpreadConfig member_config(const ManifestText& b,
   std::ostringstream os;
   os << t;
   dem::SpreadConfig c = dem::parse_spread_config(os.str(), source, b.preset);
+  if (b.kind == MemberKind::repose) c = dem::repose_config(c);
   c.resolve();
   return c;
 }
@@ -164,12 +182,13 @@ SweepPlan load_sweep_manifest(const fs::path& manifest) {
   const std::string file = manifest.string();
   const toml::table root = parse_toml(plan.manifest_text, file);
   for (const auto& [k, v] : root) {
-    static const std::set<std::string> kKeys = {"base_config", "base_preset", "parameter", "axes",
-                                                "cases"};
+    static const std::set<std::string> kKeys = {"base_config", "base_preset", "kind",
+                                                "parameter",   "axes",        "cases"};
     if (!kKeys.count(std::string(k.str())))
       throw ConfigError(fmt::format("{}: unknown key '{}' (line {})", file, k.str(), line_of(v)));
   }
-  const ManifestText base = read_base(root, manifest);
+  ManifestText base = read_base(root, manifest);
+  base.kind = plan.kind = read_kind(root, file);
   // Grid axes.
   if (const auto* axes = root.get("axes")) {
     const auto* t = axes->as_table();
@@ -253,6 +272,7 @@ SweepPlan load_sweep_manifest(const fs::path& manifest) {
     for (std::size_t g = 0; g < grid; ++g) {
       SweepMember m;
       m.index = plan.members.size();
+      m.kind = plan.kind;
       m.case_label = cs.label;
       m.keys = cs.keys;
       std::size_t rest = g;
@@ -280,7 +300,13 @@ SweepPlan load_sweep_manifest(const fs::path& manifest) {
         throw ConfigError(
             fmt::format("{}: member {} (case line {}): {}", file, m.id, cs.line, e.what()));
       }
-      const auto [it, added] = groups.emplace(m.config.heap_toml(), groups.size());
+      // A repose member's box settles with its own surface energy, as `dem repose` does.
+      const std::string heap_key =
+          m.config.heap_toml() +
+          (plan.kind == MemberKind::repose
+               ? fmt::format("surface_energy_mj_m2 = {}\n", m.config.surface_energy_mj_m2)
+               : "");
+      const auto [it, added] = groups.emplace(heap_key, groups.size());
       if (added) plan.heap_groups.emplace_back();
       m.heap_group = it->second;
       plan.heap_groups[m.heap_group].push_back(m.index);
@@ -290,7 +316,7 @@ SweepPlan load_sweep_manifest(const fs::path& manifest) {
   return plan;
 }
 
-MemberEstimate estimate_member(const dem::SpreadConfig& c, double rate) {
+MemberEstimate estimate_member(const dem::SpreadConfig& c, double rate, MemberKind kind) {
   MemberEstimate e;
   const double n = static_cast<double>(c.particle_count());
   const double dt = c.time_step_s();
@@ -299,8 +325,8 @@ MemberEstimate estimate_member(const dem::SpreadConfig& c, double rate) {
   const double path_m = c.heap_length_m + c.bed_length_m + 0.5 * c.roller_diameter_m;
   const double spread_s = path_m / c.traverse_m_s + 0.2 * c.rest_max_time_s;
   const double settle_s = 0.5 * (c.settle_min_time_s + c.settle_max_time_s);
-  e.particle_steps = n * spread_s / dt;
   e.settle_particle_steps = n * settle_s / dt;
+  e.particle_steps = kind == MemberKind::repose ? e.settle_particle_steps : n * spread_s / dt;
   e.core_hours = e.particle_steps / rate / 3600.0;
   // Measured peak RSS of `dem spread`: about 24 MiB of program and libraries and 2.05 kB per
   // particle (quick preset, 3 000 particles: 28 MiB; seed case, 42 000: 107 MiB).
@@ -311,8 +337,8 @@ MemberEstimate estimate_member(const dem::SpreadConfig& c, double rate) {
 fs::path member_dir(const fs::path& dir, const SweepMember& m) {
   return dir / "members" / m.id;
 }
-fs::path member_layer(const fs::path& dir, const SweepMember& m) {
-  return member_dir(dir, m) / "layer.h5";
+fs::path member_output(const fs::path& dir, const SweepMember& m) {
+  return member_dir(dir, m) / (m.kind == MemberKind::repose ? "repose.h5" : "layer.h5");
 }
 fs::path heap_file(const fs::path& dir, std::size_t group) {
   return dir / "heaps" / fmt::format("h{}.h5", group);
@@ -355,6 +381,7 @@ bool write_sweep_plan(const SweepPlan& plan, const fs::path& dir, const std::str
   j["format"] = kFormat;
   j["layerscope"] = {{"version", kVersion}, {"git_revision", kGitRevision}};
   j["command_line"] = command_line;
+  j["kind"] = kind_name(plan.kind);
   j["manifest"] = fs::absolute(plan.manifest).lexically_normal().string();
   j["manifest_text"] = plan.manifest_text;
   j["parameter"] = plan.parameter;
@@ -402,6 +429,10 @@ SweepPlan read_sweep_plan(const fs::path& dir) {
     if (j.at("format") != kFormat)
       throw InputError(fmt::format("{}: not a {} file", f.string(), kFormat));
     SweepPlan p;
+    const std::string kind = j.value("kind", "spread");
+    if (kind != "spread" && kind != "repose")
+      throw InputError(fmt::format("{}: unknown kind '{}'", f.string(), kind));
+    p.kind = kind == "repose" ? MemberKind::repose : MemberKind::spread;
     p.manifest = j.at("manifest").get<std::string>();
     p.manifest_text = j.at("manifest_text").get<std::string>();
     p.parameter = j.at("parameter").get<std::string>();
@@ -414,6 +445,7 @@ SweepPlan read_sweep_plan(const fs::path& dir) {
     for (const auto& jm : j.at("members")) {
       SweepMember m;
       m.index = jm.at("index").get<std::size_t>();
+      m.kind = p.kind;
       m.id = jm.at("id").get<std::string>();
       m.case_label = jm.at("case").get<std::string>();
       m.heap_group = jm.at("heap_group").get<std::size_t>();

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "layerscope/config_reader.hpp"
+#include "layerscope/dem/repose.hpp"
 #include "layerscope/error.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/studies/sweep.hpp"
@@ -110,7 +111,7 @@ dem::SpreadResult run_spread(const SpreadRunner& run, const dem::SpreadConfig& c
 dem::SpreadOptions member_options(const fs::path& dir, const SweepMember& m,
                                   const std::string& command_line) {
   dem::SpreadOptions so;
-  so.output = member_layer(dir, m).string();
+  so.output = member_output(dir, m).string();
   so.heap = heap_file(dir, m.heap_group).string();
   so.resume = fs::exists(so.output + ".checkpoint.h5");
   so.provenance["command_line"] = command_line;
@@ -119,6 +120,28 @@ dem::SpreadOptions member_options(const fs::path& dir, const SweepMember& m,
   for (const auto& [k, v] : m.keys)
     so.provenance["sweep " + k] = v.text;
   return so;
+}
+
+/// A spreading member's run from its settled heap: its layer and the done status.
+json run_spread_member(const fs::path& dir, const SweepMember& m, const SpreadRunner& run,
+                       const std::string& command_line) {
+  const dem::SpreadResult r = run_spread(run, m.config, member_options(dir, m, command_line));
+  return {{"steps", r.settle_steps + r.spread_steps},
+          {"particle_steps_per_s", r.particle_steps_per_s},
+          {"particles_in_bed", r.in_bed},
+          {"particles_lost", r.lost}};
+}
+
+/// A repose member's test: its heap group's settled box collapsed and measured (dem repose).
+json run_repose_member(const fs::path& dir, const SweepMember& m, const std::string& command_line) {
+  dem::Particles box = dem::read_heap_file(heap_file(dir, m.heap_group).string(), &m.config);
+  const dem::ReposeRun r = dem::measure_pour(m.config, std::move(box));
+  std::map<std::string, std::string> prov = member_options(dir, m, command_line).provenance;
+  dem::write_repose(member_output(dir, m).string(), r, true, prov);
+  return {{"angle_deg", r.angle.angle_deg},
+          {"spread_deg", r.angle.spread_deg},
+          {"at_rest", r.at_rest},
+          {"particles", r.angle.particles}};
 }
 
 }  // namespace
@@ -143,6 +166,8 @@ MemberStatus member_status(const fs::path& dir, const SweepMember& m) {
       s.wall_s = j.value("wall_s", 0.0);
       s.steps = j.value("steps", std::uint64_t{0});
       s.particle_steps_per_s = j.value("particle_steps_per_s", 0.0);
+      if (j.contains("angle_deg") && j["angle_deg"].is_number())
+        s.angle_deg = j["angle_deg"].get<double>();
       if (s.state == MemberState::running) {
         const auto pid = j.value("pid", 0);
         const bool here = j.value("host", "") == host_name();
@@ -159,11 +184,11 @@ MemberStatus member_status(const fs::path& dir, const SweepMember& m) {
       s.message = fmt::format("{}: unreadable status ({})", f.string(), e.what());
     }
   }
-  if (s.state == MemberState::done && !fs::exists(member_layer(dir, m))) {
+  if (s.state == MemberState::done && !fs::exists(member_output(dir, m))) {
     s.state = MemberState::failed;
-    s.message = fmt::format("{} is missing", member_layer(dir, m).string());
+    s.message = fmt::format("{} is missing", member_output(dir, m).string());
   }
-  checkpoint_progress(member_layer(dir, m).string() + ".checkpoint.h5", s);
+  checkpoint_progress(member_output(dir, m).string() + ".checkpoint.h5", s);
   return s;
 }
 
@@ -201,15 +226,12 @@ MemberStatus run_member(const fs::path& dir, const SweepPlan& plan, std::size_t 
   write_status(dir, m, st);
   try {
     settle_heap_group(dir, plan, m.heap_group, run, command_line);
-    const dem::SpreadOptions so = member_options(dir, m, command_line);
-    const dem::SpreadResult r = run_spread(run, m.config, so);
+    const json result = m.kind == MemberKind::repose ? run_repose_member(dir, m, command_line)
+                                                     : run_spread_member(dir, m, run, command_line);
     st = {{"member", m.id},
           {"state", state_name(MemberState::done)},
-          {"wall_s", std::chrono::duration<double>(Clock::now() - t0).count()},
-          {"steps", r.settle_steps + r.spread_steps},
-          {"particle_steps_per_s", r.particle_steps_per_s},
-          {"particles_in_bed", r.in_bed},
-          {"particles_lost", r.lost}};
+          {"wall_s", std::chrono::duration<double>(Clock::now() - t0).count()}};
+    st.update(result);
     write_status(dir, m, st);
   } catch (const Interrupted& e) {
     write_status(dir, m, stopped_status(m, MemberState::interrupted, exit_code(e), e.what()));

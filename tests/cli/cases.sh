@@ -583,8 +583,8 @@ print("target %.2f ± %.2f°: γ = %.4g mJ/m², 95 %% interval %.4g … %.4g, sc
 assert lo <= 0.02 <= hi, (lo, hi)
 assert lo <= c["surface_energy_mj_m2"] <= hi
 assert c["interval_68_mj_m2"][0] >= lo and c["interval_68_mj_m2"][1] <= hi
-assert len(c["runs"]) == 2 + 4 and len(c["scatter_angles_deg"]) == 4
-assert "surface_energy_mj_m2" in c["config"]
+assert len(c["runs"]) == 2 + 4 + 4 and len(c["scatter_angles_deg"]) == 4 and len(c["curve"]) == 6
+assert "surface_energy_mj_m2" in c["source"]["config"]
 PY
   expect_rc 5 "${ls_[@]}" dem calibrate-repose -c "$cfg" --target-deg 89 --range 0.005,0.01 --steps 1 --seeds 0 -o bad.json
   err_has "widen --range"; no_file bad.json

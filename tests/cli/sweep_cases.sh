@@ -4,6 +4,26 @@
 source "$(dirname "$0")/lib.sh"
 tiny=$HELPERS/tiny_sweep.toml
 
+# repose_manifest FILE GAMMAS SEEDS: an angle-of-repose sweep of the small box test
+# (tests/dem/repose_box.toml) over surface energies x seeds.
+repose_manifest() {
+  printf 'kind = "repose"\nbase_config = "%s"\n[axes]\n"material.surface_energy_mj_m2" = [%s]\nseed = [%s]\n' \
+    "$HELPERS/../dem/repose_box.toml" "$2" "$3" > "$1"
+}
+
+# same_angles A B: every member's angle of repose in two sweep directories is bit-identical.
+same_angles() {
+  "$PY" - "$1" "$2" <<'PY' || fail "angles differ: $1 $2"
+import glob, h5py, os, sys
+a = sorted(glob.glob(sys.argv[1] + "/members/*/repose.h5"))
+b = sorted(glob.glob(sys.argv[2] + "/members/*/repose.h5"))
+assert [os.path.basename(os.path.dirname(p)) for p in a] == [os.path.basename(os.path.dirname(p)) for p in b] and a, (a, b)
+for p, q in zip(a, b):
+    x, y = h5py.File(p)["repose"].attrs["angle_deg"], h5py.File(q)["repose"].attrs["angle_deg"]
+    assert x == y, (p, x, y)
+PY
+}
+
 # same_layers A B: every member's depth in two collected results is bit-identical.
 same_layers() {
   "$PY" - "$1" "$2" <<'PY' || fail "collected layers differ: $1 $2"
@@ -146,7 +166,77 @@ sweep_parallel)
   expect_rc 0 "${ls_[@]}" sweep run s --jobs 1 --threads 1
   expect_rc 0 "${ls_[@]}" sweep collect p -o rp
   expect_rc 0 "${ls_[@]}" sweep collect s -o rs
-  same_layers rp rs ;;
+  same_layers rp rs
+  # Angle-of-repose members under GNU parallel equal the local engine's.
+  repose_manifest repose.toml "0.02, 0.08" "1"
+  expect_rc 0 "${ls_[@]}" sweep plan repose.toml -o rpp
+  expect_rc 0 "${ls_[@]}" sweep plan repose.toml -o rpl
+  expect_rc 0 "${ls_[@]}" sweep parallel rpp --jobs 2
+  cmd=$(cat "$work/out")
+  bash -c "$cmd" > rpar.out 2>&1 || { cat rpar.out >&2; fail "the GNU parallel command of the repose sweep failed"; }
+  expect_rc 0 "${ls_[@]}" sweep run rpl --jobs 2 --threads 1
+  same_angles rpp rpl ;;
+sweep_repose)
+  # An angle-of-repose sweep (5 surface energies x 3 seeds) on the local engine; a member equals
+  # `dem repose` of its configuration bit for bit; the table holds every member's stored angle;
+  # calibrate-repose --sweep recovers γ = 0.02 mJ/m² of a synthetic target made by the tool at
+  # seeds the sweep did not use (7-9; σ: the target's standard error) within its 95 % interval.
+  repose_manifest grid.toml "0.01, 0.014, 0.02, 0.028, 0.04" "1, 2, 3"
+  expect_rc 0 "${ls_[@]}" sweep plan grid.toml -o g
+  out_has "15 angle-of-repose members, 15 heap group(s)"
+  expect_rc 0 "${ls_[@]}" sweep run g --jobs 2 --threads 1
+  out_has "[15/15]"
+  expect_rc 0 "${ls_[@]}" sweep status g
+  out_has "angle of repose"; out_has "15 of 15 members done"
+  expect_rc 0 "${ls_[@]}" dem repose -c g/members/m007-g0.02-s2/config.toml -o solo.h5
+  expect_rc 0 "${ls_[@]}" sweep collect g -o rg
+  out_has "repose.csv"
+  for s in 7 8 9; do
+    expect_rc 0 "${ls_[@]}" dem repose -c "$HELPERS/../dem/repose_box.toml" --surface-energy-mj-m2 0.02 --seed $s -o t$s.h5
+  done
+  read -r theta sigma < <("$PY" -c "
+import h5py, numpy as np
+a = [h5py.File('t%d.h5' % s)['repose'].attrs['angle_deg'] for s in (7, 8, 9)]
+print(np.mean(a), np.std(a, ddof=1) / np.sqrt(3))")
+  expect_rc 0 "${ls_[@]}" dem calibrate-repose --sweep g --target-deg "$theta" --sigma-deg "$sigma" -o cal.json
+  out_has "15 tests"
+  "$PY" - "$theta" "$sigma" <<'PY' || fail "repose sweep"
+import csv, h5py, json, numpy as np, sys
+solo = h5py.File("solo.h5")["repose"].attrs["angle_deg"]
+member = h5py.File("g/members/m007-g0.02-s2/repose.h5")["repose"].attrs["angle_deg"]
+assert solo == member, (solo, member)
+rows = list(csv.DictReader(l for l in open("rg/repose.csv") if not l.startswith("#")))
+assert len(rows) == 15
+for r in rows:
+    a = h5py.File("g/members/%s/repose.h5" % r["member"])["repose"].attrs["angle_deg"]
+    assert abs(float(r["angle_deg"]) - a) < 1e-12 * a, (r, a)
+    assert float(r["surface_energy_mj_m2"]) == float(r["material.surface_energy_mj_m2"])
+# The curve: the mean over seeds per γ (numpy); the scatter pooled over γ.
+ang = {}
+for r in rows:
+    ang.setdefault(float(r["surface_energy_mj_m2"]), []).append(float(r["angle_deg"]))
+c = json.load(open("cal.json"))
+g = sorted(ang)
+assert np.allclose([p["angle_deg"] for p in c["curve"]], [np.mean(ang[k]) for k in g], atol=1e-12)
+pooled = np.sqrt(sum(np.var(ang[k]) * len(ang[k]) for k in g) / sum(len(ang[k]) - 1 for k in g))
+assert abs(c["simulation_scatter_deg"] - pooled) < 1e-9, (c["simulation_scatter_deg"], pooled)
+assert abs(c["curve_sigma_deg"] - pooled / np.sqrt(3)) < 1e-9
+lo, hi = c["interval_95_mj_m2"]
+print("angles at 0.01 ... 0.04 mJ/m²: %s°; target %.2f ± %.2f°: γ = %.4g mJ/m², 95 %% %.4g … %.4g, scatter %.2f°" % (
+    ", ".join("%.2f" % np.mean(ang[k]) for k in g), float(sys.argv[1]), float(sys.argv[2]),
+    c["surface_energy_mj_m2"], lo, hi, pooled))
+assert lo <= 0.02 <= hi, (lo, hi)
+assert c["interval_68_mj_m2"][0] >= lo and c["interval_68_mj_m2"][1] <= hi
+PY
+  # A sweep of spreading runs is refused; -c and --sweep together too.
+  expect_rc 0 "${ls_[@]}" sweep plan "$tiny" -o spread
+  expect_rc 4 "${ls_[@]}" dem calibrate-repose --sweep spread --target-deg 14 -o x.json
+  err_has "not an angle-of-repose sweep"; no_file x.json
+  expect_rc 4 "${ls_[@]}" dem calibrate-repose --sweep g -c "$HELPERS/../dem/repose_box.toml" --target-deg 14 -o x.json
+  err_has "either -c/--config or --sweep"; no_file x.json
+  printf 'kind = "pour"\nbase_preset = "quick"\n[axes]\nseed = [1, 2]\n' > kind.toml
+  expect_rc 4 "${ls_[@]}" sweep plan kind.toml -o k
+  err_has "'kind' (line 1)"; no_file k ;;
 sweep_slurm_scripts)
   expect_rc 0 "${ls_[@]}" sweep plan "$tiny" -o q
   expect_rc 0 "${ls_[@]}" sweep slurm q --partition debug --time 0:30:00 --cpus-per-task 2 --mem 1G
@@ -195,7 +285,22 @@ sweep_slurm_cluster)
   expect_rc 0 "${ls_[@]}" sweep run l --threads 2
   expect_rc 0 "${ls_[@]}" sweep collect c -o rc
   expect_rc 0 "${ls_[@]}" sweep collect l -o rl
-  same_layers rc rl ;;
+  same_layers rc rl
+  # Angle-of-repose members as Slurm array tasks equal the local engine's.
+  repose_manifest repose.toml "0.02, 0.08" "1"
+  expect_rc 0 "${ls_[@]}" sweep plan repose.toml -o rsl
+  expect_rc 0 "${ls_[@]}" sweep plan repose.toml -o rlo
+  expect_rc 0 "${ls_[@]}" sweep slurm rsl --cpus-per-task 1 --mem 500M --time 0:10:00
+  submitted=$(bash rsl/slurm/submit.sh) || fail "submit.sh of the repose sweep failed"
+  rj=$(echo "$submitted" | sed -E 's/.*members job ([0-9]+).*/\1/')
+  for _ in $(seq 1 300); do
+    [ -z "$(squeue -h -j "$rj" 2>/dev/null)" ] && break
+    sleep 1
+  done
+  [ -z "$(squeue -h -j "$rj" 2>/dev/null)" ] || { squeue >&2; fail "the repose members did not finish"; }
+  expect_rc 0 "${ls_[@]}" sweep status rsl
+  expect_rc 0 "${ls_[@]}" sweep run rlo --jobs 2 --threads 1
+  same_angles rsl rlo ;;
 *)
   fail "unknown case $case_name" ;;
 esac

@@ -2,6 +2,7 @@
 /// Particle store as structure of arrays (SI units): positions, velocities, angular velocities,
 /// forces, torques, radius, mass, moment of inertia (2/5 m R²), and a stable global id.
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "layerscope/dem/vec.hpp"
@@ -27,5 +28,9 @@ struct Particles {
  private:
   std::int64_t next_id_ = 0;
 };
+
+/// Mass-weighted rms speed √(Σ m v² / Σ m) of the particles `include` accepts (all when empty);
+/// 0 when none is accepted.
+double rms_speed(const Particles& p, const std::function<bool(std::size_t)>& include = {});
 
 }  // namespace layerscope::dem

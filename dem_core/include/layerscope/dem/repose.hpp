@@ -55,13 +55,14 @@ SpreadOptions pour_options(Particles& heap, const std::string& checkpoint, bool 
 /// (strips about four median diameters wide, bins of one median diameter).
 ReposeRun measure_pour(const SpreadConfig& config, Particles heap);
 
-/// Settles, collapses and measures: repose_config, run_spread with pour_options, measure_pour.
-ReposeRun run_repose(const SpreadConfig& c, const std::string& checkpoint, bool resume,
-                     const SpreadCallbacks& callbacks = {});
-
 /// Writes a test (the collapsed particles, profile, angles, resolved config, seed, version)
 /// atomically.
 void write_repose(const std::string& path, const ReposeRun& run, bool force,
                   const std::map<std::string, std::string>& provenance);
+
+/// The scalars write_repose stored (angle, spread, height, feet, axis, bin, strips; the vectors
+/// left empty) and whether the collapse came to rest. InputError naming the file when it is not
+/// a repose file.
+ReposeMeasurement read_repose(const std::string& path, bool* at_rest = nullptr);
 
 }  // namespace layerscope::dem

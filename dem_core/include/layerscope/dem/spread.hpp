@@ -24,6 +24,8 @@
 
 namespace layerscope::dem {
 
+struct SimulationSettings;  // simulation.hpp
+
 /// [hopper] (scenario "hopper", docs/dem.md): instead of a heap settled in a box, a slot of
 /// width slot_width along x, its exit at height above the plate, moves from start_x to end_x at
 /// traverse (0: a fixed line source at start_x releasing for release_s) and releases the dose
@@ -184,6 +186,9 @@ Particles load_initial_state(SpreadConfig& c);
 /// the first differing key when the heap was made with another configuration (as a run reusing
 /// it would refuse).
 Particles read_heap_file(const std::string& file, const SpreadConfig* config = nullptr);
+
+/// The engine's settings from a resolved configuration: time step, skins, overlap limit.
+SimulationSettings simulation_settings(const SpreadConfig& c);
 
 /// Runs the scenario and writes the output HDF5 atomically:
 ///   /layers/<name>   the effective-depth map (NXdata, lib's layout) with the resolved config,

@@ -14,6 +14,12 @@
 /// (DIR/heaps/h<k>.lock), by whichever job needs it first (or by a settle job that the members
 /// wait for), and written atomically, so it is never settled twice nor read half-written.
 ///
+/// `kind = "repose"` makes every member an angle-of-repose test (`dem repose`) of its configuration
+/// instead of a spreading run: the heap group's heap is the settled box (a group also shares the
+/// surface energy: the box settles with it, as in `dem repose`), the member collapses it
+/// and writes DIR/members/<id>/repose.h5; collect writes results/repose.csv, and
+/// `dem calibrate-repose --sweep DIR` fits the surface energy over the members.
+///
 /// A member's state is its DIR/members/<id>/status.json: running (pid, host), done (wall time,
 /// steps, particle-steps/s), interrupted (resumable from its checkpoint, bit for bit) or failed
 /// (exit code and message); no file: not started.
@@ -42,8 +48,12 @@ struct AxisValue {
   }
 };
 
+/// What a member runs: a spreading run (layer.h5) or an angle-of-repose test (repose.h5).
+enum class MemberKind { spread, repose };
+
 struct SweepMember {
   std::size_t index = 0;
+  MemberKind kind = MemberKind::spread;
   std::string id;
   std::vector<std::pair<std::string, AxisValue>> keys;  ///< case keys, then grid keys
   std::string case_label;                               ///< empty without [[cases]]
@@ -52,6 +62,7 @@ struct SweepMember {
 };
 
 struct SweepPlan {
+  MemberKind kind = MemberKind::spread;  ///< the manifest's `kind`
   fs::path manifest;
   std::string manifest_text;
   std::vector<std::string> axes;  ///< grid keys, in order
@@ -74,8 +85,10 @@ struct MemberEstimate {
   double core_hours = 0;       ///< particle_steps / rate
   double peak_memory_mib = 0;  ///< from the particle count
 };
-/// `rate` is particle-steps/s per core.
-MemberEstimate estimate_member(const dem::SpreadConfig& c, double rate);
+/// `rate` is particle-steps/s per core. A repose member's run is its collapse, estimated as long as
+/// a settling.
+MemberEstimate estimate_member(const dem::SpreadConfig& c, double rate,
+                               MemberKind kind = MemberKind::spread);
 
 /// Writes DIR (atomically: nothing when anything fails): DIR/sweep.json (manifest, axes, members,
 /// heap groups), DIR/members/<id>/config.toml, DIR/heaps/. A DIR planned from the same manifest
@@ -97,12 +110,14 @@ struct MemberStatus {
   /// From the member's checkpoint, when it has one: simulated time and the time it ends near.
   std::optional<double> time_s, end_estimate_s;
   std::string phase;
+  std::optional<double> angle_deg;  ///< a done repose member's angle of repose
 };
 MemberStatus member_status(const fs::path& dir, const SweepMember& m);
 
 /// The member's paths below DIR.
 fs::path member_dir(const fs::path& dir, const SweepMember& m);
-fs::path member_layer(const fs::path& dir, const SweepMember& m);
+/// The member's output: DIR/members/<id>/layer.h5, or repose.h5 for a repose member.
+fs::path member_output(const fs::path& dir, const SweepMember& m);
 fs::path heap_file(const fs::path& dir, std::size_t group);
 
 /// Settles heap group `group` unless its heap exists (under the group's lock; resumes the
@@ -111,7 +126,8 @@ bool settle_heap_group(const fs::path& dir, const SweepPlan& plan, std::size_t g
                        const SpreadRunner& run, const std::string& command_line);
 
 /// Runs member `index` in this process: skipped when done; its heap settled first when missing;
-/// resumed from its checkpoint when it has one. Writes its status; rethrows the member's error
+/// resumed from its checkpoint when it has one (a repose member's collapse starts again from the
+/// settled box). Writes its status; rethrows the member's error
 /// after recording it as failed (or interrupted).
 MemberStatus run_member(const fs::path& dir, const SweepPlan& plan, std::size_t index,
                         const SpreadRunner& run, const std::string& command_line);
@@ -144,7 +160,9 @@ std::string parallel_command(const fs::path& dir, const SweepPlan& plan, const s
 /// member's swept values as attributes sweep_<key>), results/sweep.csv (member, swept keys, every
 /// metric), results/study.toml (groups: the members' values of the keys other than the sweep
 /// parameter; [sweep] over the parameter) and results/collect.json (what was collected and what
-/// is missing or failed, with why). Returns the members not collected (id and why).
+/// is missing or failed, with why). A repose sweep: results/repose.csv (member, swept keys, angle,
+/// spread, height, feet, at rest) and results/collect.json. Returns the members not collected (id
+/// and why).
 std::vector<std::pair<std::string, std::string>> collect_sweep(const fs::path& dir,
                                                                const SweepPlan& plan,
                                                                const fs::path& results, bool force,
