@@ -20,3 +20,23 @@ done
 import json; c = json.load(open('calibration.json'))
 print('calibrated: %.4g mJ/m², 68 %% %.4g … %.4g, 95 %% %.4g … %.4g, scatter %.2f°' % (c['surface_energy_mj_m2'],
       *c['interval_68_mj_m2'], *c['interval_95_mj_m2'], c['simulation_scatter_deg']))"
+# The same calibration over a sweep (kind = "repose", 6 surface energies x 4 seeds, run here two
+# at a time; resumable: run the script again).
+[ -f sweep/sweep.json ] || "$ls" sweep plan "$here/fixtures/studies/repose_calibration.toml" -o sweep
+"$ls" sweep run sweep --jobs 2 --threads 1
+"$ls" sweep collect sweep -o sweep-results --force
+[ -f sweep_calibration.json ] || "$ls" dem calibrate-repose --sweep sweep --target-deg 35.6 \
+  --sigma-deg 1 -o sweep_calibration.json
+/usr/bin/python3 - <<'PY'
+import csv, json, numpy as np
+rows = [r for r in csv.DictReader(l for l in open("sweep-results/repose.csv") if not l.startswith("#"))]
+by = {}
+for r in rows:
+    by.setdefault(float(r["material.surface_energy_mj_m2"]), []).append(float(r["angle_deg"]))
+for g in sorted(by):
+    a = np.array(by[g])
+    print("γ = %g mJ/m²: mean %.2f°, sd %.2f° over %d seeds (%s)" % (g, a.mean(), a.std(ddof=1), len(a), ", ".join("%.1f" % v for v in a)))
+c = json.load(open("sweep_calibration.json"))
+print("calibrated over the sweep: %.4g mJ/m², 68 %% %.4g … %.4g, 95 %% %.4g … %.4g, scatter %.2f°, curve σ %.2f°" % (
+    c["surface_energy_mj_m2"], *c["interval_68_mj_m2"], *c["interval_95_mj_m2"], c["simulation_scatter_deg"], c["curve_sigma_deg"]))
+PY

@@ -52,7 +52,7 @@ void run_plan(const SweepCli& o) {
         studies::estimate_member(plan.members[g.front()].config, o.rate).settle_particle_steps;
   std::cout << fmt::format(
       "sweep {}: {} {}members, {} heap group(s){}\n{}"
-      "total: {:.3g} particle-steps spreading + {:.3g} settling the heaps = {:.1f} core-hours "
+      "total: {:.3g} particle-steps {} + {:.3g} settling the heaps = {:.1f} core-hours "
       "at {:.3g} particle-steps/s per core\n"
       "  (the rate is --rate-per-core: by default the engine's bench_dem_seed figure on an AMD "
       "EPYC Zen 5 core; measure this machine's with build/bench/bench_dem_seed); peak memory "
@@ -60,7 +60,8 @@ void run_plan(const SweepCli& o) {
       o.dir, plan.members.size(),
       plan.kind == studies::MemberKind::repose ? "angle-of-repose " : "", plan.heap_groups.size(),
       written ? "" : " (already planned from this manifest: left as it was)", rows, total_ps,
-      settle_ps, total_ch + settle_ps / o.rate / 3600.0, o.rate, peak);
+      plan.kind == studies::MemberKind::repose ? "collapsing" : "spreading", settle_ps,
+      total_ch + settle_ps / o.rate / 3600.0, o.rate, peak);
 }
 
 std::vector<std::size_t> member_indices(const studies::SweepPlan& plan, const std::string& which) {

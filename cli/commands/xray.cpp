@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <chrono>
 #include <memory>
 
 #include "commands/commands.hpp"
@@ -67,8 +68,15 @@ void run_invert(const InvertOptions& o) {
   map.name = o.name;
   map.info.provenance["config_file"] = o.config;
   map.info.provenance["command_line"] = command_line();
+  const auto t_write = std::chrono::steady_clock::now();
   if (!o.tiff_output.empty()) write_map_tiff(o.tiff_output, map, o.force);
   write_layers_h5(o.output, {map}, o.force);
+  rep.phase_s.emplace_back(
+      "write", std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count());
+  std::string phases;
+  for (const auto& [name, s] : rep.phase_s)
+    phases += fmt::format("{}{} {:.3f} s", phases.empty() ? "" : ", ", name, s);
+  spdlog::info("time: {}", phases);
   std::string masked;
   for (const auto& [k, v] : rep.masked)
     if (v) masked += fmt::format(" {}={}", k, v);

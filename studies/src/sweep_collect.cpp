@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 #include <hdf5.h>
 
+#include <algorithm>
 #include <map>
 #include <nlohmann/json.hpp>
 
@@ -135,10 +136,16 @@ void collect_repose(const fs::path& dir, const SweepPlan& plan,
   keys.insert(keys.end(), plan.axes.begin(), plan.axes.end());
   std::string csv = reports::csv_preamble(
       {{"command", "sweep collect"}, {"sweep", fs::absolute(dir).string()}}, {}, command_line);
+  // The surface energy and seed of every member, as columns of their own unless swept.
+  const std::string kGamma = "material.surface_energy_mj_m2", kSeed = "seed";
+  const bool gamma_column = std::find(keys.begin(), keys.end(), kGamma) == keys.end();
+  const bool seed_column = std::find(keys.begin(), keys.end(), kSeed) == keys.end();
   std::vector<std::string> h = {"member"};
   h.insert(h.end(), keys.begin(), keys.end());
-  for (const char* c : {"surface_energy_mj_m2", "seed", "angle_deg", "spread_deg", "height_mm",
-                        "foot_left_mm", "foot_right_mm", "at_rest"})
+  if (gamma_column) h.push_back(kGamma);
+  if (seed_column) h.push_back(kSeed);
+  for (const char* c :
+       {"angle_deg", "spread_deg", "height_mm", "foot_left_mm", "foot_right_mm", "at_rest"})
     h.emplace_back(c);
   csv += reports::join_csv(h);
   for (const auto* m : done) {
@@ -147,9 +154,10 @@ void collect_repose(const fs::path& dir, const SweepPlan& plan,
     std::vector<std::string> row = {m->id};
     for (const auto& k : keys)
       row.push_back(key_text(*m, k));
-    for (const double v :
-         {m->config.surface_energy_mj_m2, static_cast<double>(m->config.seed), r.angle_deg,
-          r.spread_deg, r.height_m * 1e3, r.radius_left_m * 1e3, r.radius_right_m * 1e3})
+    if (gamma_column) row.push_back(reports::format_number(m->config.surface_energy_mj_m2));
+    if (seed_column) row.push_back(std::to_string(m->config.seed));
+    for (const double v : {r.angle_deg, r.spread_deg, r.height_m * 1e3, r.radius_left_m * 1e3,
+                           r.radius_right_m * 1e3})
       row.push_back(reports::format_number(v));
     row.emplace_back(at_rest ? "1" : "0");
     csv += reports::join_csv(row);

@@ -210,11 +210,11 @@ assert len(rows) == 15
 for r in rows:
     a = h5py.File("g/members/%s/repose.h5" % r["member"])["repose"].attrs["angle_deg"]
     assert abs(float(r["angle_deg"]) - a) < 1e-12 * a, (r, a)
-    assert float(r["surface_energy_mj_m2"]) == float(r["material.surface_energy_mj_m2"])
+    assert r["seed"] == r["member"][-1], r
 # The curve: the mean over seeds per γ (numpy); the scatter pooled over γ.
 ang = {}
 for r in rows:
-    ang.setdefault(float(r["surface_energy_mj_m2"]), []).append(float(r["angle_deg"]))
+    ang.setdefault(float(r["material.surface_energy_mj_m2"]), []).append(float(r["angle_deg"]))
 c = json.load(open("cal.json"))
 g = sorted(ang)
 assert np.allclose([p["angle_deg"] for p in c["curve"]], [np.mean(ang[k]) for k in g], atol=1e-12)

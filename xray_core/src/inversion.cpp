@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <ctime>
 #include <future>
@@ -486,6 +487,13 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
   if (in.dark.empty() || in.baseline.empty() || in.sample.empty()) {
     throw InputError("xray invert needs at least one dark, one baseline and one sample stack");
   }
+  using Clock = std::chrono::steady_clock;
+  auto t = Clock::now();
+  const auto lap = [&](const char* phase) {
+    const auto now = Clock::now();
+    rep.phase_s.emplace_back(phase, std::chrono::duration<double>(now - t).count());
+    t = now;
+  };
   auto checksums = start_checksums(in);  // runs beside the reading (second core)
 
   // The forward model and its table first: a bad configuration fails before any frame is read.
@@ -494,21 +502,26 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
   const DepthLut lut(model, c.inversion.depth_step_um, c.inversion.depth_max_um);
   rep.mean_energy_kev = model.mean_energy_kev();
   rep.mu_eff_at_0_per_um = model.effective_attenuation_per_um(0.0);
+  lap("model");
 
   Stacks st = read_stacks(c, in, progress);
   check_formats(st);
   match_blocks(st, rep);
+  lap("read + sum");
   const DarkStats dk = dark_statistics(st);
   const auto bsig = corrected_mean(st.bases, st.base_dark, st.darks, st.nb);
   const auto ssig = corrected_mean(st.samples, st.sample_dark, st.darks, st.ns);
   Masks mk = mask_pixels(c, st, dk, bsig);
   const NoiseModel nm = noise_model(c, st, dk, mk.good, rep);
+  lap("masks + noise");
 
   LayerMap m = empty_layer_map(c, st.darks.front().height, st.darks.front().width);
   invert_pixels(c, lut, nm, ssig, bsig, mk.reason, m);
   count_pixels(mk.reason, m, rep);
   set_layer_attributes(c, st, rep, m);
+  lap("invert");
   m.info.provenance["input_checksums"] = checksums.get();
+  lap("checksums (wait)");
   return m;
 }
 

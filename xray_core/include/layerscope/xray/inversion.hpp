@@ -34,6 +34,9 @@ struct InversionReport {
   double mean_energy_kev = 0;  ///< detector-weighted beam reaching the sample
   double mu_eff_at_0_per_um = 0;
   std::vector<std::string> dark_match;  ///< "baseline[0] → dark[0]" ...
+  /// Wall time of each phase, in order (s): "model", "read + sum", "masks + noise", "invert",
+  /// "checksums (wait)".
+  std::vector<std::pair<std::string, double>> phase_s;
 };
 
 /// Runs the whole chain. Progress: (frames done, frames total) over all stacks.
