@@ -3,6 +3,7 @@
 //   5 analysis error, 6 output error (exists without --force, cannot write), 7 interrupted
 //   after writing a checkpoint (continue with --resume).
 #include <fmt/format.h>
+#include <malloc.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
@@ -30,6 +31,10 @@ std::string user_paths(std::string m) {
 
 int main(int argc, char** argv) {
   using namespace layerscope;
+  // Large buffers (frame sums, maps) come from the heap and stay there when freed, so the next
+  // one of the same size reuses touched pages instead of faulting in fresh ones (costly in a VM).
+  mallopt(M_MMAP_THRESHOLD, 512 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1024 << 20);
   cli::set_command_line(argc, argv);
   auto err = spdlog::stderr_color_mt("layerscope");
   spdlog::set_default_logger(err);

@@ -3,15 +3,16 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <glob.h>
-#include <sys/mman.h>
 #include <sys/stat.h>
 #include <tiffio.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdarg>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 
@@ -146,23 +147,80 @@ double StackSums::variance(std::size_t i) const {
 
 namespace {
 
-/// One row of 16-bit pixels into the integer sums (and squares when `sq` is given).
-inline void add_row_u16(const std::uint16_t* src, unsigned w, std::uint32_t* acc, std::uint64_t* sq,
-                        std::uint8_t* sat, unsigned sat16) {
+/// The 16-bit pixel x of a row starting at any byte (frames in a file need not be 2-byte aligned;
+/// memcpy compiles to an unaligned load).
+inline std::uint32_t pixel_u16(const unsigned char* row, unsigned x) {
+  std::uint16_t v;
+  std::memcpy(&v, row + 2 * static_cast<std::size_t>(x), sizeof v);
+  return v;
+}
+
+/// One row of 16-bit pixels (native byte order, at any alignment) into the integer sums (and
+/// squares when `sq` is given).
+inline void add_row_u16_body(const unsigned char* src, unsigned w, std::uint32_t* acc,
+                             std::uint64_t* sq, std::uint8_t* sat, unsigned sat16) {
   if (sq) {
     for (unsigned x = 0; x < w; ++x) {
-      const std::uint32_t v = src[x];
+      const std::uint32_t v = pixel_u16(src, x);
       acc[x] += v;
       sq[x] += static_cast<std::uint64_t>(v * v);
       sat[x] |= static_cast<std::uint8_t>(v >= sat16);
     }
   } else {
     for (unsigned x = 0; x < w; ++x) {
-      const std::uint32_t v = src[x];
+      const std::uint32_t v = pixel_u16(src, x);
       acc[x] += v;
       sat[x] |= static_cast<std::uint8_t>(v >= sat16);
     }
   }
+}
+
+using AddRow = void (*)(const unsigned char*, unsigned, std::uint32_t*, std::uint64_t*,
+                        std::uint8_t*, unsigned);
+
+__attribute__((target("arch=x86-64-v4"), noinline)) void add_row_v4(const unsigned char* src,
+                                                                    unsigned w, std::uint32_t* acc,
+                                                                    std::uint64_t* sq,
+                                                                    std::uint8_t* sat,
+                                                                    unsigned sat16) {
+  add_row_u16_body(src, w, acc, sq, sat, sat16);
+}
+__attribute__((target("arch=x86-64-v3"), noinline)) void add_row_v3(const unsigned char* src,
+                                                                    unsigned w, std::uint32_t* acc,
+                                                                    std::uint64_t* sq,
+                                                                    std::uint8_t* sat,
+                                                                    unsigned sat16) {
+  add_row_u16_body(src, w, acc, sq, sat, sat16);
+}
+void add_row_v1(const unsigned char* src, unsigned w, std::uint32_t* acc, std::uint64_t* sq,
+                std::uint8_t* sat, unsigned sat16) {
+  add_row_u16_body(src, w, acc, sq, sat, sat16);
+}
+
+/// add_row_u16_body compiled for AVX-512 (x86-64-v4), AVX2 (v3) or baseline x86-64, the widest
+/// this CPU runs (integer sums: the same result from each).
+AddRow pick_add_row() {
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx2"))
+    return add_row_v4;
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("bmi2")) return add_row_v3;
+  return add_row_v1;
+}
+const AddRow add_row_u16 = pick_add_row();
+
+/// Rows per band of the pread fast path: 32 rows of a 1536-pixel frame are 96 kB per frame read.
+constexpr unsigned kBandRows = 32;
+
+/// pread of exactly `n` bytes at `offset` (false on an error or a short file).
+bool read_whole(int fd, unsigned char* dst, std::size_t n, std::uint64_t offset) {
+  while (n > 0) {
+    const ssize_t got = ::pread(fd, dst, n, static_cast<off_t>(offset));
+    if (got < 0 && errno == EINTR) continue;
+    if (got <= 0) return false;
+    dst += got, n -= static_cast<std::size_t>(got), offset += static_cast<std::uint64_t>(got);
+  }
+  return true;
 }
 
 /// Running per-pixel sums of one stack. Fast path for 16-bit frames without binning: integer
@@ -217,9 +275,7 @@ class Accumulator {
       const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
 #pragma omp parallel for schedule(static) if (hi - lo > 64)
       for (long yy = lo; yy < hi; ++yy) {
-        const auto* src = reinterpret_cast<const std::uint16_t*>(
-                              data + static_cast<std::size_t>(yy - y) * stride) +
-                          x0_;
+        const unsigned char* src = data + static_cast<std::size_t>(yy - y) * stride + 2 * x0_;
         const std::size_t o = static_cast<std::size_t>(yy - y0_) * W;
         std::uint32_t* acc = acc_.data() + o;
         std::uint8_t* sat = s.saturated.data() + o;
@@ -248,37 +304,62 @@ class Accumulator {
     return var_limit_;
   }
 
-  /// Adds a group of whole 16-bit frames lying in memory (a mapped file), tile by tile: the
-  /// accumulator tile stays in cache while every frame of the group is added to it, so memory
-  /// traffic is about the frame data alone. The first `squared` frames of the group also add to
-  /// the sums of squares.
-  void add_group(StackSums& s, const std::vector<const std::uint16_t*>& frames,
+  /// Adds a group of whole 16-bit frames of an open file (the frames' pixel offsets, rows of
+  /// 2·raw_width bytes) band by band: the rows are cut into bands of kBandRows, each thread owns
+  /// whole bands, reads its band of every frame of the group with pread into a buffer of its own
+  /// and adds them while the band's accumulators stay in its cache. The pages are copied once
+  /// from the page cache, by both cores at once, and the sums' memory traffic is about the frame
+  /// data alone. The first `squared` frames of the group also add to the sums of squares.
+  /// Returns the index (within the group) of a frame that could not be read whole, or -1.
+  long add_group(StackSums& s, int fd, const std::uint64_t* offsets, std::size_t G,
                  std::size_t raw_width, std::size_t squared) {
     const unsigned W = s.width, H = s.height;
     const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
-    constexpr unsigned kTileRows = 4;
-    const long tiles = static_cast<long>((H + kTileRows - 1) / kTileRows);
-    const std::size_t G = frames.size();
-#pragma omp parallel for schedule(static)
-    for (long ty = 0; ty < tiles; ++ty) {
-      const unsigned y_lo = static_cast<unsigned>(ty) * kTileRows;
-      const unsigned y_hi = std::min(H, y_lo + kTileRows);
-      for (std::size_t g = 0; g < G; ++g) {
-        for (unsigned y = y_lo; y < y_hi; ++y) {
-          const std::uint16_t* src =
-              frames[g] + static_cast<std::size_t>(y + y0_) * raw_width + x0_;
-          const std::size_t o = static_cast<std::size_t>(y) * W;
-          std::uint32_t* acc = acc_.data() + o;
-          std::uint8_t* sat = s.saturated.data() + o;
-          add_row_u16(src, W, acc, g < squared ? sq_.data() + o : nullptr, sat, sat16);
+    const std::size_t stride = 2 * raw_width;
+    const long bands = static_cast<long>((H + kBandRows - 1) / kBandRows);
+    long bad = -1;
+#pragma omp parallel
+    {
+      std::vector<unsigned char> buf(G * kBandRows * stride);
+#pragma omp for schedule(static)
+      for (long band = 0; band < bands; ++band) {
+        const unsigned y_lo = static_cast<unsigned>(band) * kBandRows;
+        const unsigned rows = std::min(H, y_lo + kBandRows) - y_lo;
+        const std::size_t bytes = rows * stride;
+        bool ok = true;
+        for (std::size_t g = 0; g < G && ok; ++g)
+          ok = read_whole(fd, buf.data() + g * bytes, bytes,
+                          offsets[g] + static_cast<std::uint64_t>(y_lo + y0_) * stride);
+        if (!ok) {
+#pragma omp critical
+          bad = 0;
+          continue;
+        }
+        for (std::size_t g = 0; g < G; ++g) {
+          for (unsigned r = 0; r < rows; ++r) {
+            const unsigned char* src = buf.data() + g * bytes + r * stride + 2 * x0_;
+            const std::size_t o = static_cast<std::size_t>(y_lo + r) * W;
+            add_row_u16(src, W, acc_.data() + o, g < squared ? sq_.data() + o : nullptr,
+                        s.saturated.data() + o, sat16);
+          }
         }
       }
     }
+    if (bad >= 0) return bad;
     for (std::size_t g = 0; g < G; ++g) {
       ++s.frames;
       if (s.frames % 65536 == 0) flush(s);
       if (s.frames == var_limit_) close_variance(s);
     }
+    return -1;
+  }
+
+  /// Frames in the next group from s.frames: at most `g`, not past the next flush of the uint32
+  /// sums (every 65536 frames) nor past the end of the variance frames.
+  std::size_t group_size(const StackSums& s, std::size_t g) const {
+    g = std::min<std::size_t>(g, 65536 - s.frames % 65536);
+    if (s.frames < var_limit_) g = std::min<std::size_t>(g, var_limit_ - s.frames);
+    return g;
   }
 
   void end_frame(StackSums& s) {
@@ -387,11 +468,12 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
 }
 
 /// Fast path for uncompressed, native-byte-order 16-bit frames without binning: the IFDs are read
-/// with libtiff, the pixel data through a read-only mapping of the file, in groups of frames whose
-/// pages are released (MADV_DONTNEED) once added, so the resident set stays bounded by one group
-/// whatever the number of frames. Returns false (nothing consumed) when the file does not qualify.
-bool accumulate_mapped(const std::string& file, const std::string& role, const AccumulateOptions& o,
-                       std::size_t total, StackSums& s, Accumulator& acc) {
+/// with libtiff, the pixel rows with pread in groups of frames (Accumulator::add_group), so memory
+/// stays O(one frame) whatever the number of frames. (A read-only mapping of the file was slower:
+/// filling the page tables of every 4 kB page costs more than copying it.) Returns false
+/// (nothing consumed) when the file does not qualify.
+bool accumulate_fast(const std::string& file, const std::string& role, const AccumulateOptions& o,
+                     std::size_t total, StackSums& s, Accumulator& acc) {
   if (o.binning != 1) return false;
   std::vector<std::uint64_t> offsets;
   StackFormat fmt0;
@@ -456,39 +538,22 @@ bool accumulate_mapped(const std::string& file, const std::string& role, const A
   const auto size = static_cast<std::uint64_t>(st.st_size);
   const std::uint64_t frame_bytes = 2ULL * fmt0.width * fmt0.height;
   for (auto off : offsets) {
-    if (off + frame_bytes > size || off % 2 != 0) {
+    if (off + frame_bytes > size) {
       ::close(fd);
       return false;  // truncated: the general path reports it with the frame index
     }
   }
-  const std::uint64_t pagesz = static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE));
-  constexpr std::size_t kGroup = 16;
-  std::size_t i = 0;
-  while (i < offsets.size()) {
-    std::size_t g = std::min(kGroup, offsets.size() - i);
-    std::size_t squared = 0;
-    if (s.frames < acc.var_limit()) {
-      g = std::min<std::size_t>(g, acc.var_limit() - s.frames);
-      squared = g;
-    }
-    // Map just this group's frames, page tables filled in one go (MAP_POPULATE), and unmap them
-    // afterwards: the resident set is bounded by one group whatever the number of frames.
-    const std::uint64_t lo = offsets[i] / pagesz * pagesz;
-    const std::uint64_t hi = offsets[i + g - 1] + frame_bytes;
-    void* map =
-        ::mmap(nullptr, hi - lo, PROT_READ, MAP_SHARED | MAP_POPULATE, fd, static_cast<off_t>(lo));
-    if (map == MAP_FAILED) {
+  constexpr std::size_t kGroup = 8;
+  for (std::size_t i = 0; i < offsets.size();) {
+    const std::size_t g = acc.group_size(s, std::min(kGroup, offsets.size() - i));
+    const std::size_t squared = s.frames < acc.var_limit() ? g : 0;
+    const std::size_t first = s.frames;
+    const long bad = acc.add_group(s, fd, offsets.data() + i, g, fmt0.width, squared);
+    if (bad >= 0) {
       ::close(fd);
-      throw InputError(fmt::format("{} stack: {}: cannot map frames {}..{}", role, file, s.frames,
-                                   s.frames + g - 1));
+      throw InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
+                                   file, first, first + g - 1));
     }
-    const auto* base = static_cast<const unsigned char*>(map) - lo;
-    std::vector<const std::uint16_t*> frames(g);
-    for (std::size_t k = 0; k < g; ++k) {
-      frames[k] = reinterpret_cast<const std::uint16_t*>(base + offsets[i + k]);
-    }
-    acc.add_group(s, frames, fmt0.width, squared);
-    ::munmap(map, hi - lo);
     i += g;
     if (o.progress) o.progress(s.frames, total);
   }
@@ -535,7 +600,7 @@ StackSums accumulate_stack(const std::string& spec, const std::string& role,
   Accumulator acc;
   std::vector<unsigned char> buf;
   for (const auto& file : s.files) {
-    if (accumulate_mapped(file, role, o, total, s, acc)) continue;
+    if (accumulate_fast(file, role, o, total, s, acc)) continue;
     Tiff t = open(file, role);
     add_pages(t.get(), file, role, o, static_cast<std::size_t>(-1), total, s, acc, buf, 0);
   }
