@@ -48,6 +48,9 @@ layerscope_require(spdlog_FOUND libspdlog-dev)
 pkg_check_modules(NETTLE QUIET IMPORTED_TARGET nettle)
 layerscope_require(NETTLE_FOUND nettle-dev)
 
+pkg_check_modules(XXHASH QUIET IMPORTED_TARGET libxxhash)
+layerscope_require(XXHASH_FOUND libxxhash-dev)
+
 find_package(nlohmann_json QUIET CONFIG)
 layerscope_require(nlohmann_json_FOUND nlohmann-json3-dev)
 

@@ -20,5 +20,6 @@ target_include_directories(layerscope_xray
 target_link_libraries(layerscope_xray
   PUBLIC layerscope::core
   PRIVATE $<BUILD_INTERFACE:layerscope_warnings> $<BUILD_INTERFACE:layerscope_config_reader>
-          PkgConfig::TOMLPP fmt::fmt PkgConfig::XRL GSL::gsl TIFF::TIFF OpenMP::OpenMP_CXX)
+          PkgConfig::TOMLPP fmt::fmt PkgConfig::XRL PkgConfig::XXHASH GSL::gsl TIFF::TIFF
+          OpenMP::OpenMP_CXX)
 layerscope_install_library(layerscope_xray xray)

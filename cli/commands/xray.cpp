@@ -223,7 +223,7 @@ void add_xray(CLI::App& app) {
   s->add_option("--name", inv->name, "Layer name in the HDF5 file")->capture_default_str();
   s->add_flag("--force", inv->force, "Overwrite existing outputs");
   s->add_flag("--no-checksums", inv->no_checksums,
-              "Skip the SHA-256 of the input files in the provenance (faster on very long stacks)");
+              "Skip the XXH3-128 digests of the input files in the provenance");
   s->add_flag(
       "--systematics", inv->systematics,
       "Also store the per-pixel systematic bound from `xray budget` (dataset 'systematic')");

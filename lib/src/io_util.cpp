@@ -3,12 +3,14 @@
 #include <nettle/sha2.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
+#include <xxhash.h>
 
 #include <cerrno>
 #include <cstring>
 
 #include <cstdio>
 #include <fstream>
+#include <memory>
 #include <random>
 #include <vector>
 
@@ -16,6 +18,32 @@
 #include "layerscope/store.hpp"
 
 namespace layerscope {
+
+std::string xxh128_digest(const void* state) {
+  const XXH128_hash_t h = XXH3_128bits_digest(static_cast<const XXH3_state_t*>(state));
+  XXH128_canonical_t c;
+  XXH128_canonicalFromHash(&c, h);
+  std::string hex = "xxh128:";
+  for (const unsigned char b : c.digest)
+    hex += fmt::format("{:02x}", b);
+  return hex;
+}
+
+std::string xxh128_file(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(fmt::format("{}: cannot open for reading", path.string()));
+  std::unique_ptr<XXH3_state_t, decltype(&XXH3_freeState)> st(XXH3_createState(), XXH3_freeState);
+  if (!st || XXH3_128bits_reset(st.get()) != XXH_OK)
+    throw InputError(fmt::format("{}: cannot start the hash", path.string()));
+  std::vector<char> buf(1 << 20);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    const auto got = in.gcount();
+    if (got > 0) XXH3_128bits_update(st.get(), buf.data(), static_cast<size_t>(got));
+  }
+  if (in.bad()) throw InputError(fmt::format("{}: read error", path.string()));
+  return xxh128_digest(st.get());
+}
 
 namespace {
 /// " (no space left on the file system holding DIR)" when it has no free block, else "".
@@ -36,7 +64,8 @@ std::string full_disk_note(const fs::path& dir) {
     std::string m = e.what();
     for (auto at = m.find(tmp.string()); at != std::string::npos; at = m.find(tmp.string()))
       m.replace(at, tmp.string().size(), target.string());
-    const std::string note = m.find("no space left") == std::string::npos ? full_disk_note(dir) : "";
+    const std::string note =
+        m.find("no space left") == std::string::npos ? full_disk_note(dir) : "";
     throw OutputError(m + note);
   } catch (const fs::filesystem_error& e) {
     throw OutputError(
@@ -51,20 +80,22 @@ void sync_file(const fs::path& tmp, const fs::path& target) {
   const int rc = ::fsync(fd), err = errno;
   ::close(fd);
   if (rc != 0 && err != EINVAL) {
-    throw OutputError(fmt::format("{}: cannot flush to disk: {}", target.string(), std::strerror(err)));
+    throw OutputError(
+        fmt::format("{}: cannot flush to disk: {}", target.string(), std::strerror(err)));
   }
 }
 }  // namespace
 
 void write_text_file(const fs::path& path, const std::string& text) {
   std::FILE* f = std::fopen(path.c_str(), "wb");
-  if (!f) throw OutputError(fmt::format("{}: cannot create: {}", path.string(), std::strerror(errno)));
+  if (!f)
+    throw OutputError(fmt::format("{}: cannot create: {}", path.string(), std::strerror(errno)));
   const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
   int err = ok ? 0 : errno;
   if (std::fclose(f) != 0 && err == 0) err = errno;
   if (!ok || err != 0) {
-    throw OutputError(fmt::format("{}: write failed: {}", path.string(),
-                                  std::strerror(err != 0 ? err : EIO)));
+    throw OutputError(
+        fmt::format("{}: write failed: {}", path.string(), std::strerror(err != 0 ? err : EIO)));
   }
 }
 

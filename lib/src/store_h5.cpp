@@ -2,9 +2,12 @@
 // adds nothing this store needs).
 #include <fmt/format.h>
 #include <hdf5.h>
+#include <zlib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 #include "layerscope/error.hpp"
 #include "layerscope/memory_budget.hpp"
@@ -97,7 +100,54 @@ void put_optional(hid_t obj, const char* name, const std::optional<double>& v) {
   if (v) put_double(obj, name, *v);
 }
 
-/// 1-D or 2-D dataset, deflate + shuffle when large enough to chunk.
+/// Writes every chunk of a chunked 2-D dataset (shuffle + deflate level 1 declared) itself:
+/// each chunk, padded to the whole chunk as HDF5 stores edge chunks, byte-shuffled and
+/// compressed with zlib's compress2 (what HDF5's shuffle and deflate filters do), in parallel,
+/// then handed to H5Dwrite_chunk in order; HDF5 would run its filters on one core.
+void write_chunks_parallel(hid_t ds, const unsigned char* data, std::size_t es,
+                           const std::vector<hsize_t>& dims, const std::vector<hsize_t>& chunk,
+                           const std::string& name) {
+  const hsize_t rows = dims[0], cols = dims[1], ch = chunk[0], cw = chunk[1];
+  const hsize_t ny = (rows + ch - 1) / ch, nx = (cols + cw - 1) / cw;
+  const auto n = static_cast<long>(ny * nx);
+  const std::size_t elems = ch * cw, bytes = elems * es;
+  std::vector<std::vector<unsigned char>> out(static_cast<std::size_t>(n));
+  bool ok = true;
+#pragma omp parallel
+  {
+    std::vector<unsigned char> raw(bytes), shuffled(bytes);
+#pragma omp for schedule(dynamic)
+    for (long k = 0; k < n; ++k) {
+      const hsize_t y0 = static_cast<hsize_t>(k) / nx * ch, x0 = static_cast<hsize_t>(k) % nx * cw;
+      std::fill(raw.begin(), raw.end(), 0);
+      const hsize_t h = std::min(ch, rows - y0), w = std::min(cw, cols - x0);
+      for (hsize_t y = 0; y < h; ++y)
+        std::memcpy(raw.data() + y * cw * es, data + ((y0 + y) * cols + x0) * es, w * es);
+      for (std::size_t j = 0; j < elems; ++j)
+        for (std::size_t b = 0; b < es; ++b)
+          shuffled[b * elems + j] = raw[j * es + b];
+      auto& o = out[static_cast<std::size_t>(k)];
+      uLongf size = compressBound(static_cast<uLong>(bytes));
+      o.resize(size);
+      if (compress2(o.data(), &size, shuffled.data(), static_cast<uLong>(bytes), 1) != Z_OK) {
+#pragma omp critical
+        ok = false;
+      }
+      o.resize(size);
+    }
+  }
+  if (!ok) throw OutputError(fmt::format("compressing dataset {} failed", name));
+  for (long k = 0; k < n; ++k) {
+    const hsize_t offset[2] = {static_cast<hsize_t>(k) / nx * ch,
+                               static_cast<hsize_t>(k) % nx * cw};
+    const auto& o = out[static_cast<std::size_t>(k)];
+    check(H5Dwrite_chunk(ds, H5P_DEFAULT, 0, offset, o.size(), o.data()),
+          fmt::format("writing dataset {}", name));
+  }
+}
+
+/// 1-D or 2-D dataset, deflate + shuffle when large enough to chunk (a 2-D one of several chunks
+/// compressed in parallel: write_chunks_parallel).
 void put_dataset(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, const void* data,
                  std::vector<hsize_t> dims, const char* units) {
   H5 space = checked(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr),
@@ -117,8 +167,19 @@ void put_dataset(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, c
   H5 ds =
       checked(H5Dcreate2(loc, name, file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
               H5Dclose, fmt::format("dataset {}", name));
-  check(H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data),
-        fmt::format("writing dataset {}", name));
+  const std::size_t es = H5Tget_size(mem_type);
+  const bool many_chunks = dims.size() == 2 && total >= 64 && (dims[0] > 256 || dims[1] > 256);
+  // The memory type must be the file type's bytes (little-endian here, as x86-64 is).
+  if (many_chunks && es == H5Tget_size(file_type) && H5Tget_order(file_type) == H5T_ORDER_LE &&
+      (H5Tget_order(mem_type) == H5T_ORDER_LE || H5Tget_order(mem_type) == H5T_ORDER_NONE)) {
+    std::vector<hsize_t> chunk(dims);
+    for (auto& c : chunk)
+      c = std::min<hsize_t>(c, 256);
+    write_chunks_parallel(ds.get(), static_cast<const unsigned char*>(data), es, dims, chunk, name);
+  } else {
+    check(H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data),
+          fmt::format("writing dataset {}", name));
+  }
   if (units) put_string(ds.get(), "units", units);
 }
 

@@ -310,7 +310,15 @@ g = h5py.File(sys.argv[1])["layers/layer"]
 t = h5py.File(sys.argv[2])["layers/layer_1/depth"][...]
 d, s, v = g["depth"][...], g["uncertainty"][...], g["valid"][...].astype(bool)
 assert g.attrs["source"] == "xray" and g.attrs["material"] == "Ti-6Al-4V"
-assert "[powder]" in g.attrs["provenance_config"] and "sha256:" in g.attrs["provenance_input_checksums"]
+assert "[powder]" in g.attrs["provenance_config"]
+# Every input's digest, taken while its frames were summed, equals xxhsum's XXH128 of the file.
+import subprocess
+lines = g.attrs["provenance_input_checksums"].strip().split("\n")
+assert [l.split("  ")[1] for l in lines] == ["dark.tif", "baseline.tif", "sample.tif"], lines
+for l in lines:
+    digest, f = l.split("  ")
+    ref = subprocess.run(["xxhsum", "-H2", f], capture_output=True, text=True, check=True).stdout.split()[0]
+    assert digest == "xxh128:" + ref, (digest, ref)
 assert g["uncertainty"].attrs["units"] == "um"
 e = (d - t)[v]
 assert v.sum() == v.size, v.sum()

@@ -276,6 +276,44 @@ TEST_F(Stack, MultiPageAndFolderInNaturalOrderGiveTheSameSums) {
   EXPECT_NEAR(a.variance(0), 55.0 / 6.0, 1e-9);  // sample variance of 0..9
 }
 
+TEST_F(Stack, DigestTakenWhileSummingEqualsTheWholeFilesAndLeavesTheSumsAlone) {
+  // 23 frames (groups of 4 and a remainder) with an image description, so frames start at odd
+  // offsets; pixel (x, y) of frame i is (7 x + 3 y + 11 i) mod 65536, crop included.
+  write_stack_u16(
+      p("s.tif"), 37, 29, 23,
+      [](std::size_t i, std::vector<std::uint16_t>& b) {
+        for (std::size_t k = 0; k < b.size(); ++k)
+          b[k] = static_cast<std::uint16_t>(7 * (k % 37) + 3 * (k / 37) + 11 * i);
+      },
+      "a description of odd length");
+  write_u16(p("t.tif"), 37, 29, 1, 500);
+  AccumulateOptions o;
+  o.crop = std::array<int, 4>{3, 2, 30, 25};
+  o.variance_frames = 9;
+  const auto plain = accumulate_stack(p("s.tif"), "sample", o);
+  o.hash_files = true;
+  const auto hashed = accumulate_stack(p("s.tif"), "sample", o);
+  ASSERT_EQ(hashed.file_hashes.size(), 1U);
+  EXPECT_EQ(hashed.file_hashes[0], xxh128_file(p("s.tif")));
+  EXPECT_EQ(hashed.sum, plain.sum);
+  EXPECT_EQ(hashed.sum_sq, plain.sum_sq);
+  EXPECT_EQ(hashed.frames, 23U);
+  // Pixel (x, y) of the crop: Σ_i (7 (x + 3) + 3 (y + 2) + 11 i) over 23 frames.
+  EXPECT_DOUBLE_EQ(hashed.sum[2 * 30 + 4], 23.0 * (7 * 7 + 3 * 4) + 11.0 * 253);
+  // A folder of two files: one digest per file, in order.
+  fs::create_directory(dir_ / "two");
+  fs::copy_file(p("s.tif"), p("two/a1.tif"));
+  fs::copy_file(p("t.tif"), p("two/a2.tif"));
+  AccumulateOptions h;
+  h.hash_files = true;
+  const auto two = accumulate_stack(p("two"), "sample", h);
+  ASSERT_EQ(two.file_hashes.size(), 2U);
+  EXPECT_EQ(two.file_hashes[1], xxh128_file(p("t.tif")));
+  // XXH3-128 of "abc", as `printf abc | xxhsum -H2` prints it.
+  std::ofstream(p("abc")) << "abc";
+  EXPECT_EQ(xxh128_file(p("abc")), "xxh128:06b05ab6733a618578af5f94892f3950");
+}
+
 TEST_F(Stack, CropAndBinningSumTheRightPixels) {
   write_stack_u16(
       p("s.tif"), 6, 4, 2,

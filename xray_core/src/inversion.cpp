@@ -6,7 +6,6 @@
 #include <chrono>
 #include <cmath>
 #include <ctime>
-#include <future>
 #include <limits>
 
 #include "layerscope/error.hpp"
@@ -133,22 +132,16 @@ struct NoiseModel {
   }
 };
 
-/// Starts the SHA-256 of every input file on a second thread, beside the reading: the text of the
-/// provenance's input_checksums.
-std::future<std::string> start_checksums(const InversionInputs& in) {
-  std::vector<std::string> all_files;
-  for (const auto* list : {&in.dark, &in.baseline, &in.sample}) {
-    for (const auto& spec : *list)
-      for (const auto& f : stack_files(spec))
-        all_files.push_back(f);
-  }
-  return std::async(std::launch::async, [all_files, on = in.checksums] {
-    std::string out;
-    if (!on) return std::string("not computed (--no-checksums)");
-    for (const auto& f : all_files)
-      out += sha256_file(f) + "  " + f + "\n";
-    return out;
-  });
+/// The provenance's input_checksums: every input file's digest (taken while its frames were
+/// summed), one line each, darks, baselines, samples.
+std::string input_checksums(const Stacks& st, bool on) {
+  if (!on) return "not computed (--no-checksums)";
+  std::string out;
+  for (const auto* group : {&st.darks, &st.bases, &st.samples})
+    for (const auto& s : *group)
+      for (std::size_t k = 0; k < s.files.size() && k < s.file_hashes.size(); ++k)
+        out += s.file_hashes[k] + "  " + s.files[k] + "\n";
+  return out;
 }
 
 /// Frames in every input stack, the total of the progress.
@@ -197,6 +190,7 @@ Stacks read_stacks(const XrayConfig& c, const InversionInputs& in, const Progres
   ao.crop = c.frames.crop;
   ao.binning = c.frames.binning;
   ao.saturation_dn = c.detector.saturation_dn;
+  ao.hash_files = in.checksums;
   const std::size_t total = progress ? count_input_frames(in) : 0;
   std::size_t done_before = 0;
   Stacks st;
@@ -241,6 +235,7 @@ DarkStats dark_statistics(const Stacks& st) {
   dk.var.assign(n, 0.0);
   for (const auto& d : st.darks)
     dk.dof += d.frames - 1;
+#pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     double m = 0.0, v = 0.0;
     for (const auto& d : st.darks) {
@@ -262,17 +257,21 @@ std::vector<double> corrected_mean(const std::vector<StackSums>& blocks,
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     const auto& d = darks[match[b]];
     const double nbk = static_cast<double>(blocks[b].frames), ndk = static_cast<double>(d.frames);
+#pragma omp parallel for schedule(static)
     for (std::size_t i = 0; i < out.size(); ++i)
       out[i] += blocks[b].sum[i] - nbk * d.sum[i] / ndk;
   }
-  for (double& v : out)
-    v /= static_cast<double>(frames);
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] /= static_cast<double>(frames);
   return out;
 }
 
-/// Masks (as `code`) the unmasked pixels of `v` above median + k·1.4826·MAD over the good pixels.
-void mask_above(const std::vector<double>& v, double k, MaskReason code, Masks& mk) {
-  const auto [med, mad] = robust(v, mk.good);
+/// Masks (as `code`) the unmasked pixels of `v` above median + k·1.4826·MAD, `stats` being
+/// robust(v, good pixels): (median, 1.4826·MAD).
+void mask_above(const std::vector<double>& v, std::pair<double, double> stats, double k,
+                MaskReason code, Masks& mk) {
+  const auto [med, mad] = stats;
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (!mk.reason[i] && mad > 0 && v[i] > med + k * mad) mk.reason[i] = code;
   }
@@ -284,6 +283,7 @@ Masks mask_pixels(const XrayConfig& c, const Stacks& st, const DarkStats& dk,
                   const std::vector<double>& bsig) {
   const std::size_t n = bsig.size();
   Masks mk{std::vector<std::uint8_t>(n, 0), std::vector<std::uint8_t>(n)};
+#pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     bool sat = false;
     for (const auto* g : {&st.darks, &st.bases, &st.samples})
@@ -292,8 +292,17 @@ Masks mask_pixels(const XrayConfig& c, const Stacks& st, const DarkStats& dk,
     if (sat) mk.reason[i] = kSaturated;
   }
   mk.refresh();
-  mask_above(dk.mean, c.masks.hot_dark_mad, kHotDark, mk);
-  if (dk.dof > 0) mask_above(dk.var, c.masks.noisy_dark_mad, kNoisyDark, mk);
+  // Hot and noisy dark pixels: both thresholds from the same good pixels, computed at once.
+  std::pair<double, double> hot{0, 0}, noisy{0, 0};
+#pragma omp parallel sections
+  {
+#pragma omp section
+    hot = robust(dk.mean, mk.good);
+#pragma omp section
+    if (dk.dof > 0) noisy = robust(dk.var, mk.good);
+  }
+  mask_above(dk.mean, hot, c.masks.hot_dark_mad, kHotDark, mk);
+  if (dk.dof > 0) mask_above(dk.var, noisy, c.masks.noisy_dark_mad, kNoisyDark, mk);
   mk.refresh();
   const double bmed = robust(bsig, mk.good).first;
   for (std::size_t i = 0; i < n; ++i) {
@@ -494,7 +503,6 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
     rep.phase_s.emplace_back(phase, std::chrono::duration<double>(now - t).count());
     t = now;
   };
-  auto checksums = start_checksums(in);  // runs beside the reading (second core)
 
   // The forward model and its table first: a bad configuration fails before any frame is read.
   const Spectrum beam = beam_spectrum(c);
@@ -520,8 +528,7 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
   count_pixels(mk.reason, m, rep);
   set_layer_attributes(c, st, rep, m);
   lap("invert");
-  m.info.provenance["input_checksums"] = checksums.get();
-  lap("checksums (wait)");
+  m.info.provenance["input_checksums"] = input_checksums(st, in.checksums);
   return m;
 }
 

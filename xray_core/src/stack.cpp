@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 #include <tiffio.h>
 #include <unistd.h>
+#include <xxhash.h>
 
 #include <algorithm>
 #include <cctype>
@@ -17,6 +18,7 @@
 #include <memory>
 
 #include "layerscope/error.hpp"
+#include "layerscope/store.hpp"
 #include "layerscope/tiff_checks.hpp"
 #include "layerscope/tiff_errors.hpp"
 
@@ -346,19 +348,48 @@ class Accumulator {
       }
     }
     if (bad >= 0) return bad;
+    count_added(s, G);
+    return -1;
+  }
+
+  /// Adds G whole 16-bit frames lying in memory (rows of 2·raw_width bytes), on this thread, tile
+  /// by tile: a tile's sums stay in cache while its rows of every frame are added. The first
+  /// `squared` frames also add to the sums of squares.
+  void add_frames(StackSums& s, const unsigned char* const* frames, std::size_t G,
+                  std::size_t raw_width, std::size_t squared) {
+    const unsigned W = s.width, H = s.height;
+    const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
+    const std::size_t stride = 2 * raw_width;
+    constexpr unsigned kTileRows = 8;
+    for (unsigned y_lo = 0; y_lo < H; y_lo += kTileRows) {
+      const unsigned y_hi = std::min(H, y_lo + kTileRows);
+      for (std::size_t g = 0; g < G; ++g) {
+        for (unsigned y = y_lo; y < y_hi; ++y) {
+          const unsigned char* src = frames[g] + (y + y0_) * stride + 2 * x0_;
+          const std::size_t o = static_cast<std::size_t>(y) * W;
+          add_row_u16(src, W, acc_.data() + o, g < squared ? sq_.data() + o : nullptr,
+                      s.saturated.data() + o, sat16);
+        }
+      }
+    }
+    count_added(s, G);
+  }
+
+  /// Counts G frames just added: the uint32 sums flushed every 65536 frames, the variance closed
+  /// after its last frame.
+  void count_added(StackSums& s, std::size_t G) {
     for (std::size_t g = 0; g < G; ++g) {
       ++s.frames;
       if (s.frames % 65536 == 0) flush(s);
       if (s.frames == var_limit_) close_variance(s);
     }
-    return -1;
   }
 
-  /// Frames in the next group from s.frames: at most `g`, not past the next flush of the uint32
-  /// sums (every 65536 frames) nor past the end of the variance frames.
-  std::size_t group_size(const StackSums& s, std::size_t g) const {
-    g = std::min<std::size_t>(g, 65536 - s.frames % 65536);
-    if (s.frames < var_limit_) g = std::min<std::size_t>(g, var_limit_ - s.frames);
+  /// Frames in the next group after `frames` frames: at most `g`, not past the next flush of the
+  /// uint32 sums (every 65536 frames) nor past the end of the variance frames.
+  std::size_t group_size(std::size_t frames, std::size_t g) const {
+    g = std::min<std::size_t>(g, 65536 - frames % 65536);
+    if (frames < var_limit_) g = std::min<std::size_t>(g, var_limit_ - frames);
     return g;
   }
 
@@ -467,6 +498,80 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
   }
 }
 
+/// The fast path's sum with the file's hash (AccumulateOptions::hash_files), for frames in file
+/// order: groups of kGroup frames are read in file order into one of two buffers by one thread,
+/// which hashes everything it reads (the bytes between frames too, and the tail), while the
+/// other thread adds the group read before. Memory: two groups of frames.
+void sum_while_hashing(int fd, const std::string& file, const std::string& role,
+                       const AccumulateOptions& o, std::size_t total, std::uint64_t size,
+                       const std::vector<std::uint64_t>& offsets, unsigned width, StackSums& s,
+                       Accumulator& acc) {
+  constexpr std::size_t kGroup = 4;
+  const std::uint64_t fb = 2ULL * width * s.format.height;
+  std::unique_ptr<XXH3_state_t, decltype(&XXH3_freeState)> h(XXH3_createState(), XXH3_freeState);
+  if (!h || XXH3_128bits_reset(h.get()) != XXH_OK)
+    throw InputError(fmt::format("{} stack: {}: cannot start the hash", role, file));
+  std::vector<unsigned char> buf[2], gap(1 << 20);
+  buf[0].resize(kGroup * fb), buf[1].resize(kGroup * fb);
+  std::uint64_t cursor = 0;
+  const auto hash_to = [&](std::uint64_t end) {  // [cursor, end) through `gap`
+    while (cursor < end) {
+      const auto n = static_cast<std::size_t>(std::min<std::uint64_t>(gap.size(), end - cursor));
+      if (!read_whole(fd, gap.data(), n, cursor)) return false;
+      XXH3_128bits_update(h.get(), gap.data(), n);
+      cursor += n;
+    }
+    return true;
+  };
+  struct Group {
+    std::size_t first, count, squared;
+  };
+  std::vector<Group> plan;
+  for (std::size_t i = 0, f = s.frames; i < offsets.size();) {
+    const std::size_t g = acc.group_size(f, std::min(kGroup, offsets.size() - i));
+    plan.push_back({i, g, f < acc.var_limit() ? g : 0});
+    i += g, f += g;
+  }
+  const auto read_group = [&](const Group& g, unsigned char* dst) {
+    for (std::size_t k = 0; k < g.count; ++k) {
+      const std::uint64_t off = offsets[g.first + k];
+      if (!hash_to(off) || !read_whole(fd, dst + k * fb, fb, off)) return false;
+      XXH3_128bits_update(h.get(), dst + k * fb, fb);
+      cursor = off + fb;
+    }
+    return true;
+  };
+  const auto unreadable = [&](const Group& g) {
+    return InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
+                                  file, s.frames + g.first, s.frames + g.first + g.count - 1));
+  };
+  const std::size_t first_frame = s.frames;
+  if (!read_group(plan[0], buf[0].data())) throw unreadable(plan[0]);
+  for (std::size_t k = 0; k < plan.size(); ++k) {
+    bool next_ok = true;
+    const unsigned char* frames[kGroup];
+    for (std::size_t j = 0; j < plan[k].count; ++j)
+      frames[j] = buf[k % 2].data() + j * fb;
+#pragma omp parallel sections num_threads(2)
+    {
+#pragma omp section
+      {
+        if (k + 1 < plan.size()) next_ok = read_group(plan[k + 1], buf[(k + 1) % 2].data());
+      }
+#pragma omp section
+      acc.add_frames(s, frames, plan[k].count, width, plan[k].squared);
+    }
+    if (!next_ok) {
+      s.frames = first_frame;
+      throw unreadable(plan[k + 1]);
+    }
+    if (o.progress) o.progress(s.frames, total);
+  }
+  if (!hash_to(size))
+    throw InputError(fmt::format("{} stack: {}: unreadable after its last frame", role, file));
+  s.file_hashes.push_back(xxh128_digest(h.get()));
+}
+
 /// Fast path for uncompressed, native-byte-order 16-bit frames without binning: the IFDs are read
 /// with libtiff, the pixel rows with pread in groups of frames (Accumulator::add_group), so memory
 /// stays O(one frame) whatever the number of frames. (A read-only mapping of the file was slower:
@@ -543,9 +648,22 @@ bool accumulate_fast(const std::string& file, const std::string& role, const Acc
       return false;  // truncated: the general path reports it with the frame index
     }
   }
+  bool in_order = true;
+  for (std::size_t k = 1; k < offsets.size(); ++k)
+    in_order = in_order && offsets[k] >= offsets[k - 1] + frame_bytes;
+  if (o.hash_files && in_order) {
+    try {
+      sum_while_hashing(fd, file, role, o, total, size, offsets, fmt0.width, s, acc);
+    } catch (...) {
+      ::close(fd);
+      throw;
+    }
+    ::close(fd);
+    return true;
+  }
   constexpr std::size_t kGroup = 8;
   for (std::size_t i = 0; i < offsets.size();) {
-    const std::size_t g = acc.group_size(s, std::min(kGroup, offsets.size() - i));
+    const std::size_t g = acc.group_size(s.frames, std::min(kGroup, offsets.size() - i));
     const std::size_t squared = s.frames < acc.var_limit() ? g : 0;
     const std::size_t first = s.frames;
     const long bad = acc.add_group(s, fd, offsets.data() + i, g, fmt0.width, squared);
@@ -558,6 +676,7 @@ bool accumulate_fast(const std::string& file, const std::string& role, const Acc
     if (o.progress) o.progress(s.frames, total);
   }
   ::close(fd);
+  if (o.hash_files) s.file_hashes.push_back(xxh128_file(file));
   return true;
 }
 
@@ -603,6 +722,7 @@ StackSums accumulate_stack(const std::string& spec, const std::string& role,
     if (accumulate_fast(file, role, o, total, s, acc)) continue;
     Tiff t = open(file, role);
     add_pages(t.get(), file, role, o, static_cast<std::size_t>(-1), total, s, acc, buf, 0);
+    if (o.hash_files) s.file_hashes.push_back(xxh128_file(file));
   }
   if (s.frames == 0) throw InputError(fmt::format("{} stack: {}: no frame", role, spec));
   acc.finish(s);

@@ -52,6 +52,14 @@ void write_text_atomically(const fs::path& target, bool force, const std::string
 /// "sha256:<64 hex digits>" of a file's bytes (InputError if unreadable).
 std::string sha256_file(const fs::path& path);
 
+/// "xxh128:<32 hex digits>" of a file's bytes: XXH3's 128-bit hash (libxxhash), as `xxhsum -H2`
+/// prints it (InputError if unreadable). Not cryptographic: it identifies a file that changed by
+/// accident, at ~20 GB/s where SHA-256 runs at ~1.5 GB/s.
+std::string xxh128_file(const fs::path& path);
+
+/// The same digest text of a finished XXH3 128-bit state (`XXH3_state_t*`, passed as void*).
+std::string xxh128_digest(const void* xxh3_state);
+
 /// HDF5 ------------------------------------------------------------------------------------
 void write_layers_h5(const fs::path& path, const std::vector<LayerMap>& maps, bool force);
 /// Group names under /layers, in creation order. InputError if not a layerscope HDF5 file.

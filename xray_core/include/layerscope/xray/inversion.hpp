@@ -18,8 +18,8 @@ namespace layerscope::xray {
 
 struct InversionInputs {
   std::vector<std::string> dark, baseline, sample;  ///< one spec per block (periodic darks)
-  /// SHA-256 of every input file into the provenance (computed on a second thread while the
-  /// frames are read; at ~1.3 GB/s it is the slowest part for very long stacks).
+  /// Every input file's XXH3-128 digest (xxh128_file) into the provenance, taken while its frames
+  /// are summed (AccumulateOptions::hash_files).
   bool checksums = true;
 };
 
@@ -34,8 +34,8 @@ struct InversionReport {
   double mean_energy_kev = 0;  ///< detector-weighted beam reaching the sample
   double mu_eff_at_0_per_um = 0;
   std::vector<std::string> dark_match;  ///< "baseline[0] → dark[0]" ...
-  /// Wall time of each phase, in order (s): "model", "read + sum", "masks + noise", "invert",
-  /// "checksums (wait)".
+  /// Wall time of each phase, in order (s): "model", "read + sum" (and hash), "masks + noise",
+  /// "invert".
   std::vector<std::pair<std::string, double>> phase_s;
 };
 

@@ -29,6 +29,11 @@ struct AccumulateOptions {
   std::size_t variance_frames = static_cast<std::size_t>(-1);
   /// Called after every frame with (frames done, frames total).
   std::function<void(std::size_t, std::size_t)> progress;
+  /// Also hash every file (xxh128_file's digest into StackSums::file_hashes). On the fast path
+  /// (uncompressed 16-bit frames in file order) the hash is taken while summing: one thread reads
+  /// the file in order and hashes it while the other adds the frames it read before, so each
+  /// page is read once.
+  bool hash_files = false;
 };
 
 /// What a stack is to the inversion: dark frames (no beam), baseline (beam, no powder) or sample.
@@ -47,8 +52,9 @@ struct StackSums {
   std::vector<double> sum_sq;       ///< Σ v² over the first `variance_frames` frames
   std::vector<double> sum_for_sq;   ///< Σ v over the same frames (empty when they are all frames)
   std::size_t variance_frames = 0;  ///< frames behind sum_sq
-  std::vector<std::uint8_t> saturated;  ///< 1 if any raw constituent pixel saturated in any frame
-  std::string first_datetime;           ///< TIFF DateTime of the first frame, if any
+  std::vector<std::uint8_t> saturated;   ///< 1 if any raw constituent pixel saturated in any frame
+  std::string first_datetime;            ///< TIFF DateTime of the first frame, if any
+  std::vector<std::string> file_hashes;  ///< per file (AccumulateOptions::hash_files)
   std::size_t saturated_pixels() const;
   double mean(std::size_t i) const { return sum[i] / static_cast<double>(frames); }
   /// Unbiased temporal variance of pixel i over the first variance_frames frames (0 if < 2).
