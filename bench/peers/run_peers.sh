@@ -26,15 +26,9 @@ done
 }
 mkdir -p "$dir"
 cd "$dir"
-# The heap (settled once, cached in heap.h5) as a data file, and the LIGGGHTS inputs from it,
-# made again when the heap is newer than them.
-if [ ! -f heap.data ] || [ heap.h5 -nt heap.data ]; then
-  THREADS=1 "$build/bench/bench_dem_seed" 40000 0 heap.data.tmp > /dev/null
-  mv heap.data.tmp heap.data
-fi
-if [ ! -f heap_lig.data ] || [ ! -f roller.stl ] || [ heap.data -nt heap_lig.data ]; then
-  /usr/bin/python3 "$here/make_liggghts_inputs.py" heap.data
-fi
+# shellcheck source=peer_inputs.sh
+source "$here/peer_inputs.sh"
+peer_inputs "$build" "$here"
 
 # particle-steps/s of the timed run: the last "Loop time of T on 1 procs for S steps with N atoms"
 # of a log, if it is the run of $steps steps (else the run failed: nan).

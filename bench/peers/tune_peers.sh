@@ -20,13 +20,9 @@ for t in lmp liggghts; do
 done
 mkdir -p "$dir"
 cd "$dir"
-if [ ! -f heap.data ] || [ heap.h5 -nt heap.data ]; then
-  THREADS=1 "$build/bench/bench_dem_seed" 40000 0 heap.data.tmp > /dev/null
-  mv heap.data.tmp heap.data
-fi
-if [ ! -f heap_lig.data ] || [ ! -f roller.stl ] || [ heap.data -nt heap_lig.data ]; then
-  /usr/bin/python3 "$here/make_liggghts_inputs.py" heap.data
-fi
+# shellcheck source=peer_inputs.sh
+source "$here/peer_inputs.sh"
+peer_inputs "$build" "$here"
 loop_rate() {  # particle-steps/s of the timed run of a log (nan when it failed)
   [ -f "$1" ] || { echo nan; return; }
   awk -v want="$steps" '/^Loop time of/ { t = $4; s = $9; n = $12 }
