@@ -10,8 +10,15 @@
 #include <string>
 
 #include "layerscope/error.hpp"
+#include "layerscope/memory_budget.hpp"
 
 namespace layerscope::fuzz {
+
+/// The readers check every allocation an input asks for against the memory budget (by default
+/// half the machine's memory); the harnesses set it to 256 MiB, below libFuzzer's malloc limit
+/// (run.sh: -rss_limit_mb=1024), as `--max-memory 256M` would. An input asking for more must then
+/// be refused with a layerscope::Error, not allocated.
+inline const bool kBudgetSet = (set_memory_budget_bytes(256ULL << 20), true);
 
 /// Writes the input to /tmp/layerscope-fuzz-<pid><suffix> and returns the path.
 inline std::string to_file(const std::uint8_t* data, std::size_t size, const char* suffix) {
