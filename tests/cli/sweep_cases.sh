@@ -137,7 +137,7 @@ sweep_kill_resume)
   expect_rc 0 "${ls_[@]}" sweep run u --threads 2
   setsid "${ls_[@]}" sweep run k --threads 2 > run.out 2>&1 &
   pid=$!
-  for _ in $(seq 1 600); do
+  for _ in $(seq 1 3000); do  # (up to 150 s: member 0 settles the heap first, on a busy machine)
     ls k/members/m001-*/layer.h5.checkpoint.h5 >/dev/null 2>&1 && break
     sleep 0.05
   done
@@ -265,7 +265,7 @@ sweep_slurm_cluster)
   expect_rc 0 "${ls_[@]}" sweep slurm c --cpus-per-task 2 --mem 500M --time 0:10:00
   submitted=$(bash c/slurm/submit.sh) || fail "submit.sh failed"
   mj=$(echo "$submitted" | sed -E 's/.*members job ([0-9]+).*/\1/')
-  for _ in $(seq 1 1200); do
+  for _ in $(seq 1 3000); do  # (up to 150 s, as above)
     ls c/members/m001-*/layer.h5.checkpoint.h5 >/dev/null 2>&1 && break
     sleep 0.05
   done
