@@ -10,6 +10,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <random>
 #include <vector>
@@ -18,6 +19,21 @@
 #include "layerscope/store.hpp"
 
 namespace layerscope {
+
+namespace {
+/// Calls `add` with the file's bytes, 1 MiB at a time, in order (InputError if unreadable).
+void for_each_block(const fs::path& path,
+                    const std::function<void(const char*, std::size_t)>& add) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(fmt::format("{}: cannot open for reading", path.string()));
+  std::vector<char> buf(1 << 20);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    if (const auto got = in.gcount(); got > 0) add(buf.data(), static_cast<std::size_t>(got));
+  }
+  if (in.bad()) throw InputError(fmt::format("{}: read error", path.string()));
+}
+}  // namespace
 
 std::string xxh128_digest(const void* state) {
   const XXH128_hash_t h = XXH3_128bits_digest(static_cast<const XXH3_state_t*>(state));
@@ -30,18 +46,10 @@ std::string xxh128_digest(const void* state) {
 }
 
 std::string xxh128_file(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(fmt::format("{}: cannot open for reading", path.string()));
   std::unique_ptr<XXH3_state_t, decltype(&XXH3_freeState)> st(XXH3_createState(), XXH3_freeState);
   if (!st || XXH3_128bits_reset(st.get()) != XXH_OK)
     throw InputError(fmt::format("{}: cannot start the hash", path.string()));
-  std::vector<char> buf(1 << 20);
-  while (in) {
-    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-    const auto got = in.gcount();
-    if (got > 0) XXH3_128bits_update(st.get(), buf.data(), static_cast<size_t>(got));
-  }
-  if (in.bad()) throw InputError(fmt::format("{}: read error", path.string()));
+  for_each_block(path, [&](const char* p, std::size_t n) { XXH3_128bits_update(st.get(), p, n); });
   return xxh128_digest(st.get());
 }
 
@@ -143,18 +151,11 @@ void write_text_atomically(const fs::path& target, bool force, const std::string
 }
 
 std::string sha256_file(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(fmt::format("{}: cannot open for reading", path.string()));
   sha256_ctx ctx;
   sha256_init(&ctx);
-  std::vector<char> buf(1 << 20);
-  while (in) {
-    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-    const auto got = in.gcount();
-    if (got > 0)
-      sha256_update(&ctx, static_cast<size_t>(got), reinterpret_cast<const uint8_t*>(buf.data()));
-  }
-  if (in.bad()) throw InputError(fmt::format("{}: read error", path.string()));
+  for_each_block(path, [&](const char* p, std::size_t n) {
+    sha256_update(&ctx, n, reinterpret_cast<const uint8_t*>(p));
+  });
   uint8_t digest[SHA256_DIGEST_SIZE];
   sha256_digest(&ctx, SHA256_DIGEST_SIZE, digest);
   std::string hex = "sha256:";

@@ -312,14 +312,14 @@ class Accumulator {
   /// and adds them while the band's accumulators stay in its cache. The pages are copied once
   /// from the page cache, by both cores at once, and the sums' memory traffic is about the frame
   /// data alone. The first `squared` frames of the group also add to the sums of squares.
-  /// Returns the index (within the group) of a frame that could not be read whole, or -1.
-  long add_group(StackSums& s, int fd, const std::uint64_t* offsets, std::size_t G,
+  /// Returns false (nothing counted) when a frame of the group could not be read whole.
+  bool add_group(StackSums& s, int fd, const std::uint64_t* offsets, std::size_t G,
                  std::size_t raw_width, std::size_t squared) {
     const unsigned W = s.width, H = s.height;
     const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
     const std::size_t stride = 2 * raw_width;
     const long bands = static_cast<long>((H + kBandRows - 1) / kBandRows);
-    long bad = -1;
+    bool all_read = true;
 #pragma omp parallel
     {
       std::vector<unsigned char> buf(G * kBandRows * stride);
@@ -333,8 +333,8 @@ class Accumulator {
           ok = read_whole(fd, buf.data() + g * bytes, bytes,
                           offsets[g] + static_cast<std::uint64_t>(y_lo + y0_) * stride);
         if (!ok) {
-#pragma omp critical
-          bad = 0;
+#pragma omp atomic write
+          all_read = false;
           continue;
         }
         for (std::size_t g = 0; g < G; ++g) {
@@ -347,9 +347,9 @@ class Accumulator {
         }
       }
     }
-    if (bad >= 0) return bad;
+    if (!all_read) return false;
     count_added(s, G);
-    return -1;
+    return true;
   }
 
   /// Adds G whole 16-bit frames lying in memory (rows of 2·raw_width bytes), on this thread, tile
@@ -541,11 +541,12 @@ void sum_while_hashing(int fd, const std::string& file, const std::string& role,
     }
     return true;
   };
+  const std::size_t first_frame = s.frames;
   const auto unreadable = [&](const Group& g) {
     return InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
-                                  file, s.frames + g.first, s.frames + g.first + g.count - 1));
+                                  file, first_frame + g.first,
+                                  first_frame + g.first + g.count - 1));
   };
-  const std::size_t first_frame = s.frames;
   if (!read_group(plan[0], buf[0].data())) throw unreadable(plan[0]);
   for (std::size_t k = 0; k < plan.size(); ++k) {
     bool next_ok = true;
@@ -561,10 +562,7 @@ void sum_while_hashing(int fd, const std::string& file, const std::string& role,
 #pragma omp section
       acc.add_frames(s, frames, plan[k].count, width, plan[k].squared);
     }
-    if (!next_ok) {
-      s.frames = first_frame;
-      throw unreadable(plan[k + 1]);
-    }
+    if (!next_ok) throw unreadable(plan[k + 1]);
     if (o.progress) o.progress(s.frames, total);
   }
   if (!hash_to(size))
@@ -666,8 +664,7 @@ bool accumulate_fast(const std::string& file, const std::string& role, const Acc
     const std::size_t g = acc.group_size(s.frames, std::min(kGroup, offsets.size() - i));
     const std::size_t squared = s.frames < acc.var_limit() ? g : 0;
     const std::size_t first = s.frames;
-    const long bad = acc.add_group(s, fd, offsets.data() + i, g, fmt0.width, squared);
-    if (bad >= 0) {
+    if (!acc.add_group(s, fd, offsets.data() + i, g, fmt0.width, squared)) {
       ::close(fd);
       throw InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
                                    file, first, first + g - 1));
