@@ -133,10 +133,19 @@ CellGrid make_grid(const Particles& p, double reach, double ly) {
 void Simulation::resort_by_cell(double reach) {
   const std::size_t n = p_.size();
   const CellGrid grid = make_grid(p_, reach, domain_.period_y_m);
+  // Strips across the width (SimulationSettings::resort_strip_m): cells of strip s before those
+  // of strip s + 1, each strip's in the build's order.
+  const double ly = domain_.period_y_m, strip = settings_.resort_strip_m;
+  const long strips = grid.ny > 1 && strip > 0
+                          ? std::clamp(static_cast<long>(ly / strip * (1 + 1e-12)), 1L, grid.ny)
+                          : 1;
+  const long strip_cells = (grid.ny + strips - 1) / strips;
+  const long ncell = grid.nx * grid.ny * grid.nz;
   std::vector<std::pair<long, std::uint32_t>> key(n);
   for (std::size_t i = 0; i < n; ++i) {
     long ix, iy, iz;
-    key[i] = {grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz), static_cast<std::uint32_t>(i)};
+    const long c = grid.cell(p_.x[i], p_.y[i], p_.z[i], ix, iy, iz);
+    key[i] = {(iy / strip_cells) * ncell + c, static_cast<std::uint32_t>(i)};
   }
   std::sort(key.begin(), key.end());
   std::vector<std::uint32_t> perm(n), inv(n);  // perm[new] = old

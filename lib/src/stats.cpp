@@ -8,7 +8,7 @@
 #include <span>
 
 #include "layerscope/error.hpp"
-#include "parallel.hpp"
+#include "layerscope/parallel.hpp"
 
 namespace layerscope {
 namespace {

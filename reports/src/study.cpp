@@ -778,6 +778,39 @@ LineFigure psd_figure(const StudyManifest& manifest, const Entry& e, const Psd2D
   return fig;
 }
 
+/// The frequency band a layer's periodogram resolves along each direction: from one cycle over
+/// the analysed extent, f_lo = 1 / L, to the Nyquist frequency 1 / (2 Δ) of the pixel Δ.
+struct PsdBand {
+  double spreading_mm = 0, transverse_mm = 0;  ///< analysed extents L
+  double spreading_lo_per_mm = 0, transverse_lo_per_mm = 0, nyquist_per_mm = 0;
+};
+
+PsdBand psd_band(const Psd2D& psd) {
+  const bool sx = psd.spreading_axis == SpreadingAxis::x;
+  PsdBand b;
+  b.spreading_lo_per_mm = sx ? psd.df_x_per_mm : psd.df_y_per_mm;
+  b.transverse_lo_per_mm = sx ? psd.df_y_per_mm : psd.df_x_per_mm;
+  b.spreading_mm = 1.0 / b.spreading_lo_per_mm;
+  b.transverse_mm = 1.0 / b.transverse_lo_per_mm;
+  b.nyquist_per_mm = 1e3 / (2.0 * psd.pixel_size_um);
+  return b;
+}
+
+/// Adds the layer's row to psd_bands.csv and the band to its PSD figure's notes.
+void add_band(Study& st, const Entry& e, const Psd2D& psd, LineFigure& fig) {
+  const PsdBand b = psd_band(psd);
+  st.band_rows +=
+      join_csv({e.label, std::to_string(psd.nx), std::to_string(psd.ny),
+                format_number(psd.pixel_size_um), format_number(b.spreading_mm),
+                format_number(b.transverse_mm), format_number(b.spreading_lo_per_mm),
+                format_number(b.transverse_lo_per_mm), format_number(b.nyquist_per_mm)});
+  fig.notes.push_back(fmt::format(
+      "resolved band: spreading {}–{} 1/mm over {} mm, transverse {}–{} 1/mm over {} mm",
+      format_number(b.spreading_lo_per_mm), format_number(b.nyquist_per_mm),
+      format_number(b.spreading_mm), format_number(b.transverse_lo_per_mm),
+      format_number(b.nyquist_per_mm), format_number(b.transverse_mm)));
+}
+
 /// Writes psd_<label>.csv and its figures for every layer (radial and both wedges, and the
 /// washboard frequency predicted from the layer's speeds); keeps the rows of spectra.csv and
 /// washboard.csv for write_spectra_table and write_washboard_table.
@@ -791,6 +824,7 @@ void write_psd_figures(Study& st) {
                                       manifest.wedge_half_angle_deg);
     st.spectra_rows += spectra_csv_rows(e.label, sp);
     LineFigure fig = psd_figure(manifest, e, psd, sp);
+    add_band(st, e, psd, fig);
     if (const auto speeds = washboard_speeds(e.map.info)) {
       add_washboard_line(fig, *speeds);
       add_washboard_row(st, e, psd, *speeds);
@@ -806,6 +840,14 @@ void write_psd_figures(Study& st) {
 /// Writes spectra.csv: the radial and wedge spectra of every layer in one table.
 void write_spectra_table(Study& st) {
   st.table("spectra.csv", spectra_csv_header() + st.spectra_rows);
+}
+
+/// Writes psd_bands.csv: the frequency band each layer's spectrum resolves (psd_band).
+void write_band_table(Study& st) {
+  st.table("psd_bands.csv", join_csv({"layer", "nx_px", "ny_px", "pixel_um", "spreading_extent_mm",
+                                      "transverse_extent_mm", "spreading_f_lo_per_mm",
+                                      "transverse_f_lo_per_mm", "nyquist_per_mm"}) +
+                                st.band_rows);
 }
 
 /// Writes washboard.csv, predicted against detected washboard, when a layer states its speeds,
@@ -955,6 +997,7 @@ StudyOutputs build_study(const StudyManifest& manifest, OutputDirectory& dir,
   write_cdf_figures(st);
   write_psd_figures(st);
   write_spectra_table(st);
+  write_band_table(st);
   write_washboard_table(st);
   write_sweep_figures(st);
   write_comparison_section(st);

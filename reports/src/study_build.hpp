@@ -48,6 +48,7 @@ struct Study {
   std::string preamble;             ///< the header of every CSV
   std::string spectra_rows;         ///< spectra.csv after its header
   std::string washboard_rows;       ///< washboard.csv after its header
+  std::string band_rows;            ///< psd_bands.csv after its header
   std::size_t washboard_count = 0;
   StudyOutputs result;
   std::vector<std::string> readouts;  ///< map figures with a <stem>.data.js for the index

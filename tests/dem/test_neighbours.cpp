@@ -136,5 +136,58 @@ TEST(Resort, RenumberingKeepsTrajectoriesAndSprings) {
   EXPECT_EQ(ha.y, -hb.y);
 }
 
+TEST(Resort, StripsAcrossAWidePeriodOrderParticlesStripByStripAndKeepTheDynamics) {
+  // Touching pairs settling on the floor of a 3 mm periodic width, each pair in the middle of a
+  // third of the width, in a random order along x. With 1 mm strips the re-sort puts the pairs
+  // of y in [0, 1) mm first, then [1, 2), then [2, 3); the motion is the same as with one strip
+  // to rounding (the sums' order differs).
+  auto run = [](double strip_m) {
+    Particles p;
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (int k = 0; k < 24; ++k) {
+      const double y = (0.5 + k % 3) * 1e-3 + 0.3e-3 * (u(rng) - 0.5);
+      const double x = 0.1e-3 + 2.5e-3 * u(rng) + 1e-7 * k;
+      p.add({x, y, kR + 1e-6}, kR, kRho);
+      p.add({x + 2 * kR - 25e-9, y, kR + 1e-6}, kR, kRho);
+    }
+    Domain dom;
+    dom.period_y_m = 3e-3;
+    SimulationSettings set;
+    set.skin_m = 2e-8;
+    set.skin_max_factor = 1;
+    set.resort_every_builds = 1;
+    set.resort_min_particles = 1;
+    set.resort_strip_m = strip_m;
+    Simulation sim(std::move(p), seed_law(), dom, set);
+    sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "floor"});
+    sim.run(3000);
+    EXPECT_GT(sim.neighbour_builds(), 3u);
+    return sim;
+  };
+  const Simulation striped = run(1e-3), one = run(0);
+  const auto& ps = striped.particles();
+  const auto& po = one.particles();
+  int last = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const int strip = static_cast<int>(ps.y[i] / 1e-3);
+    EXPECT_GE(strip, last) << "particle " << i;
+    last = strip;
+  }
+  EXPECT_EQ(last, 2);
+  bool renumbered = false;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    renumbered = renumbered || ps.id[i] != po.id[i];
+    std::size_t k = 0;
+    while (k < po.size() && po.id[k] != ps.id[i])
+      ++k;
+    ASSERT_LT(k, po.size());
+    EXPECT_NEAR(ps.z[i], po.z[k], 1e-15);
+    EXPECT_NEAR(ps.x[i], po.x[k], 1e-15);
+    EXPECT_NEAR(ps.vz[i], po.vz[k], 1e-12);
+  }
+  EXPECT_TRUE(renumbered) << "one strip orders the particles by x alone";
+}
+
 }  // namespace
 }  // namespace layerscope::dem

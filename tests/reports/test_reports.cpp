@@ -333,6 +333,18 @@ TEST_F(Study, SweepMeansErrorBarsAndSpectraFollowTheClosedForms) {
     EXPECT_NEAR(transverse, 0.0, 1e-6) << layer;
   }
 
+  // Resolved bands of a 128 × 32 px map of 10 µm pixels: 1 / 1.28 mm along x (spreading),
+  // 1 / 0.32 mm across, Nyquist 1 / (2 · 10 µm) = 50 / mm.
+  const auto bands = csv_rows(slurp(out / "psd_bands.csv"));
+  ASSERT_EQ(bands.size(), 4U);
+  EXPECT_EQ(bands[0][6], "spreading_f_lo_per_mm");
+  EXPECT_EQ(bands[1][0], "mean40");
+  EXPECT_NEAR(std::stod(bands[1][4]), 1.28, 1e-9);
+  EXPECT_NEAR(std::stod(bands[1][5]), 0.32, 1e-9);
+  EXPECT_NEAR(std::stod(bands[1][6]), 1 / 1.28, 1e-6);
+  EXPECT_NEAR(std::stod(bands[1][7]), 1 / 0.32, 1e-6);
+  EXPECT_NEAR(std::stod(bands[1][8]), 50.0, 1e-9);
+
   // CDF band: mean ± 3 sample sd of the three layers' CDFs at each depth, clipped to [0, 1].
   const auto cdf = csv_rows(slurp(out / "cdf_g.csv"));
   std::map<std::string, std::vector<std::vector<double>>> by;  // series → rows of y, lo, hi

@@ -9,6 +9,8 @@
 #include <limits>
 
 #include "layerscope/error.hpp"
+#include "layerscope/parallel.hpp"
+#include "layerscope/select.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
 #include "layerscope/xray/forward_model.hpp"
@@ -18,23 +20,15 @@ namespace layerscope::xray {
 
 namespace {
 
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
 /// Median and 1.4826·MAD of v over `good` pixels.
 std::pair<double, double> robust(const std::vector<double>& v,
                                  const std::vector<std::uint8_t>& good) {
-  std::vector<double> x;
-  for (std::size_t i = 0; i < v.size(); ++i)
-    if (good[i]) x.push_back(v[i]);
-  const double med = median_of(x);
-  for (double& e : x)
-    e = std::abs(e - med);
-  return {med, 1.4826 * median_of(x)};
+  const auto keep = [&](std::size_t i) { return good[i] != 0; };
+  const double med = median_where(
+      v.size(), [&](std::size_t i) { return v[i]; }, keep);
+  const double mad = median_where(
+      v.size(), [&](std::size_t i) { return std::abs(v[i] - med); }, keep);
+  return {med, 1.4826 * mad};
 }
 
 std::optional<std::time_t> parse_datetime(const std::string& s) {
@@ -75,6 +69,9 @@ namespace {
 
 using Progress = std::function<void(std::size_t, std::size_t)>;
 
+/// Pixels per block of the deterministic parallel sums (detail::block_reduce).
+constexpr std::ptrdiff_t kReduceBlock = 1 << 16;
+
 /// Why a pixel is masked, in order of precedence: a pixel is counted under its first reason.
 enum MaskReason : std::uint8_t {
   kGood = 0,
@@ -114,6 +111,7 @@ struct DarkStats {
 struct Masks {
   std::vector<std::uint8_t> reason, good;
   void refresh() {
+#pragma omp parallel for schedule(static)
     for (std::size_t i = 0; i < reason.size(); ++i)
       good[i] = reason[i] == 0;
   }
@@ -168,8 +166,10 @@ std::vector<StackSums> read_blocks(const std::vector<std::string>& specs, StackR
   for (std::size_t i = 0; i < specs.size(); ++i) {
     const std::string r =
         specs.size() > 1 ? fmt::format("{}[{}]", role_name(role), i) : role_name(role);
-    if (progress)
+    if (progress) {
       ao.progress = [&](std::size_t k, std::size_t) { progress(done_before + k, total); };
+      ao.progress_total = total;
+    }
     out.push_back(accumulate_stack(specs[i], r, ao));
     done_before += out.back().frames;
   }
@@ -272,6 +272,7 @@ std::vector<double> corrected_mean(const std::vector<StackSums>& blocks,
 void mask_above(const std::vector<double>& v, std::pair<double, double> stats, double k,
                 MaskReason code, Masks& mk) {
   const auto [med, mad] = stats;
+#pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (!mk.reason[i] && mad > 0 && v[i] > med + k * mad) mk.reason[i] = code;
   }
@@ -292,19 +293,15 @@ Masks mask_pixels(const XrayConfig& c, const Stacks& st, const DarkStats& dk,
     if (sat) mk.reason[i] = kSaturated;
   }
   mk.refresh();
-  // Hot and noisy dark pixels: both thresholds from the same good pixels, computed at once.
-  std::pair<double, double> hot{0, 0}, noisy{0, 0};
-#pragma omp parallel sections
-  {
-#pragma omp section
-    hot = robust(dk.mean, mk.good);
-#pragma omp section
-    if (dk.dof > 0) noisy = robust(dk.var, mk.good);
-  }
+  // Hot and noisy dark pixels: both thresholds from the same good pixels.
+  const auto hot = robust(dk.mean, mk.good);
+  const auto noisy = dk.dof > 0 ? robust(dk.var, mk.good) : std::pair<double, double>{0, 0};
   mask_above(dk.mean, hot, c.masks.hot_dark_mad, kHotDark, mk);
   if (dk.dof > 0) mask_above(dk.var, noisy, c.masks.noisy_dark_mad, kNoisyDark, mk);
   mk.refresh();
-  const double bmed = robust(bsig, mk.good).first;
+  const double bmed = median_where(
+      n, [&](std::size_t i) { return bsig[i]; }, [&](std::size_t i) { return mk.good[i] != 0; });
+#pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     if (mk.reason[i]) continue;
     if (!(bsig[i] > 0.0))
@@ -327,10 +324,16 @@ double read_variance(const XrayConfig& c, const DarkStats& dk,
         "cannot estimate the read noise from a single dark frame; give ≥ 2 dark frames "
         "or set noise.read_noise_dn");
   }
-  double acc = 0.0;
-  std::size_t k = 0;
-  for (std::size_t i = 0; i < good.size(); ++i)
-    if (good[i]) acc += dk.var[i], ++k;
+  const auto [acc, k] = detail::block_reduce(
+      static_cast<std::ptrdiff_t>(good.size()), kReduceBlock,
+      std::pair<double, std::size_t>{0.0, 0},
+      [&](std::pair<double, std::size_t>& a, std::ptrdiff_t lo, std::ptrdiff_t hi) {
+        for (auto i = static_cast<std::size_t>(lo); i < static_cast<std::size_t>(hi); ++i)
+          if (good[i]) a.first += dk.var[i], ++a.second;
+      },
+      [](std::pair<double, std::size_t>& t, const std::pair<double, std::size_t>& p) {
+        t.first += p.first, t.second += p.second;
+      });
   return k ? acc / static_cast<double>(k) : 0.0;
 }
 
@@ -454,10 +457,9 @@ void count_pixels(const std::vector<std::uint8_t>& reason, const LayerMap& m,
   }
   const float* sigma = m.uncertainty_um->data();
   const std::uint8_t* valid = m.valid.data();
-  std::vector<double> sig;
-  for (std::size_t i = 0; i < n; ++i)
-    if (valid[i]) sig.push_back(sigma[i]);
-  rep.median_uncertainty_um = median_of(sig);
+  rep.median_uncertainty_um = median_where(
+      n, [&](std::size_t i) { return static_cast<double>(sigma[i]); },
+      [&](std::size_t i) { return valid[i] != 0; });
 }
 
 /// The layer's attributes: material and process parameters from the configuration, and the

@@ -4,8 +4,10 @@
 #include <gsl/gsl_fit.h>
 
 #include <cmath>
+#include <utility>
 
 #include "layerscope/error.hpp"
+#include "layerscope/parallel.hpp"
 
 namespace layerscope::xray {
 
@@ -85,15 +87,19 @@ double gain_from_stacks(const StackSums& dark, const StackSums& flat,
         "{}); set noise.gain_dn_per_quantum (e.g. from `layerscope xray gain`)",
         flat.frames, dark.frames));
   }
-  double acc = 0.0;
-  std::size_t n = 0;
-  for (std::size_t i = 0; i < flat.sum.size(); ++i) {
-    if (!good[i]) continue;
-    const double signal = flat.mean(i) - dark.mean(i);
-    if (!(signal > 0.0)) continue;
-    acc += (flat.variance(i) - dark.variance(i)) / signal;
-    ++n;
-  }
+  using Acc = std::pair<double, std::size_t>;  // Σ (σ²_flat − σ²_dark) / signal, pixels
+  const auto [acc, n] = detail::block_reduce(
+      static_cast<std::ptrdiff_t>(flat.sum.size()), 1 << 16, Acc{0.0, 0},
+      [&](Acc& a, std::ptrdiff_t lo, std::ptrdiff_t hi) {
+        for (auto i = static_cast<std::size_t>(lo); i < static_cast<std::size_t>(hi); ++i) {
+          if (!good[i]) continue;
+          const double signal = flat.mean(i) - dark.mean(i);
+          if (!(signal > 0.0)) continue;
+          a.first += (flat.variance(i) - dark.variance(i)) / signal;
+          ++a.second;
+        }
+      },
+      [](Acc& t, const Acc& p) { t.first += p.first, t.second += p.second; });
   if (n == 0) throw AnalysisError("cannot estimate the detector gain: no good pixel");
   const double k = acc / static_cast<double>(n);
   if (!(k > 0.0))

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <glob.h>
+#include <omp.h>
 #include <sys/stat.h>
 #include <tiffio.h>
 #include <unistd.h>
@@ -15,6 +16,7 @@
 #include <cstdarg>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <memory>
 
 #include "layerscope/error.hpp"
@@ -307,14 +309,17 @@ class Accumulator {
   }
 
   /// Adds a group of whole 16-bit frames of an open file (the frames' pixel offsets, rows of
-  /// 2·raw_width bytes) band by band: the rows are cut into bands of kBandRows, each thread owns
-  /// whole bands, reads its band of every frame of the group with pread into a buffer of its own
-  /// and adds them while the band's accumulators stay in its cache. The pages are copied once
-  /// from the page cache, by both cores at once, and the sums' memory traffic is about the frame
-  /// data alone. The first `squared` frames of the group also add to the sums of squares.
-  /// Returns false (nothing counted) when a frame of the group could not be read whole.
+  /// 2·raw_width bytes) band by band: the rows are cut into bands of kBandRows, the threads take
+  /// whole bands, read a band of every frame of the group with pread into a buffer of their own
+  /// and add them while the band's accumulators stay in the core's cache. The pages are copied
+  /// once from the page cache, by both cores at once, and the sums' memory traffic is about the
+  /// frame data alone. The first `squared` frames of the group also add to the sums of squares.
+  /// A `first_task` (the file's hash, in file order) runs on the first thread before it joins
+  /// the bands the others have left. Returns false (nothing counted) when a frame of the group
+  /// could not be read whole or the task failed.
   bool add_group(StackSums& s, int fd, const std::uint64_t* offsets, std::size_t G,
-                 std::size_t raw_width, std::size_t squared) {
+                 std::size_t raw_width, std::size_t squared,
+                 const std::function<bool()>& first_task = {}) {
     const unsigned W = s.width, H = s.height;
     const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
     const std::size_t stride = 2 * raw_width;
@@ -322,8 +327,14 @@ class Accumulator {
     bool all_read = true;
 #pragma omp parallel
     {
-      std::vector<unsigned char> buf(G * kBandRows * stride);
-#pragma omp for schedule(static)
+      if (first_task && omp_get_thread_num() == 0 && !first_task()) {
+#pragma omp atomic write
+        all_read = false;
+      }
+      // The thread's band buffer, kept between groups (no fresh pages, no zeroing per group).
+      static thread_local std::vector<unsigned char> buf;
+      if (buf.size() < G * kBandRows * stride) buf.resize(G * kBandRows * stride);
+#pragma omp for schedule(dynamic, 1)
       for (long band = 0; band < bands; ++band) {
         const unsigned y_lo = static_cast<unsigned>(band) * kBandRows;
         const unsigned rows = std::min(H, y_lo + kBandRows) - y_lo;
@@ -350,29 +361,6 @@ class Accumulator {
     if (!all_read) return false;
     count_added(s, G);
     return true;
-  }
-
-  /// Adds G whole 16-bit frames lying in memory (rows of 2·raw_width bytes), on this thread, tile
-  /// by tile: a tile's sums stay in cache while its rows of every frame are added. The first
-  /// `squared` frames also add to the sums of squares.
-  void add_frames(StackSums& s, const unsigned char* const* frames, std::size_t G,
-                  std::size_t raw_width, std::size_t squared) {
-    const unsigned W = s.width, H = s.height;
-    const auto sat16 = sat_ > 65535.0 ? 65536U : static_cast<unsigned>(std::ceil(sat_));
-    const std::size_t stride = 2 * raw_width;
-    constexpr unsigned kTileRows = 8;
-    for (unsigned y_lo = 0; y_lo < H; y_lo += kTileRows) {
-      const unsigned y_hi = std::min(H, y_lo + kTileRows);
-      for (std::size_t g = 0; g < G; ++g) {
-        for (unsigned y = y_lo; y < y_hi; ++y) {
-          const unsigned char* src = frames[g] + (y + y0_) * stride + 2 * x0_;
-          const std::size_t o = static_cast<std::size_t>(y) * W;
-          add_row_u16(src, W, acc_.data() + o, g < squared ? sq_.data() + o : nullptr,
-                      s.saturated.data() + o, sat16);
-        }
-      }
-    }
-    count_added(s, G);
   }
 
   /// Counts G frames just added: the uint32 sums flushed every 65536 frames, the variance closed
@@ -498,76 +486,66 @@ void add_pages(TIFF* t, const std::string& file, const std::string& role,
   }
 }
 
-/// The fast path's sum with the file's hash (AccumulateOptions::hash_files), for frames in file
-/// order: groups of kGroup frames are read in file order into one of two buffers by one thread,
-/// which hashes everything it reads (the bytes between frames too, and the tail), while the
-/// other thread adds the group read before. Memory: two groups of frames.
+/// Bytes per read of the file's hash: a piece stays in the core's L2 cache while it is hashed.
+constexpr std::size_t kHashPiece = 256 << 10;
+
+/// The file's XXH3-128 digest taken in file order, piece by piece: hash_to(end) reads and hashes
+/// [cursor, end).
+class FileHash {
+ public:
+  explicit FileHash(int fd) : fd_(fd), h_(XXH3_createState(), XXH3_freeState), piece_(kHashPiece) {
+    ok_ = h_ && XXH3_128bits_reset(h_.get()) == XXH_OK;
+  }
+  bool started() const { return ok_; }
+  bool hash_to(std::uint64_t end) {
+    while (cursor_ < end) {
+      const auto n = static_cast<std::size_t>(std::min<std::uint64_t>(kHashPiece, end - cursor_));
+      if (!read_whole(fd_, piece_.data(), n, cursor_)) return false;
+      XXH3_128bits_update(h_.get(), piece_.data(), n);
+      cursor_ += n;
+    }
+    return true;
+  }
+  std::string digest() const { return xxh128_digest(h_.get()); }
+
+ private:
+  int fd_;
+  std::unique_ptr<XXH3_state_t, decltype(&XXH3_freeState)> h_;
+  std::vector<unsigned char> piece_;
+  std::uint64_t cursor_ = 0;
+  bool ok_ = false;
+};
+
+/// The fast path's groups (Accumulator::add_group) with the file's hash (AccumulateOptions::
+/// hash_files), for frames in file order: while the other threads start on a group's bands, the
+/// first thread hashes the file up to the group's last frame (in pieces of kHashPiece), then
+/// joins them. Both cores share the hash and the sums; the pages are read twice from the page
+/// cache, which costs less than passing whole frames between the threads through memory.
 void sum_while_hashing(int fd, const std::string& file, const std::string& role,
                        const AccumulateOptions& o, std::size_t total, std::uint64_t size,
                        const std::vector<std::uint64_t>& offsets, unsigned width, StackSums& s,
                        Accumulator& acc) {
-  constexpr std::size_t kGroup = 4;
+  constexpr std::size_t kGroup = 8;
   const std::uint64_t fb = 2ULL * width * s.format.height;
-  std::unique_ptr<XXH3_state_t, decltype(&XXH3_freeState)> h(XXH3_createState(), XXH3_freeState);
-  if (!h || XXH3_128bits_reset(h.get()) != XXH_OK)
+  FileHash h(fd);
+  if (!h.started())
     throw InputError(fmt::format("{} stack: {}: cannot start the hash", role, file));
-  std::vector<unsigned char> buf[2], gap(1 << 20);
-  buf[0].resize(kGroup * fb), buf[1].resize(kGroup * fb);
-  std::uint64_t cursor = 0;
-  const auto hash_to = [&](std::uint64_t end) {  // [cursor, end) through `gap`
-    while (cursor < end) {
-      const auto n = static_cast<std::size_t>(std::min<std::uint64_t>(gap.size(), end - cursor));
-      if (!read_whole(fd, gap.data(), n, cursor)) return false;
-      XXH3_128bits_update(h.get(), gap.data(), n);
-      cursor += n;
+  for (std::size_t i = 0; i < offsets.size();) {
+    const std::size_t g = acc.group_size(s.frames, std::min(kGroup, offsets.size() - i));
+    const std::size_t squared = s.frames < acc.var_limit() ? g : 0;
+    const std::size_t first = s.frames;
+    const std::uint64_t end = offsets[i + g - 1] + fb;
+    if (!acc.add_group(s, fd, offsets.data() + i, g, width, squared,
+                       [&] { return h.hash_to(end); })) {
+      throw InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
+                                   file, first, first + g - 1));
     }
-    return true;
-  };
-  struct Group {
-    std::size_t first, count, squared;
-  };
-  std::vector<Group> plan;
-  for (std::size_t i = 0, f = s.frames; i < offsets.size();) {
-    const std::size_t g = acc.group_size(f, std::min(kGroup, offsets.size() - i));
-    plan.push_back({i, g, f < acc.var_limit() ? g : 0});
-    i += g, f += g;
-  }
-  const auto read_group = [&](const Group& g, unsigned char* dst) {
-    for (std::size_t k = 0; k < g.count; ++k) {
-      const std::uint64_t off = offsets[g.first + k];
-      if (!hash_to(off) || !read_whole(fd, dst + k * fb, fb, off)) return false;
-      XXH3_128bits_update(h.get(), dst + k * fb, fb);
-      cursor = off + fb;
-    }
-    return true;
-  };
-  const std::size_t first_frame = s.frames;
-  const auto unreadable = [&](const Group& g) {
-    return InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
-                                  file, first_frame + g.first,
-                                  first_frame + g.first + g.count - 1));
-  };
-  if (!read_group(plan[0], buf[0].data())) throw unreadable(plan[0]);
-  for (std::size_t k = 0; k < plan.size(); ++k) {
-    bool next_ok = true;
-    const unsigned char* frames[kGroup];
-    for (std::size_t j = 0; j < plan[k].count; ++j)
-      frames[j] = buf[k % 2].data() + j * fb;
-#pragma omp parallel sections num_threads(2)
-    {
-#pragma omp section
-      {
-        if (k + 1 < plan.size()) next_ok = read_group(plan[k + 1], buf[(k + 1) % 2].data());
-      }
-#pragma omp section
-      acc.add_frames(s, frames, plan[k].count, width, plan[k].squared);
-    }
-    if (!next_ok) throw unreadable(plan[k + 1]);
+    i += g;
     if (o.progress) o.progress(s.frames, total);
   }
-  if (!hash_to(size))
+  if (!h.hash_to(size))
     throw InputError(fmt::format("{} stack: {}: unreadable after its last frame", role, file));
-  s.file_hashes.push_back(xxh128_digest(h.get()));
+  s.file_hashes.push_back(h.digest());
 }
 
 /// Fast path for uncompressed, native-byte-order 16-bit frames without binning: the IFDs are read
@@ -712,7 +690,9 @@ StackSums accumulate_stack(const std::string& spec, const std::string& role,
   StackSums s;
   s.label = role;
   s.files = stack_files(spec);
-  const std::size_t total = o.progress ? count_frames(spec, role) : 0;
+  const std::size_t total = !o.progress            ? 0
+                            : o.progress_total > 0 ? o.progress_total
+                                                   : count_frames(spec, role);
   Accumulator acc;
   std::vector<unsigned char> buf;
   for (const auto& file : s.files) {

@@ -63,6 +63,11 @@ struct SimulationSettings {
   /// Only for at least `resort_min_particles` particles (indices change when sorting).
   int resort_every_builds = 25;
   std::size_t resort_min_particles = 1000;
+  /// The re-sort orders cells by strip, then as the build numbers them (x slowest, then z, then
+  /// y): the periodic width is cut into floor(width / resort_strip_m) strips (at least one), so
+  /// a particle's partners lie within about one strip's slab of particles of it in index,
+  /// whatever the width (the records they read stay in the cache). 0: one strip.
+  double resort_strip_m = 1e-3;
   double overlap_limit_fraction = 0.5;  ///< guard: stop when overlap > fraction · min radius
   /// Particles per force chunk (the unit of the fixed summation order; see the class comment);
   /// 0: from the particle count alone (about 24 chunks of 256 to 4096). Results depend on it in

@@ -29,10 +29,12 @@ struct AccumulateOptions {
   std::size_t variance_frames = static_cast<std::size_t>(-1);
   /// Called after every frame with (frames done, frames total).
   std::function<void(std::size_t, std::size_t)> progress;
+  /// The progress's total when the caller knows it (0: counted from the stack's page directories).
+  std::size_t progress_total = 0;
   /// Also hash every file (xxh128_file's digest into StackSums::file_hashes). On the fast path
-  /// (uncompressed 16-bit frames in file order) the hash is taken while summing: one thread reads
-  /// the file in order and hashes it while the other adds the frames it read before, so each
-  /// page is read once.
+  /// (uncompressed 16-bit frames in file order) the hash is taken while summing: for each group of
+  /// frames one thread hashes the file up to the group's end while the other adds the group's
+  /// bands, then helps with the bands left.
   bool hash_files = false;
 };
 
