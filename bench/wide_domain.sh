@@ -37,8 +37,24 @@ run_timed() {  # name, then the spread arguments; the exit status is kept in <na
 [ -f wide_5mm_s.h5.checkpoint.h5 ] || [ -f wide_5mm_s.h5 ] ||
   run_timed wide_5 -c "$cfg" --traverse-mm-s 5 --heap wide_heap.h5 -o wide_5mm_s.h5 \
     --checkpoint-minutes 1000 --walltime-minutes "$minutes_5"
-[ -f seed_50mm_s.h5 ] || run_timed seed_50 --preset seed --heap seed_heap.h5 -o seed_50mm_s.h5
-[ -d report ] || "$ls" -q report wide_50mm_s.h5:dem seed_50mm_s.h5:dem -o report > /dev/null
+[ -f seed_50mm_s.h5 ] || run_timed seed_50 --preset seed --heap seed_heap.h5 -o seed_50mm_s.h5 > /dev/null
+cat > layers.toml <<'TOML'
+[study]
+title = "The seed case at 50 mm/s, 4 mm and 1 mm wide"
+
+[[layers]]
+file = "wide_50mm_s.h5"
+layer = "dem"
+label = "width_4mm"
+group = "4 mm"
+
+[[layers]]
+file = "seed_50mm_s.h5"
+layer = "dem"
+label = "width_1mm"
+group = "1 mm"
+TOML
+[ -d report ] || "$ls" -q report layers.toml -o report > /dev/null
 
 /usr/bin/python3 - <<'PY'
 import csv, h5py

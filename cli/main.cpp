@@ -3,14 +3,10 @@
 //   5 analysis error, 6 output error (exists without --force, cannot write), 7 interrupted
 //   after writing a checkpoint (continue with --resume).
 #include <fmt/format.h>
-#include <malloc.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
-#include <sys/mman.h>
 #include <CLI/CLI.hpp>
 
-#include <cstdint>
-#include <cstdlib>
 #include <iostream>
 #include <regex>
 #include <string>
@@ -18,6 +14,7 @@
 #include "commands/commands.hpp"
 #include "commands/common.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/heap.hpp"
 #include "layerscope/memory_budget.hpp"
 #include "layerscope/version.hpp"
 
@@ -30,30 +27,11 @@ std::string user_paths(std::string m) {
     prev = m, m = std::regex_replace(m, tmp, "$1");
   return m;
 }
-/// Marks the next `bytes` of the heap for transparent huge pages (the kernel's "madvise" mode,
-/// Debian's default): a buffer placed there faults in 2 MB at a time instead of 4 kB. In a VM a
-/// fault costs microseconds, and the 4 kB faults of fresh sums and maps were a third of an
-/// `xray invert`; the DEM's particle arrays also need fewer TLB entries. The block is taken
-/// from the heap (below M_MMAP_THRESHOLD) untouched and freed again; it stays the heap's top
-/// (below M_TRIM_THRESHOLD), so later buffers are carved from it. Nothing is committed until used.
-void reserve_huge_page_heap(std::size_t bytes) {
-  constexpr std::uintptr_t kHuge = 2 << 20;
-  void* p = std::malloc(bytes);
-  if (!p) return;
-  const auto lo = (reinterpret_cast<std::uintptr_t>(p) + kHuge - 1) & ~(kHuge - 1);
-  const auto hi = (reinterpret_cast<std::uintptr_t>(p) + bytes) & ~(kHuge - 1);
-  if (hi > lo) ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
-  std::free(p);
-}
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace layerscope;
-  // Large buffers (frame sums, maps) come from the heap and stay there when freed, so the next
-  // one of the same size reuses touched pages instead of faulting in fresh ones (costly in a VM).
-  mallopt(M_MMAP_THRESHOLD, 512 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1024 << 20);
-  reserve_huge_page_heap(448 << 20);
+  tune_heap_for_large_buffers();
   cli::set_command_line(argc, argv);
   auto err = spdlog::stderr_color_mt("layerscope");
   spdlog::set_default_logger(err);

@@ -12,6 +12,7 @@ add_library(layerscope_core
   src/tiff_map.cpp
   src/io_util.cpp
   src/memory_budget.cpp
+  src/heap.cpp
   src/output_lock.cpp)
 add_library(layerscope::core ALIAS layerscope_core)
 # The generated version header (build tree only: no public header includes it) is used by the

@@ -271,7 +271,7 @@ std::vector<double> corrected_mean(const std::vector<StackSums>& blocks,
 /// robust(v, good pixels): (median, 1.4826·MAD).
 void mask_above(const std::vector<double>& v, std::pair<double, double> stats, double k,
                 MaskReason code, Masks& mk) {
-  const auto [med, mad] = stats;
+  const double med = stats.first, mad = stats.second;  // (clang: no bindings in an omp region)
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (!mk.reason[i] && mad > 0 && v[i] > med + k * mad) mk.reason[i] = code;

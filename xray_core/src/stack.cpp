@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 
 #include "layerscope/error.hpp"
 #include "layerscope/store.hpp"
@@ -516,38 +517,6 @@ class FileHash {
   bool ok_ = false;
 };
 
-/// The fast path's groups (Accumulator::add_group) with the file's hash (AccumulateOptions::
-/// hash_files), for frames in file order: while the other threads start on a group's bands, the
-/// first thread hashes the file up to the group's last frame (in pieces of kHashPiece), then
-/// joins them. Both cores share the hash and the sums; the pages are read twice from the page
-/// cache, which costs less than passing whole frames between the threads through memory.
-void sum_while_hashing(int fd, const std::string& file, const std::string& role,
-                       const AccumulateOptions& o, std::size_t total, std::uint64_t size,
-                       const std::vector<std::uint64_t>& offsets, unsigned width, StackSums& s,
-                       Accumulator& acc) {
-  constexpr std::size_t kGroup = 8;
-  const std::uint64_t fb = 2ULL * width * s.format.height;
-  FileHash h(fd);
-  if (!h.started())
-    throw InputError(fmt::format("{} stack: {}: cannot start the hash", role, file));
-  for (std::size_t i = 0; i < offsets.size();) {
-    const std::size_t g = acc.group_size(s.frames, std::min(kGroup, offsets.size() - i));
-    const std::size_t squared = s.frames < acc.var_limit() ? g : 0;
-    const std::size_t first = s.frames;
-    const std::uint64_t end = offsets[i + g - 1] + fb;
-    if (!acc.add_group(s, fd, offsets.data() + i, g, width, squared,
-                       [&] { return h.hash_to(end); })) {
-      throw InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
-                                   file, first, first + g - 1));
-    }
-    i += g;
-    if (o.progress) o.progress(s.frames, total);
-  }
-  if (!h.hash_to(size))
-    throw InputError(fmt::format("{} stack: {}: unreadable after its last frame", role, file));
-  s.file_hashes.push_back(h.digest());
-}
-
 /// Fast path for uncompressed, native-byte-order 16-bit frames without binning: the IFDs are read
 /// with libtiff, the pixel rows with pread in groups of frames (Accumulator::add_group), so memory
 /// stays O(one frame) whatever the number of frames. (A read-only mapping of the file was slower:
@@ -627,31 +596,36 @@ bool accumulate_fast(const std::string& file, const std::string& role, const Acc
   bool in_order = true;
   for (std::size_t k = 1; k < offsets.size(); ++k)
     in_order = in_order && offsets[k] >= offsets[k - 1] + frame_bytes;
-  if (o.hash_files && in_order) {
-    try {
-      sum_while_hashing(fd, file, role, o, total, size, offsets, fmt0.width, s, acc);
-    } catch (...) {
-      ::close(fd);
-      throw;
-    }
+  // With frames in file order the hash is taken while summing: for each group, the first thread
+  // hashes the file up to the group's last frame (in pieces that stay in its cache) while the
+  // others start on the group's bands, then joins them. The pages are read twice from the page
+  // cache, which costs less than passing whole frames between the threads through memory.
+  std::optional<FileHash> hash;
+  if (o.hash_files && in_order) hash.emplace(fd);
+  const auto fail = [&](const std::string& what) {
     ::close(fd);
-    return true;
-  }
+    return InputError(fmt::format("{} stack: {}: {}", role, file, what));
+  };
+  if (hash && !hash->started()) throw fail("cannot start the hash");
   constexpr std::size_t kGroup = 8;
   for (std::size_t i = 0; i < offsets.size();) {
     const std::size_t g = acc.group_size(s.frames, std::min(kGroup, offsets.size() - i));
     const std::size_t squared = s.frames < acc.var_limit() ? g : 0;
     const std::size_t first = s.frames;
-    if (!acc.add_group(s, fd, offsets.data() + i, g, fmt0.width, squared)) {
-      ::close(fd);
-      throw InputError(fmt::format("{} stack: {}: frames {}..{}: unreadable or truncated", role,
-                                   file, first, first + g - 1));
-    }
+    const std::uint64_t end = offsets[i + g - 1] + frame_bytes;
+    std::function<bool()> hash_group;
+    if (hash) hash_group = [&] { return hash->hash_to(end); };
+    if (!acc.add_group(s, fd, offsets.data() + i, g, fmt0.width, squared, hash_group))
+      throw fail(fmt::format("frames {}..{}: unreadable or truncated", first, first + g - 1));
     i += g;
     if (o.progress) o.progress(s.frames, total);
   }
+  if (hash && !hash->hash_to(size)) throw fail("unreadable after its last frame");
   ::close(fd);
-  if (o.hash_files) s.file_hashes.push_back(xxh128_file(file));
+  if (hash)
+    s.file_hashes.push_back(hash->digest());
+  else if (o.hash_files)
+    s.file_hashes.push_back(xxh128_file(file));
   return true;
 }
 
