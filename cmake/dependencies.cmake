@@ -33,6 +33,9 @@ layerscope_require(XRL_FOUND libxrl-dev)
 find_package(ZLIB QUIET)
 layerscope_require(ZLIB_FOUND zlib1g-dev)
 
+pkg_check_modules(LIBDEFLATE QUIET IMPORTED_TARGET libdeflate)
+layerscope_require(LIBDEFLATE_FOUND libdeflate-dev)
+
 find_package(CLI11 QUIET CONFIG)
 layerscope_require(CLI11_FOUND libcli11-dev)
 

@@ -24,7 +24,8 @@ target_include_directories(layerscope_core
 target_link_libraries(layerscope_core
   PUBLIC Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:layerscope_warnings> fmt::fmt PkgConfig::FFTW3 hdf5::hdf5 TIFF::TIFF
-          PkgConfig::NETTLE PkgConfig::XXHASH ZLIB::ZLIB OpenMP::OpenMP_CXX layerscope_opencv::imgproc)
+          PkgConfig::NETTLE PkgConfig::XXHASH PkgConfig::LIBDEFLATE OpenMP::OpenMP_CXX
+          layerscope_opencv::imgproc)
 add_dependencies(layerscope_core layerscope_version)
 layerscope_install_library(layerscope_core core)
 

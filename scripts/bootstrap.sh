@@ -8,6 +8,7 @@ packages=(
   libfftw3-dev libhdf5-dev hdf5-tools libeigen3-dev libgsl-dev libxrl-dev
   libtiff-dev libcli11-dev libtomlplusplus-dev libfmt-dev libspdlog-dev
   nettle-dev libxxhash-dev xxhash nlohmann-json3-dev googletest libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
+  libdeflate-dev
   libopencv-core-dev libopencv-imgproc-dev
   libplplot-dev plplot-driver-cairo libcairo2-dev fonts-dejavu-core libpng-dev
   python3-numpy python3-scipy python3-h5py python3-tifffile python3-xraylib

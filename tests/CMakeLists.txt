@@ -11,7 +11,8 @@ add_executable(layerscope_lib_tests
   lib/test_store.cpp
   lib/test_compare.cpp
   lib/test_defects.cpp
-  lib/test_select.cpp)
+  lib/test_select.cpp
+  lib/test_heap.cpp)
 target_link_libraries(layerscope_lib_tests PRIVATE layerscope::core layerscope_warnings
                       GTest::gtest_main fmt::fmt PkgConfig::FFTW3 TIFF::TIFF hdf5::hdf5
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)

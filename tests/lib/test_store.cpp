@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <hdf5.h>
 #include <tiffio.h>
 
 #include <fstream>
@@ -72,6 +73,42 @@ TEST_F(Hdf5Store, RoundTripOfSeveralLayersIsExact) {
     EXPECT_EQ(r.info.provenance.at("config"), m.info.provenance.at("config"));
     EXPECT_EQ(r.info.provenance.at("seed"), "42");
   }
+}
+
+// A map of many chunks (edge chunks padded) goes through the parallel shuffle + deflate writer;
+// HDF5's own filters (zlib's inflate) read it back, and the file declares both filters.
+TEST_F(Hdf5Store, ManyChunkMapsCompressedInParallelReadBackExactlyThroughHdf5sFilters) {
+  LayerMap m = test::white_noise(600, 700, 7);
+  m.name = "big";
+  m.uncertainty_um = DepthGrid::Constant(600, 700, 0.5f);
+  m.valid(599, 699) = 0;
+  const auto f = dir_ / "big.h5";
+  write_layers_h5(f, {m}, false);
+  const auto r = read_layer_h5(f, "big");
+  EXPECT_TRUE((r.depth_um == m.depth_um).all());
+  ASSERT_TRUE(r.uncertainty_um.has_value());
+  EXPECT_TRUE((*r.uncertainty_um == *m.uncertainty_um).all());
+  EXPECT_TRUE((r.valid == m.valid).all());
+  const hid_t file = H5Fopen(f.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(file, 0);
+  for (const char* name : {"/layers/big/depth", "/layers/big/uncertainty"}) {
+    const hid_t ds = H5Dopen2(file, name, H5P_DEFAULT);
+    ASSERT_GE(ds, 0) << name;
+    const hid_t dcpl = H5Dget_create_plist(ds);
+    EXPECT_EQ(H5Pget_nfilters(dcpl), 2) << name;
+    unsigned flags = 0;
+    EXPECT_GE(H5Pget_filter_by_id2(dcpl, H5Z_FILTER_SHUFFLE, &flags, nullptr, nullptr, 0, nullptr,
+                                   nullptr),
+              0);
+    EXPECT_GE(H5Pget_filter_by_id2(dcpl, H5Z_FILTER_DEFLATE, &flags, nullptr, nullptr, 0, nullptr,
+                                   nullptr),
+              0);
+    // The constant map compresses to almost nothing; the noise map still stores fewer bytes.
+    EXPECT_LT(H5Dget_storage_size(ds), 600u * 700u * 4u) << name;
+    H5Pclose(dcpl);
+    H5Dclose(ds);
+  }
+  H5Fclose(file);
 }
 
 TEST_F(Hdf5Store, RefusesToOverwriteWithoutForce) {

@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "layerscope/error.hpp"
+#include "layerscope/heap.hpp"
 #include "layerscope/parallel.hpp"
 #include "layerscope/select.hpp"
 #include "layerscope/store.hpp"
@@ -182,6 +183,19 @@ std::size_t frames_of(const std::vector<StackSums>& blocks) {
   for (const auto& b : blocks)
     n += b.frames;
   return n;
+}
+
+/// The inversion's buffers (the stacks' sums and accumulators, the masks and the maps: about
+/// 100 bytes per pixel after crop and binning, from the peak RSS of a full-frame inversion)
+/// faulted in by every thread at once before they are carved from the heap (prefault_heap).
+void prefault_buffers(const XrayConfig& c, const InversionInputs& in) {
+  constexpr double kBytesPerPixel = 100;
+  const StackFormat f = first_frame_format(in.dark.front(), role_name(StackRole::dark));
+  const auto& crop = c.frames.crop;
+  const double w = crop ? (*crop)[2] : f.width, h = crop ? (*crop)[3] : f.height;
+  const double b = std::max(1, c.frames.binning);
+  const double bytes = std::clamp(w * h / (b * b) * kBytesPerPixel, 0.0, 1e12);
+  prefault_heap(static_cast<std::size_t>(bytes));
 }
 
 /// Reads the dark, baseline and sample blocks (cropped and binned) and counts their frames.
@@ -514,6 +528,7 @@ LayerMap invert_stacks(const XrayConfig& c, const InversionInputs& in, Inversion
   rep.mu_eff_at_0_per_um = model.effective_attenuation_per_um(0.0);
   lap("model");
 
+  prefault_buffers(c, in);
   Stacks st = read_stacks(c, in, progress);
   check_formats(st);
   match_blocks(st, rep);

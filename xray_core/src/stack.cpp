@@ -132,6 +132,12 @@ std::vector<std::string> stack_files(const std::string& spec) {
   return files;
 }
 
+StackFormat first_frame_format(const std::string& spec, const std::string& role) {
+  const std::string file = stack_files(spec).front();  // (stack_files throws when none)
+  return format_of(open(file, role).get(),
+                   fmt::format("{} stack: {}: frame 0 (page 0)", role, file));
+}
+
 std::size_t count_frames(const std::string& spec, const std::string& role) {
   std::size_t n = 0;
   for (const auto& f : stack_files(spec))

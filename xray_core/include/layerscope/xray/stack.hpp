@@ -73,6 +73,9 @@ StackSums accumulate_stack(const std::string& spec, const std::string& label,
 std::vector<double> read_frame(const std::string& spec, const std::string& label, std::size_t index,
                                const AccumulateOptions& options, unsigned& width, unsigned& height);
 
+/// The first frame's format (the first file's first page), without reading pixel data.
+StackFormat first_frame_format(const std::string& spec, const std::string& label);
+
 /// Number of frames in a stack without reading pixel data.
 std::size_t count_frames(const std::string& spec, const std::string& label);
 
