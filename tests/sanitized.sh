@@ -10,6 +10,10 @@
 set -euo pipefail
 what=$1 src=$2 tree=$3
 skip() { echo "SKIPPED: $*"; exit 77; }
+# Optimised, with line tables only (-g1): the sanitizers' reports name every frame's file and
+# line, and the trees build in about three quarters of the time full debug information takes.
+rel=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG"
+  "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG")
 export ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 export LSAN_OPTIONS=suppressions=$src/tests/lsan.supp:print_suppressions=0
@@ -18,7 +22,7 @@ build)
   rm -f "$tree/built"
   SECONDS=0
   cmake -S "$src" -B "$tree" -DLAYERSCOPE_SANITIZE=ON -DLAYERSCOPE_WERROR=OFF \
-    -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+    -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF "${rel[@]}" >/dev/null
   cmake --build "$tree" -j2 >"$tree/build.log" 2>&1 || { tail -40 "$tree/build.log"; exit 1; }
   touch "$tree/built"
   echo "ASan + UBSan tree built in $SECONDS s" ;;
@@ -48,7 +52,7 @@ fuzz-build)
   SECONDS=0
   CC=clang CXX=clang++ cmake -S "$src" -B "$tree" -DLAYERSCOPE_FUZZ=ON -DLAYERSCOPE_WERROR=OFF \
     -DLAYERSCOPE_BUILD_TESTS=OFF -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF \
-    -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+    "${rel[@]}" >/dev/null
   targets=()
   for h in tiff_map stack particles lammps_data h5_layers configs; do targets+=(--target "fuzz_$h"); done
   cmake --build "$tree" -j2 "${targets[@]}" >"$tree/build.log" 2>&1 || { tail -40 "$tree/build.log"; exit 1; }

@@ -6,6 +6,14 @@
 
 #include "layerscope/heap.hpp"
 
+#if defined(__SANITIZE_ADDRESS__)
+#define LAYERSCOPE_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LAYERSCOPE_ASAN 1
+#endif
+#endif
+
 namespace layerscope {
 namespace {
 
@@ -26,6 +34,10 @@ long faults_writing(std::size_t bytes, std::unique_ptr<char[]>& keep) {
 // The kernel counts the faults: buffers carved from a prefaulted heap take none; the same
 // buffer beyond the prefaulted range takes at least one per 2 MB page.
 TEST(Heap, BuffersFromThePrefaultedHeapFaultNoPageAndThoseBeyondItDo) {
+#ifdef LAYERSCOPE_ASAN
+  GTEST_SKIP() << "AddressSanitizer's allocator replaces glibc's: it ignores mallopt and holds "
+                  "freed blocks in quarantine";
+#endif
   tune_heap_for_large_buffers();
   prefault_heap(96 << 20);
   std::unique_ptr<char[]> a, b, c;
