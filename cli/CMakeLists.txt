@@ -22,3 +22,9 @@ target_link_libraries(layerscope PRIVATE layerscope::core layerscope::xray layer
                                          CLI11::CLI11 fmt::fmt spdlog::spdlog
                                          nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 install(TARGETS layerscope RUNTIME DESTINATION bin)
+# Under ASan + UBSan the commands (option parsing and output, CLI11 and JSON templates) build at
+# -O1: at -O2 they took 46 % of the sanitized tree's compile time, and the suite's run time is in
+# the libraries, which keep the tree's flags.
+if(LAYERSCOPE_SANITIZE)
+  target_compile_options(layerscope PRIVATE -O1)
+endif()

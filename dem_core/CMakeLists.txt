@@ -46,3 +46,9 @@ set_source_files_properties(src/cell_pairs.cpp PROPERTIES COMPILE_OPTIONS "-ffp-
 # the gathers and wall sums as the scalar kernel).
 set_source_files_properties(src/simulation.cpp src/neighbour_list.cpp src/force_plan.cpp
   src/pair_phase.cpp src/wall_phase.cpp src/integration.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# The fuzz tree (clang) builds the kernel without sanitizers or coverage: no harness reaches it
+# (they call the readers), and instrumented it took 260–340 s to compile, the tree's longest file
+# by far (12 s without). The ASan + UBSan tree of the suite keeps it instrumented.
+if(LAYERSCOPE_FUZZ)
+  set_property(SOURCE src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-sanitize=all)
+endif()

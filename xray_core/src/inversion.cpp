@@ -194,6 +194,7 @@ void prefault_buffers(const XrayConfig& c, const InversionInputs& in) {
   const auto& crop = c.frames.crop;
   const double w = crop ? (*crop)[2] : f.width, h = crop ? (*crop)[3] : f.height;
   const double b = std::max(1, c.frames.binning);
+  // (prefault_heap caps the amount; the clamp only keeps the conversion defined.)
   const double bytes = std::clamp(w * h / (b * b) * kBytesPerPixel, 0.0, 1e12);
   prefault_heap(static_cast<std::size_t>(bytes));
 }
