@@ -51,4 +51,6 @@ set_source_files_properties(src/simulation.cpp src/neighbour_list.cpp src/force_
 # by far (12 s without). The ASan + UBSan tree of the suite keeps it instrumented.
 if(LAYERSCOPE_FUZZ)
   set_property(SOURCE src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-sanitize=all)
+  # (On its own in a unity build: its options must not reach the files batched with it.)
+  set_property(SOURCE src/pair_batch.cpp PROPERTY SKIP_UNITY_BUILD_INCLUSION ON)
 endif()

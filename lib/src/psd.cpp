@@ -39,7 +39,8 @@ const char* to_string(SpectrumRegion r) {
 
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+/// A bin or estimate that has no data (NaN in the tables).
+constexpr double kNoEstimate = std::numeric_limits<double>::quiet_NaN();
 
 struct FftwFree {
   void operator()(void* p) const { fftw_free(p); }
@@ -425,7 +426,7 @@ PsdSpectra accumulate(const Psd2D& psd, const SpectrumBins& bins, double half_an
     }
   }
   const double nd = static_cast<double>(psd.ny * psd.nx);
-  const double noise_cell = psd.noise_variance_um2 ? *psd.noise_variance_um2 / nd : kNaN;
+  const double noise_cell = psd.noise_variance_um2 ? *psd.noise_variance_um2 / nd : kNoEstimate;
   auto build = [&](int region, SpectrumRegion kind) {
     Spectrum1D s;
     s.region = kind;
@@ -444,10 +445,10 @@ PsdSpectra accumulate(const Psd2D& psd, const SpectrumBins& bins, double half_an
       bin.f_hi_per_mm = e[i + 1];
       bin.f_centre_per_mm = bins.log_spaced ? std::sqrt(e[i] * e[i + 1]) : 0.5 * (e[i] + e[i + 1]);
       bin.cells = t.cells[o + i + 1];
-      bin.variance_um2 = bin.cells ? t.var[o + i + 1] : kNaN;
-      bin.density_um2_mm = bin.cells ? bin.variance_um2 / (e[i + 1] - e[i]) : kNaN;
+      bin.variance_um2 = bin.cells ? t.var[o + i + 1] : kNoEstimate;
+      bin.density_um2_mm = bin.cells ? bin.variance_um2 / (e[i + 1] - e[i]) : kNoEstimate;
       bin.noise_variance_um2 =
-          bin.cells ? static_cast<double>(t.nondc[o + i + 1]) * noise_cell : kNaN;
+          bin.cells ? static_cast<double>(t.nondc[o + i + 1]) * noise_cell : kNoEstimate;
       s.bins.push_back(bin);
     }
     return s;
@@ -461,7 +462,7 @@ PsdSpectra accumulate(const Psd2D& psd, const SpectrumBins& bins, double half_an
   // Detrending removes 1 (mean) or 3 (plane) degrees of freedom from the white noise.
   const double removed = psd.detrend == Detrend::plane ? 3.0 : 1.0;
   out.noise_total_um2 =
-      psd.noise_variance_um2 ? *psd.noise_variance_um2 * (nd - removed) / nd : kNaN;
+      psd.noise_variance_um2 ? *psd.noise_variance_um2 * (nd - removed) / nd : kNoEstimate;
   out.noise_corrected_variance_um2 = psd.variance_um2 - out.noise_total_um2;
   return out;
 }

@@ -19,7 +19,6 @@ using namespace layerscope::dem;
 namespace fs = std::filesystem;
 
 namespace {
-constexpr double kPi = std::numbers::pi;
 
 double total_volume_m3(const LayerMap& m) {
   double s = 0;
@@ -48,7 +47,7 @@ TEST(Depth, OneSphereGivesItsVolume) {
   SphereSet s;
   s.add(5.5 * p, 5.5 * p, 0.1e-3, R);  // at a pixel centre
   const auto m = effective_depth_map(s, window(10 * p, 10 * p));
-  const double v = 4.0 / 3.0 * kPi * R * R * R;
+  const double v = 4.0 / 3.0 * std::numbers::pi * R * R * R;
   EXPECT_NEAR(total_volume_m3(m) / v, 1.0, 1e-3);
   EXPECT_EQ(m.cols(), 10);
   EXPECT_EQ(m.rows(), 10);
@@ -75,7 +74,8 @@ TEST(Depth, VolumeHoldsForRandomPlacementsAndSizes) {
     SphereSet s;
     s.add(3 * p + R + 4 * p * u(rng), 3 * p + R + 4 * p * u(rng), 0, R);
     const auto m = effective_depth_map(s, window(16 * p, 16 * p));
-    EXPECT_NEAR(total_volume_m3(m) / (4.0 / 3.0 * kPi * R * R * R), 1.0, 1e-3) << "R = " << R;
+    EXPECT_NEAR(total_volume_m3(m) / (4.0 / 3.0 * std::numbers::pi * R * R * R), 1.0, 1e-3)
+        << "R = " << R;
   }
 }
 
@@ -85,7 +85,7 @@ TEST(Depth, SphereAcrossThePeriodicBoundaryCountsOnceInFull) {
   inside.add(5 * p, 8 * p, 0, R);
   across.add(5 * p, 0.3 * R, 0, R);           // sticks out below y = 0
   wrapped.add(5 * p, L - 0.3 * R + L, 0, R);  // an image two periods up, near the top edge
-  const double v = 4.0 / 3.0 * kPi * R * R * R;
+  const double v = 4.0 / 3.0 * std::numbers::pi * R * R * R;
   const auto a = effective_depth_map(inside, window(10 * p, L, L));
   const auto b = effective_depth_map(across, window(10 * p, L, L));
   const auto c = effective_depth_map(wrapped, window(10 * p, L, L));

@@ -14,6 +14,7 @@
 #include <random>
 #include <vector>
 
+#include "dem_test_util.hpp"
 #include "layerscope/dem/contact/law.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "pair_batch.hpp"
@@ -22,8 +23,6 @@ using namespace layerscope::dem;
 
 namespace {
 
-constexpr double kR = 13.4968e-6;
-constexpr double kRho = 4430.0;
 constexpr double kLy = 1e-3;
 constexpr batch::Isa kIsas[] = {batch::Isa::baseline, batch::Isa::avx2, batch::Isa::avx512};
 
@@ -31,7 +30,8 @@ bool same(double a, double b) {
   return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
 }
 
-ContactLaw seed_law() {
+/// The seed law with the van der Waals DMT adhesion on.
+ContactLaw cohesive_law() {
   ContactLaw law;
   law.adhesion = AdhesionVdWDMT{0.1e-3, 4e-19, 2.5e-6, true};
   return law;
@@ -72,14 +72,14 @@ Case make_case(unsigned seed, double gap_lo, double gap_hi, double v) {
   Case c;
   c.h.assign_fresh(batch::kBlock);
   for (int b = 0; b < batch::kBlock; ++b) {
-    const double ri = kR * s(rng), rj = kR * s(rng);
+    const double ri = test::kR * s(rng), rj = test::kR * s(rng);
     Vec3 dir{u(rng), u(rng), u(rng)};
     dir = dir / norm(dir);
     const Vec3 xi{1e-3 * u(rng), 0.5e-3 + 0.45e-3 * u(rng), 1e-3 * u(rng)};
-    Vec3 xj = xi + (ri + rj + g(rng) * kR) * dir;
+    Vec3 xj = xi + (ri + rj + g(rng) * test::kR) * dir;
     if (b % 5 == 1) xj.y += kLy * (b % 2 ? 1.0 : -1.0);  // an image one period away
     for (const auto& [x, r] : {std::pair{xi, ri}, std::pair{xj, rj}}) {
-      c.p.add(x, r, kRho, {v * u(rng), v * u(rng), v * u(rng)});
+      c.p.add(x, r, test::kRho, {v * u(rng), v * u(rng), v * u(rng)});
       c.p.wx.back() = v / r * u(rng), c.p.wy.back() = v / r * u(rng);
       c.p.wz.back() = v / r * u(rng);
     }
@@ -185,33 +185,33 @@ std::array<int, 4> check(const ContactLaw& law, const Case& c) {
 }  // namespace
 
 TEST(PairBatch, ContactsAreBitIdenticalToTheScalarKernel) {
-  const auto fast = check(seed_law(), make_case(1, -0.3, -1e-6, 0.05));
+  const auto fast = check(cohesive_law(), make_case(1, -0.3, -1e-6, 0.05));
   EXPECT_EQ(fast[2], batch::kBlock);
   EXPECT_GT(fast[3], 0);  // the Coulomb cap's slip branch is exercised
-  const auto slow = check(seed_law(), make_case(2, -0.3, -1e-6, 1e-4));  // mostly sticking
+  const auto slow = check(cohesive_law(), make_case(2, -0.3, -1e-6, 1e-4));  // mostly sticking
   EXPECT_LT(slow[3], fast[3]);
 }
 
 TEST(PairBatch, MixedKindsAcrossThePeriodicBoundary) {
   // Gaps from −0.3 R to +0.3 R: contacts, attraction within the 2.5 µm cut-off (0.185 R), far.
-  const auto n = check(seed_law(), make_case(3, -0.3, 0.3, 0.05));
+  const auto n = check(cohesive_law(), make_case(3, -0.3, 0.3, 0.05));
   EXPECT_GT(n[0], 5);
   EXPECT_GT(n[1], 5);
   EXPECT_GT(n[2], 5);
 }
 
 TEST(PairBatch, LawsWithoutCutoffWithRegularisedDampingUnshiftedAndSlotsOff) {
-  ContactLaw a = seed_law();
+  ContactLaw a = cohesive_law();
   a.normal.tension_cutoff = false;
   a.normal.damping_reg_factor = 0.2;
   check(a, make_case(4, -0.3, 0.3, 0.05));
-  ContactLaw b = seed_law();
+  ContactLaw b = cohesive_law();
   b.tangential.friction = 0.0;
   b.rolling = std::monostate{};
   check(b, make_case(5, -0.3, 0.3, 0.05));
   ContactLaw c;  // no adhesion: range 0
   check(c, make_case(6, -0.3, 0.3, 0.05));
-  ContactLaw d = seed_law();
+  ContactLaw d = cohesive_law();
   d.rolling = std::monostate{};
   std::get<AdhesionVdWDMT>(d.adhesion).shifted = false;
   // Unshifted: gaps below g0 (0.33 nm) sit on the plateau F_po.
@@ -219,7 +219,7 @@ TEST(PairBatch, LawsWithoutCutoffWithRegularisedDampingUnshiftedAndSlotsOff) {
   EXPECT_GT(n[1], 5);
   // Adhesion with γ = 0 acts at no gap: no range, so the lanes take it (they used to give way to
   // the scalar kernel for a range without force).
-  ContactLaw e = seed_law();
+  ContactLaw e = cohesive_law();
   std::get<AdhesionVdWDMT>(e.adhesion).surface_energy_j_m2 = 0.0;
   EXPECT_EQ(e.interaction_range_m(), 0.0);
   EXPECT_TRUE(batch::supports(e.constants()));
@@ -236,7 +236,7 @@ Particles lattice(int nx, int ny, double a, unsigned seed, double speed) {
   std::uniform_real_distribution<double> u(-speed, speed);
   for (int i = 0; i < 300; ++i)
     p.add({(i % nx) * a, ((i / nx) % ny + 0.5) * a, (i / (nx * ny) + 0.5) * a},
-          kR * (0.8 + 0.001 * i), kRho, {u(rng), u(rng), u(rng)});
+          test::kR * (0.8 + 0.001 * i), test::kRho, {u(rng), u(rng), u(rng)});
   return p;
 }
 
@@ -245,13 +245,13 @@ Particles lattice(int nx, int ny, double a, unsigned seed, double speed) {
 TEST(PairBatch, ScalarAndVectorisedSimulationsAreBitIdentical) {
   // A cohesive pour of 300 spheres, its pairs in SIMD lanes or by the scalar kernel.
   auto run = [](bool vectorised) {
-    const double a = 2.4 * kR;
+    const double a = 2.4 * test::kR;
     Domain dom;
     dom.period_y_m = 6 * a;
     SimulationSettings set;
     set.vectorised_pairs = vectorised;
     set.force_chunk_particles = 64;
-    Simulation sim(lattice(10, 6, a, 13, 0.05), seed_law(), dom, set);
+    Simulation sim(lattice(10, 6, a, 13, 0.05), cohesive_law(), dom, set);
     sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
     sim.run(3000);
     return std::make_pair(sim.particles(), sim.pairs());
@@ -278,22 +278,23 @@ TEST(PairBatch, WallLanesMatchTheScalarKernelWithRollerAndBlade) {
   // contacts in lanes and by the scalar kernel give the same trajectories and spreader forces.
   for (const bool blade : {false, true}) {
     auto run = [blade](bool vectorised) {
-      const double a = 2.1 * kR;
+      const double a = 2.1 * test::kR;
       Domain dom;
       dom.period_y_m = 4 * a;
       SimulationSettings set;
       set.vectorised_pairs = vectorised;
-      Simulation sim(lattice(15, 4, a, 29, 0.02), seed_law(), dom, set);
+      Simulation sim(lattice(15, 4, a, 29, 0.02), cohesive_law(), dom, set);
       sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
       if (blade) {
         Blade b;
-        b.x_min_m = -0.25e-3, b.x_max_m = -0.05e-3, b.z_min_m = 1.5 * kR, b.edge_radius_m = 20e-6;
+        b.x_min_m = -0.25e-3, b.x_max_m = -0.05e-3, b.z_min_m = 1.5 * test::kR,
+        b.edge_radius_m = 20e-6;
         b.traverse_m_s = 0.3;
         sim.set_blade(b);
       } else {
         Roller ro;
         ro.radius_m = 1e-3;
-        ro.centre_z_m = 1e-3 + 1.5 * kR;
+        ro.centre_z_m = 1e-3 + 1.5 * test::kR;
         ro.centre_x0_m = -1.05e-3;
         ro.traverse_m_s = 0.3;
         ro.omega_rad_s = -300.0;

@@ -9,15 +9,13 @@
 #include "layerscope/xray/budget.hpp"
 #include "layerscope/xray/calibrate.hpp"
 #include "layerscope/xray/forward_model.hpp"
+#include "xray_test_util.hpp"
 
 namespace layerscope::xray {
 namespace {
 
-const std::string kFixtures = LAYERSCOPE_FIXTURES;
-
-XrayConfig ti64() {
-  return load_xray_config(kFixtures + "/xray/ti64.toml");
-}
+using fixtures::kFixtures;
+using fixtures::ti64;
 
 ForwardModel model(const XrayConfig& c) {
   return ForwardModel(beam_spectrum(c), c.detector, c.powder);

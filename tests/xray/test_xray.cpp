@@ -16,16 +16,14 @@
 #include "layerscope/xray/stack.hpp"
 #include "layerscope/xray/synthesize.hpp"
 #include "tiff_test_util.hpp"
+#include "xray_test_util.hpp"
 
 namespace layerscope::xray {
 namespace {
 
 namespace fs = std::filesystem;
-const std::string kFixtures = LAYERSCOPE_FIXTURES;
-
-XrayConfig ti64() {
-  return load_xray_config(kFixtures + "/xray/ti64.toml");
-}
+using fixtures::kFixtures;
+using fixtures::ti64;
 XrayConfig alsimg() {
   return load_xray_config(kFixtures + "/xray/alsimg.toml");
 }
