@@ -23,6 +23,8 @@ using namespace layerscope::dem;
 
 namespace {
 
+using test::kR;
+using test::kRho;
 constexpr double kLy = 1e-3;
 constexpr batch::Isa kIsas[] = {batch::Isa::baseline, batch::Isa::avx2, batch::Isa::avx512};
 
@@ -72,14 +74,14 @@ Case make_case(unsigned seed, double gap_lo, double gap_hi, double v) {
   Case c;
   c.h.assign_fresh(batch::kBlock);
   for (int b = 0; b < batch::kBlock; ++b) {
-    const double ri = test::kR * s(rng), rj = test::kR * s(rng);
+    const double ri = kR * s(rng), rj = kR * s(rng);
     Vec3 dir{u(rng), u(rng), u(rng)};
     dir = dir / norm(dir);
     const Vec3 xi{1e-3 * u(rng), 0.5e-3 + 0.45e-3 * u(rng), 1e-3 * u(rng)};
-    Vec3 xj = xi + (ri + rj + g(rng) * test::kR) * dir;
+    Vec3 xj = xi + (ri + rj + g(rng) * kR) * dir;
     if (b % 5 == 1) xj.y += kLy * (b % 2 ? 1.0 : -1.0);  // an image one period away
     for (const auto& [x, r] : {std::pair{xi, ri}, std::pair{xj, rj}}) {
-      c.p.add(x, r, test::kRho, {v * u(rng), v * u(rng), v * u(rng)});
+      c.p.add(x, r, kRho, {v * u(rng), v * u(rng), v * u(rng)});
       c.p.wx.back() = v / r * u(rng), c.p.wy.back() = v / r * u(rng);
       c.p.wz.back() = v / r * u(rng);
     }
@@ -236,7 +238,7 @@ Particles lattice(int nx, int ny, double a, unsigned seed, double speed) {
   std::uniform_real_distribution<double> u(-speed, speed);
   for (int i = 0; i < 300; ++i)
     p.add({(i % nx) * a, ((i / nx) % ny + 0.5) * a, (i / (nx * ny) + 0.5) * a},
-          test::kR * (0.8 + 0.001 * i), test::kRho, {u(rng), u(rng), u(rng)});
+          kR * (0.8 + 0.001 * i), kRho, {u(rng), u(rng), u(rng)});
   return p;
 }
 
@@ -245,7 +247,7 @@ Particles lattice(int nx, int ny, double a, unsigned seed, double speed) {
 TEST(PairBatch, ScalarAndVectorisedSimulationsAreBitIdentical) {
   // A cohesive pour of 300 spheres, its pairs in SIMD lanes or by the scalar kernel.
   auto run = [](bool vectorised) {
-    const double a = 2.4 * test::kR;
+    const double a = 2.4 * kR;
     Domain dom;
     dom.period_y_m = 6 * a;
     SimulationSettings set;
@@ -278,7 +280,7 @@ TEST(PairBatch, WallLanesMatchTheScalarKernelWithRollerAndBlade) {
   // contacts in lanes and by the scalar kernel give the same trajectories and spreader forces.
   for (const bool blade : {false, true}) {
     auto run = [blade](bool vectorised) {
-      const double a = 2.1 * test::kR;
+      const double a = 2.1 * kR;
       Domain dom;
       dom.period_y_m = 4 * a;
       SimulationSettings set;
@@ -287,14 +289,13 @@ TEST(PairBatch, WallLanesMatchTheScalarKernelWithRollerAndBlade) {
       sim.add_wall({{0, 0, 0}, {0, 0, 1}, {}, "substrate"});
       if (blade) {
         Blade b;
-        b.x_min_m = -0.25e-3, b.x_max_m = -0.05e-3, b.z_min_m = 1.5 * test::kR,
-        b.edge_radius_m = 20e-6;
+        b.x_min_m = -0.25e-3, b.x_max_m = -0.05e-3, b.z_min_m = 1.5 * kR, b.edge_radius_m = 20e-6;
         b.traverse_m_s = 0.3;
         sim.set_blade(b);
       } else {
         Roller ro;
         ro.radius_m = 1e-3;
-        ro.centre_z_m = 1e-3 + 1.5 * test::kR;
+        ro.centre_z_m = 1e-3 + 1.5 * kR;
         ro.centre_x0_m = -1.05e-3;
         ro.traverse_m_s = 0.3;
         ro.omega_rad_s = -300.0;
