@@ -133,10 +133,8 @@ foreach(_case IN LISTS _reliability_cases)
   set_tests_properties(cli.${_case} PROPERTIES TIMEOUT 600 ENVIRONMENT
     "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli")
 endforeach()
-# These run dem spread (OpenMP on both cores): next to another test they oversubscribe the cores,
-# which under ASan slowed cli.full_disk past its timeout.
-set_tests_properties(cli.spread_sigkill_resume cli.full_disk cli.concurrent_writers
-                     PROPERTIES PROCESSORS 2)
+# These run dem spread (OpenMP on both cores): next to another test they oversubscribe the cores.
+set_tests_properties(cli.spread_sigkill_resume cli.concurrent_writers PROPERTIES PROCESSORS 2)
 # Defects and DEM renders (tests/cli/defects_cases.sh).
 set(_defects_cases defects_matches_scipy defects_overlay defects_bad_input render_discs
     render_spread_report)
@@ -153,10 +151,16 @@ set_tests_properties(cli.report_in_browser PROPERTIES SKIP_RETURN_CODE 77 ENVIRO
   "LAYERSCOPE=$<TARGET_FILE:layerscope>;FIXTURES=${PROJECT_SOURCE_DIR}/fixtures;PY=/usr/bin/python3;HELPERS=${CMAKE_CURRENT_SOURCE_DIR}/cli;ARTIFACTS=${PROJECT_BINARY_DIR}/artifacts")
 # The DEM runs use both cores (OpenMP); two at once would oversubscribe them, so ctest -j2 runs
 # each of these alone.
-set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_spread_resume cli.demo_writes_tables
-                     cli.dem_spread_hopper cli.dem_repose_monotone cli.dem_calibrate_repose
+set_tests_properties(cli.dem_spread_resume cli.demo_writes_tables cli.dem_spread_hopper
                      cli.render_spread_report
                      PROPERTIES TIMEOUT 900 PROCESSORS 2)
+# These small DEM cases gain little from a second thread (alone on the machine, 2026-12-25:
+# 33, 20, 61 and 11 s on one thread against 25, 14, 60 and 10 s on two): one thread each, so
+# ctest -j2 runs another test beside them without oversubscribing the cores. Their thread counts
+# are not what they check; the resume cases above compare runs on one and two threads.
+set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_repose_monotone
+                     cli.dem_calibrate_repose cli.full_disk
+                     PROPERTIES TIMEOUT 900 ENVIRONMENT_MODIFICATION "OMP_NUM_THREADS=set:1")
 
 # The Python module (python/): pytest against the CLI and numpy/scipy, and `pip install .` into a
 # fresh virtual environment. Skipped, with the reason, when the module is not built or
