@@ -159,8 +159,10 @@ set_tests_properties(cli.dem_spread_resume cli.demo_writes_tables cli.dem_spread
 # ctest -j2 runs another test beside them without oversubscribing the cores. Their thread counts
 # are not what they check; the resume cases above compare runs on one and two threads.
 set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_repose_monotone
+                     cli.dem_calibrate_repose PROPERTIES TIMEOUT 900)
+set_tests_properties(cli.dem_spread_quick_cohesion cli.dem_repose_monotone
                      cli.dem_calibrate_repose cli.full_disk
-                     PROPERTIES TIMEOUT 900 ENVIRONMENT_MODIFICATION "OMP_NUM_THREADS=set:1")
+                     PROPERTIES ENVIRONMENT_MODIFICATION "OMP_NUM_THREADS=set:1")
 
 # The Python module (python/): pytest against the CLI and numpy/scipy, and `pip install .` into a
 # fresh virtual environment. Skipped, with the reason, when the module is not built or
