@@ -10,6 +10,7 @@
 #include "h5_util.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/memory_budget.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
 
@@ -33,7 +34,6 @@ void put_d(hid_t loc, const char* name, const std::vector<double>& v, std::size_
 template <class T>
 void get(hid_t loc, const char* name, hid_t mem, std::vector<T>& v, std::size_t n,
          std::size_t width, const std::string& file) {
-  v.assign(n * width, T{});
   Id ds{H5Dopen2(loc, name, H5P_DEFAULT), H5Dclose};
   if (ds.id < 0) throw InputError(fmt::format("{}: checkpoint lacks dataset '{}'", file, name));
   // The whole dataset is read into n × width values: it must hold exactly that many.
@@ -45,6 +45,10 @@ void get(hid_t loc, const char* name, hid_t mem, std::vector<T>& v, std::size_t 
         "mismatched checkpoint",
         file, name, have, n * width, n, width));
   }
+  check_memory_budget(static_cast<double>(n * width) * sizeof(T),
+                      fmt::format("{}: checkpoint dataset '{}'", file, name),
+                      fmt::format("{} × {} values", n, width));
+  v.assign(n * width, T{});
   if (n > 0 && H5Dread(ds.id, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0) {
     throw InputError(fmt::format("{}: checkpoint dataset '{}' unreadable", file, name));
   }
@@ -53,7 +57,7 @@ std::size_t length(hid_t loc, const char* name) {
   Id ds{H5Dopen2(loc, name, H5P_DEFAULT), H5Dclose};
   if (ds.id < 0) return 0;
   Id sp{H5Dget_space(ds.id), H5Sclose};
-  hsize_t dims[2] = {0, 0};
+  hsize_t dims[H5S_MAX_RANK] = {0};  // room for any rank the file claims
   H5Sget_simple_extent_dims(sp.id, dims, nullptr);
   return dims[0];
 }
@@ -61,12 +65,9 @@ void attr_d(hid_t loc, const char* name, double v) {
   h5::write_attr(loc, name, v);
 }
 double attr_d(hid_t loc, const char* name, const std::string& file) {
-  Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
-  double v = 0;
-  if (a.id < 0 || H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) < 0) {
-    throw InputError(fmt::format("{}: checkpoint lacks attribute '{}'", file, name));
-  }
-  return v;
+  const auto v = h5::read_double_attr(loc, name);
+  if (!v) throw InputError(fmt::format("{}: checkpoint lacks attribute '{}'", file, name));
+  return *v;
 }
 void attr_s(hid_t loc, const char* name, const std::string& v) {
   h5::write_attr(loc, name, v);
@@ -317,18 +318,13 @@ herr_t collect_attr(hid_t loc, const char* name, const H5A_info_t*, void* data) 
   auto* out = static_cast<CheckpointExtra*>(data);
   if (auto text = h5::read_text_attr(loc, name)) {
     out->texts[name] = *text;
-  } else {
-    Id a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
-    double v = 0;
-    if (H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) >= 0) out->numbers[name] = v;
+  } else if (auto v = h5::read_double_attr(loc, name)) {
+    out->numbers[name] = *v;
   }
   return 0;
 }
-herr_t collect_dataset(hid_t loc, const char* name, const H5L_info_t*, void* data) {
-  auto* out = static_cast<CheckpointExtra*>(data);
-  std::vector<double> v;
-  get(loc, name, H5T_NATIVE_DOUBLE, v, length(loc, name), 1, "checkpoint");
-  out->arrays[name] = std::move(v);
+herr_t collect_name(hid_t, const char* name, const H5L_info_t*, void* data) {
+  static_cast<std::vector<std::string>*>(data)->push_back(name);
   return 0;
 }
 }  // namespace
@@ -343,8 +339,16 @@ CheckpointExtra Simulation::read_checkpoint_extra(const std::string& path) {
   if (g.id < 0) return out;
   hsize_t idx = 0;
   H5Aiterate2(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_attr, &out);
+  // The datasets are read after the iteration: a read may throw, and an exception must not
+  // cross HDF5's C frames.
+  std::vector<std::string> names;
   idx = 0;
-  H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_dataset, &out);
+  H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_name, &names);
+  for (const auto& name : names) {
+    std::vector<double> v;
+    get(g.id, name.c_str(), H5T_NATIVE_DOUBLE, v, length(g.id, name.c_str()), 1, path);
+    out.arrays[name] = std::move(v);
+  }
   return out;
 }
 

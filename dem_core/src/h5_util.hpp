@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "layerscope/error.hpp"
+#include "layerscope/memory_budget.hpp"
 
 namespace layerscope::dem::h5 {
 
@@ -48,21 +49,37 @@ inline void write_attr(hid_t loc, const char* name, const std::string& v) {
     throw OutputError(fmt::format("writing attribute {} failed", name));
 }
 
-/// A string attribute, or empty when absent or not a string.
+/// True when attribute `a` holds exactly one element of type class `cls` (a scalar or a
+/// one-element array): the reads below write one value, so an attribute of several elements,
+/// which H5Aread would write past that value, is treated as absent.
+inline bool is_single(hid_t a, H5T_class_t cls) {
+  const Handle t{H5Aget_type(a), H5Tclose};
+  const Handle sp{H5Aget_space(a), H5Sclose};
+  if (t.id < 0 || sp.id < 0 || H5Sget_simple_extent_npoints(sp.id) != 1) return false;
+  const H5T_class_t c = H5Tget_class(t.id);
+  if (cls == H5T_STRING) return c == H5T_STRING && H5Tis_variable_str(t.id) > 0;
+  return c == H5T_FLOAT || c == H5T_INTEGER;
+}
+
+/// A variable-length string attribute, or empty when absent or of another kind.
 inline std::optional<std::string> read_text_attr(hid_t loc, const char* name) {
   if (H5Aexists(loc, name) <= 0) return std::nullopt;
   Handle a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
+  if (a.id < 0 || !is_single(a.id, H5T_STRING)) return std::nullopt;
   const Handle t = utf8_string_type();
   char* p = nullptr;
-  if (H5Aread(a.id, t.id, &p) < 0 || !p) return std::nullopt;
-  std::string s = p;
-  H5free_memory(p);
+  const herr_t rc = H5Aread(a.id, t.id, &p);
+  std::optional<std::string> s;
+  if (rc >= 0 && p) s = std::string(p);
+  if (p) H5free_memory(p);
   return s;
 }
 
+/// A numeric scalar attribute as float64, or empty when absent or of another kind.
 inline std::optional<double> read_double_attr(hid_t loc, const char* name) {
   if (H5Aexists(loc, name) <= 0) return std::nullopt;
   Handle a{H5Aopen(loc, name, H5P_DEFAULT), H5Aclose};
+  if (a.id < 0 || !is_single(a.id, H5T_FLOAT)) return std::nullopt;
   double v = 0;
   if (H5Aread(a.id, H5T_NATIVE_DOUBLE, &v) < 0) return std::nullopt;
   return v;
@@ -92,6 +109,12 @@ inline std::vector<double> read_vector(hid_t g, const char* name, const std::str
     throw InputError(fmt::format("{}: {}/{} is not one-dimensional", file, group, name));
   hsize_t n = 0;
   H5Sget_simple_extent_dims(sp.id, &n, nullptr);
+  const Handle t{H5Dget_type(ds.id), H5Tclose};
+  const H5T_class_t c = H5Tget_class(t.id);
+  if (c != H5T_FLOAT && c != H5T_INTEGER)
+    throw InputError(fmt::format("{}: {}/{} is not numeric", file, group, name));
+  check_memory_budget(static_cast<double>(n) * sizeof(double),
+                      fmt::format("{}: {}/{}", file, group, name), fmt::format("{} values", n));
   std::vector<double> v(n);
   if (n && H5Dread(ds.id, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
     throw InputError(fmt::format("{}: {}/{} unreadable", file, group, name));

@@ -279,12 +279,15 @@ std::optional<std::string> get_string(hid_t obj, const char* name) {
   if (H5Tis_variable_str(ft.get()) > 0) {
     H5 mt = vlen_string_type();
     char* p = nullptr;
-    if (H5Aread(a.get(), mt.get(), &p) < 0) return std::nullopt;
-    std::string s = p ? p : "";
-    H5free_memory(p);
+    const herr_t rc = H5Aread(a.get(), mt.get(), &p);
+    std::optional<std::string> s;
+    if (rc >= 0) s = p ? p : "";
+    if (p) H5free_memory(p);
     return s;
   }
   const std::size_t n = H5Tget_size(ft.get());
+  check_memory_budget(static_cast<double>(n), fmt::format("attribute '{}'", name),
+                      fmt::format("a string of {} bytes", n));
   std::string s(n, '\0');
   H5 mt(H5Tcopy(ft.get()), H5Tclose);  // same character set as stored (ASCII or UTF-8)
   H5Tset_strpad(mt.get(), H5T_STR_NULLPAD);

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "h5_scalar.hpp"
 #include "layerscope/dem/dump.hpp"
 #include "layerscope/dem/roller.hpp"
 #include "layerscope/error.hpp"
@@ -61,14 +62,7 @@ std::optional<dem::Roller> load_roller(const std::string& file) {
   std::optional<dem::Roller> out;
   if (H5Lexists(f, "roller_forces", H5P_DEFAULT) > 0) {
     const hid_t g = H5Gopen2(f, "roller_forces", H5P_DEFAULT);
-    auto attr = [&](const char* name) -> std::optional<double> {
-      if (H5Aexists(g, name) <= 0) return std::nullopt;
-      double v = 0;
-      const hid_t a = H5Aopen(g, name, H5P_DEFAULT);
-      const herr_t st = H5Aread(a, H5T_NATIVE_DOUBLE, &v);
-      H5Aclose(a);
-      return st < 0 ? std::nullopt : std::optional<double>(v);
-    };
+    auto attr = [&](const char* name) { return scalar_attr(g, name); };
     const auto r = attr("roller_radius_m"), x0 = attr("roller_centre_x0_m"),
                z = attr("roller_centre_z_m"), v = attr("roller_traverse_m_s"),
                stop = attr("roller_stop_x_m");

@@ -15,6 +15,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "h5_scalar.hpp"
 #include "layerscope/config_reader.hpp"
 #include "layerscope/dem/repose.hpp"
 #include "layerscope/error.hpp"
@@ -85,14 +86,7 @@ void checkpoint_progress(const fs::path& ckpt, MemberStatus& s) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const hid_t f = H5Fopen(ckpt.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (f < 0) return;
-  const auto attr_d = [](hid_t loc, const char* name) -> std::optional<double> {
-    if (H5Aexists(loc, name) <= 0) return std::nullopt;
-    const hid_t a = H5Aopen(loc, name, H5P_DEFAULT);
-    double v = 0;
-    const bool ok = H5Aread(a, H5T_NATIVE_DOUBLE, &v) >= 0;
-    H5Aclose(a);
-    return ok ? std::optional<double>(v) : std::nullopt;
-  };
+  const auto attr_d = [](hid_t loc, const char* name) { return scalar_attr(loc, name); };
   s.time_s = attr_d(f, "time_s");
   if (H5Lexists(f, "scenario", H5P_DEFAULT) > 0) {
     const hid_t g = H5Gopen2(f, "scenario", H5P_DEFAULT);

@@ -7,6 +7,8 @@ usage: evil_files.py DIR   writes
   nostorage.h5  a layerscope layer file: /layers/x/depth 100000 x 100000 and /layers/y/depth
                 3000 x 3000, neither ever written
   nan.dump      a LAMMPS dump whose atom 2 has x = nan (line 11)
+  huge_particles.h5  a particle state whose /particles columns claim 2^40 values, never written
+  array_attr.h5      a two-particle state whose attribute period_y_m holds 64 values, not one
 """
 import os
 import struct
@@ -42,3 +44,11 @@ with open(os.path.join(d, "nan.dump"), "w") as f:
     f.write("ITEM: UNITS\nsi\nITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\n"
             "ITEM: BOX BOUNDS pp pp ff\n0 1e-3\n0 1e-3\n0 1e-3\nITEM: ATOMS id x y z radius\n"
             "1 1e-4 1e-4 2e-5 1.5e-5\n2 nan 2e-4 2e-5 1.5e-5\n")
+with h5py.File(os.path.join(d, "huge_particles.h5"), "w") as f:
+    for c in ("x", "y", "z", "radius"):
+        f.create_dataset("particles/" + c, shape=(2**40,), dtype="f8")
+with h5py.File(os.path.join(d, "array_attr.h5"), "w") as f:
+    for c, v in (("x", [1e-4, 3e-4]), ("y", [1e-4, 1e-4]), ("z", [2e-5, 2e-5]),
+                 ("radius", [1.5e-5, 1.5e-5])):
+        f["particles/" + c] = v
+    f["particles"].attrs["period_y_m"] = [1e-3] * 64

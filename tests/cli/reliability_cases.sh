@@ -20,6 +20,11 @@ sizes_checked_before_allocation)
   err_has "short.tif: strip 0"; err_has "beyond the end of the file"
   expect_rc 3 "${ls_[@]}" metrics nostorage.h5:y
   err_has "holds no data"
+  # Found by a review of the HDF5 readers: a particle column's length was not checked, and an
+  # attribute of several values was read into one double.
+  expect_rc 3 "${ls_[@]}" dem depth huge_particles.h5 -o d.h5
+  err_has "huge_particles.h5: /particles/x"; err_has "more than the memory budget"; no_file d.h5
+  expect_rc 0 "${ls_[@]}" dem depth array_attr.h5 -o d.h5 --window-mm 0.4
   expect_rc 3 "${ls_[@]}" xray simulate -c "$FIXTURES/xray/ti64.toml" --truth huge.tif -o sim
   err_has "huge.tif"; no_file sim
   expect_rc 3 "${ls_[@]}" xray gain --dark huge16.tif --flats huge16.tif huge16.tif
