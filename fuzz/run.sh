@@ -28,9 +28,15 @@ printf 'x,y,z,r\n1e-4,1e-4,2e-5,1.5e-5\n' > "$out/corpus/particles/one.csv"
 mkdir -p "$out/corpus/lammps_data" "$out/corpus/stack"
 printf 'seed\n\n1 atoms\n1 atom types\n\n0 1e-3 xlo xhi\n0 1e-3 ylo yhi\n0 1e-3 zlo zhi\n\nAtoms # sphere\n\n1 1 3e-5 4430 5e-4 5e-4 2e-5\n\nVelocities\n\n1 0 0 0 0 0 0\n' \
   > "$out/corpus/lammps_data/one.data"
-/usr/bin/python3 - "$out/corpus/stack/frames.tif" <<'PY'
-import sys, numpy as np, tifffile
+/usr/bin/python3 - "$out/corpus/stack/frames.tif" "$out/corpus/h5_layers/particles.h5" <<'PY'
+import sys, h5py, numpy as np, tifffile
 tifffile.imwrite(sys.argv[1], np.random.default_rng(1).integers(900, 1100, (3, 16, 16)).astype(np.uint16))
+with h5py.File(sys.argv[2], "w") as f:  # a particle state with one snapshot
+    for g in ("particles", "snapshots/00000"):
+        for c in ("x", "y", "z", "radius", "vx", "vy", "vz"):
+            f[g + "/" + c] = np.full(2, 2e-5)
+        f[g].attrs["time_s"] = 0.5
+    f["particles"].attrs["period_y_m"] = 1e-3
 PY
 status=0
 for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers configs}; do

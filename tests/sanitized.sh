@@ -8,7 +8,7 @@
 #   bash tests/sanitized.sh fuzz SOURCE TREE NAME SECONDS  one harness on fuzz/run.sh's seeds
 # Exit 77 (skipped, with the reason) when clang or its runtimes are not installed (fuzz only).
 set -euo pipefail
-what=$1 src=$2 tree=$3
+what=$1 src=$(cd "$2" && pwd) tree=$3  # src absolute: the fuzz runs change directory
 skip() { echo "SKIPPED: $*"; exit 77; }
 # Optimised, with line tables only (-g1): the sanitizers' reports name every frame's file and
 # line, and the trees build in about three quarters of the time full debug information takes.
@@ -63,6 +63,9 @@ fuzz-build)
   echo "fuzz tree built in $SECONDS s" ;;
 fuzz)
   [ -f "$tree/built" ] || skip "no fuzz tree (fuzz.build was skipped or failed)"
+  # Whole allocation stacks (libhdf5 has no frame pointers), so that the suppressions can name
+  # the HDF5 function that leaks; about half the executions per second.
+  export ASAN_OPTIONS=$ASAN_OPTIONS:fast_unwind_on_malloc=0
   out=$(mktemp -d)
   trap 'rm -rf "$out"' EXIT
   ONLY=$4 bash "$src/fuzz/run.sh" "$tree" "$5" "$out" ;;

@@ -425,20 +425,24 @@ std::vector<SnapshotEntry> list_snapshots(const std::string& file) {
   if (f.id < 0) throw InputError(fmt::format("{}: cannot open", file));
   if (H5Lexists(f.id, "snapshots", H5P_DEFAULT) <= 0) return out;
   H5Id g{H5Gopen2(f.id, "snapshots", H5P_DEFAULT), H5Gclose};
-  H5G_info_t info{};
-  if (g.id < 0 || H5Gget_info(g.id, &info) < 0) {
-    throw InputError(fmt::format("{}: /snapshots is not a group", file));
+  if (g.id < 0) throw InputError(fmt::format("{}: /snapshots is not a group", file));
+  // The names are collected by iterating the group (bounded by the links it holds, whatever
+  // count its header claims), in name order: the snapshots are named by their zero-padded index.
+  std::vector<std::string> names;
+  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+    static_cast<std::vector<std::string>*>(data)->push_back(name);
+    return 0;
+  };
+  hsize_t idx = 0;
+  if (H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect, &names) < 0) {
+    throw InputError(fmt::format("{}: /snapshots cannot be listed (corrupt file?)", file));
   }
-  for (hsize_t k = 0; k < info.nlinks; ++k) {
-    char name[64] = {0};
-    if (H5Lget_name_by_idx(g.id, ".", H5_INDEX_NAME, H5_ITER_INC, k, name, sizeof name,
-                           H5P_DEFAULT) < 0)
-      continue;
-    H5Id s{H5Gopen2(g.id, name, H5P_DEFAULT), H5Gclose};
+  for (const std::string& name : names) {
+    H5Id s{H5Gopen2(g.id, name.c_str(), H5P_DEFAULT), H5Gclose};
     if (s.id < 0) continue;
     const auto t = attr_double(s.id, "time_s");
     if (!t) throw InputError(fmt::format("{}: /snapshots/{} has no time_s", file, name));
-    out.push_back({std::string("snapshots/") + name, *t});
+    out.push_back({"snapshots/" + name, *t});
   }
   return out;
 }
