@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer harness for SECONDS each (default 30) on seed corpora made from fixtures/,
-# under -rss_limit_mb=1024 -timeout=5. An input that crashes,
-# leaks, times out or needs more memory is a finding (the harness exits non-zero, libFuzzer keeps
-# the input as crash-*/leak-*/timeout-*/oom-* in DIR).
+# under -rss_limit_mb=1024 -timeout=5 (for h5_layers, no limit on one malloc's size: below). An
+# input that crashes, leaks, times out or needs more memory is a finding (the harness exits
+# non-zero, libFuzzer keeps the input as crash-*/leak-*/timeout-*/oom-* in DIR).
 # The build: CC=clang CXX=clang++ cmake -S . -B build-fuzz -DLAYERSCOPE_FUZZ=ON -DLAYERSCOPE_WERROR=OFF \
 #   -DLAYERSCOPE_BUILD_TESTS=OFF -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF \
 #   -DCMAKE_BUILD_TYPE=RelWithDebInfo && cmake --build build-fuzz -j2
@@ -42,7 +42,14 @@ status=0
 for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers configs}; do
   mkdir -p "$out/$h"
   echo "== fuzz_$h for ${secs} s"
-  if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -max_total_time="$secs" -rss_limit_mb=1024 -timeout=5 \
+  # HDF5 allocates its metadata's buffers from sizes a damaged header claims (a 3.4 GiB local heap
+  # in a 10 kB file) and fails cleanly when the read then runs past the file's end. For h5_layers
+  # the size of one malloc is therefore not a finding; memory used still is (-rss_limit_mb), and
+  # so are our own readers' unchecked sizes: std::vector zero-fills what it gets, or throws
+  # std::bad_alloc, which the harness does not accept.
+  limits=(-rss_limit_mb=1024)
+  [ "$h" = h5_layers ] && limits+=(-malloc_limit_mb=1048576)
+  if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -max_total_time="$secs" "${limits[@]}" -timeout=5 \
         -print_final_stats=1 "$out/corpus/$h" >"$out/$h/log" 2>&1); then
     status=1
     tail -30 "$out/$h/log"

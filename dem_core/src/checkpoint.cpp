@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "h5_util.hpp"
@@ -39,7 +40,8 @@ void get(hid_t loc, const char* name, hid_t mem, std::vector<T>& v, std::size_t 
   // The whole dataset is read into n × width values: it must hold exactly that many.
   Id sp{H5Dget_space(ds.id), H5Sclose};
   const hssize_t have = sp.id < 0 ? -1 : H5Sget_simple_extent_npoints(sp.id);
-  if (have < 0 || static_cast<std::size_t>(have) != n * width) {
+  const bool fits = n <= std::numeric_limits<std::size_t>::max() / width;  // n × width exact
+  if (have < 0 || !fits || static_cast<std::size_t>(have) != n * width) {
     throw InputError(fmt::format(
         "{}: checkpoint dataset '{}' holds {} values; expected {} ({} × {}): a damaged or "
         "mismatched checkpoint",
