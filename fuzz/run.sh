@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer harness for SECONDS each (default 30) on seed corpora made from fixtures/,
 # under -rss_limit_mb=1024 -timeout=5 (for h5_layers, no limit on one malloc's size: below). An
-# input that crashes, leaks, times out or needs more memory is a finding (the harness exits
-# non-zero, libFuzzer keeps the input as crash-*/leak-*/timeout-*/oom-* in DIR).
+# input that crashes, leaks, times out or needs more memory is a finding: libFuzzer keeps it as
+# crash-*/leak-*/timeout-*/oom-* in DIR and goes on (-fork=1 -ignore_*), and at the end each one
+# is run alone and fuzz/classify.py says whose it is. A read fault inside Debian's HDF5 on its own
+# memory is listed as HDF5's; any other finding fails the run.
 # The build: CC=clang CXX=clang++ cmake -S . -B build-fuzz -DLAYERSCOPE_FUZZ=ON -DLAYERSCOPE_WERROR=OFF \
 #   -DLAYERSCOPE_BUILD_TESTS=OFF -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF \
 #   -DCMAKE_BUILD_TYPE=RelWithDebInfo && cmake --build build-fuzz -j2
@@ -49,12 +51,25 @@ for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers configs}; do
   # std::bad_alloc, which the harness does not accept.
   limits=(-rss_limit_mb=1024)
   [ "$h" = h5_layers ] && limits+=(-malloc_limit_mb=1048576)
-  if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -max_total_time="$secs" "${limits[@]}" -timeout=5 \
-        -print_final_stats=1 "$out/corpus/$h" >"$out/$h/log" 2>&1); then
+  limits+=(-timeout=5)
+  if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -fork=1 -ignore_crashes=1 -ignore_ooms=1 \
+        -ignore_timeouts=1 -max_total_time="$secs" "${limits[@]}" "$out/corpus/$h" \
+        >"$out/$h/log" 2>&1); then
     status=1
     tail -30 "$out/$h/log"
   fi
-  grep -E "stat::number_of_executed_units|stat::peak_rss_mb" "$out/$h/log" | tr '\n' ' '; echo
+  grep -E "^#[0-9]+: cov" "$out/$h/log" | tail -1
+  for f in "$out/$h"/crash-* "$out/$h"/leak-* "$out/$h"/timeout-* "$out/$h"/oom-*; do
+    [ -f "$f" ] || continue
+    (cd "$out/$h" && "$build/fuzz/fuzz_$h" "${limits[@]}" "$f" >"$f.report" 2>&1) || true
+    if verdict=$(/usr/bin/python3 "$here/fuzz/classify.py" "$f.report"); then
+      echo "  $(basename "$f"): $verdict"
+    else
+      status=1
+      echo "  $(basename "$f"): $verdict"
+      grep -E "ERROR|SUMMARY|^ +#[0-9] " "$f.report" | head -20
+    fi
+  done
 done
 echo "findings and logs in $out"
 exit $status

@@ -41,6 +41,9 @@ void get(hid_t loc, const char* name, hid_t mem, std::vector<T>& v, std::size_t 
   Id sp{H5Dget_space(ds.id), H5Sclose};
   const hssize_t have = sp.id < 0 ? -1 : H5Sget_simple_extent_npoints(sp.id);
   const bool fits = n <= std::numeric_limits<std::size_t>::max() / width;  // n × width exact
+  if (!h5::is_plain_number(ds.id)) {
+    throw InputError(fmt::format("{}: checkpoint dataset '{}' is not numeric", file, name));
+  }
   if (have < 0 || !fits || static_cast<std::size_t>(have) != n * width) {
     throw InputError(fmt::format(
         "{}: checkpoint dataset '{}' holds {} values; expected {} ({} × {}): a damaged or "

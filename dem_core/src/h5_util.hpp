@@ -50,15 +50,25 @@ inline void write_attr(hid_t loc, const char* name, const std::string& v) {
 }
 
 /// True when attribute `a` holds exactly one element of type class `cls` (a scalar or a
-/// one-element array): the reads below write one value, so an attribute of several elements,
-/// which H5Aread would write past that value, is treated as absent.
+/// one-element array; a number of at most 8 bytes): the reads below write one value, so an
+/// attribute of several elements, which H5Aread would write past that value, is treated as absent.
 inline bool is_single(hid_t a, H5T_class_t cls) {
   const Handle t{H5Aget_type(a), H5Tclose};
   const Handle sp{H5Aget_space(a), H5Sclose};
   if (t.id < 0 || sp.id < 0 || H5Sget_simple_extent_npoints(sp.id) != 1) return false;
   const H5T_class_t c = H5Tget_class(t.id);
   if (cls == H5T_STRING) return c == H5T_STRING && H5Tis_variable_str(t.id) > 0;
-  return c == H5T_FLOAT || c == H5T_INTEGER;
+  return (c == H5T_FLOAT || c == H5T_INTEGER) && H5Tget_size(t.id) <= 8;
+}
+
+/// True when dataset `ds` holds integers or floats of 1–8 bytes: HDF5 sizes its conversion buffer
+/// from the stored element size, which a damaged file can make gigabytes.
+inline bool is_plain_number(hid_t ds) {
+  const Handle t{H5Dget_type(ds), H5Tclose};
+  if (t.id < 0) return false;
+  const H5T_class_t c = H5Tget_class(t.id);
+  const std::size_t size = H5Tget_size(t.id);
+  return (c == H5T_FLOAT || c == H5T_INTEGER) && size >= 1 && size <= 8;
 }
 
 /// A variable-length string attribute, or empty when absent or of another kind.
@@ -109,10 +119,9 @@ inline std::vector<double> read_vector(hid_t g, const char* name, const std::str
     throw InputError(fmt::format("{}: {}/{} is not one-dimensional", file, group, name));
   hsize_t n = 0;
   H5Sget_simple_extent_dims(sp.id, &n, nullptr);
-  const Handle t{H5Dget_type(ds.id), H5Tclose};
-  const H5T_class_t c = H5Tget_class(t.id);
-  if (c != H5T_FLOAT && c != H5T_INTEGER)
-    throw InputError(fmt::format("{}: {}/{} is not numeric", file, group, name));
+  if (!is_plain_number(ds.id))
+    throw InputError(fmt::format("{}: {}/{} is not numeric (integers or floats of at most 8 bytes)",
+                                 file, group, name));
   check_memory_budget(static_cast<double>(n) * sizeof(double),
                       fmt::format("{}: {}/{}", file, group, name), fmt::format("{} values", n));
   std::vector<double> v(n);

@@ -301,7 +301,7 @@ std::optional<double> get_double(hid_t obj, const char* name) {
   H5 a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
   H5 ft(H5Aget_type(a.get()), H5Tclose);
   const auto cls = H5Tget_class(ft.get());
-  if (cls != H5T_FLOAT && cls != H5T_INTEGER) return std::nullopt;
+  if ((cls != H5T_FLOAT && cls != H5T_INTEGER) || H5Tget_size(ft.get()) > 8) return std::nullopt;
   H5 space(H5Aget_space(a.get()), H5Sclose);
   if (H5Sget_simple_extent_npoints(space.get()) != 1) return std::nullopt;
   double v = 0.0;
@@ -322,7 +322,10 @@ Grid read_grid(hid_t g, const char* name, hid_t mem_type, const std::string& wha
         fmt::format("{}: dataset '{}' has rank {}; expected a 2-D [y][x] array", what, name, rank));
   }
   const auto cls = H5Tget_class(ft.get());
-  if (cls != want_class && !(want_class == H5T_INTEGER && cls == H5T_ENUM)) {
+  // (at most 8 bytes an element: HDF5 sizes its conversion buffer from the stored size)
+  const std::size_t esize = H5Tget_size(ft.get());
+  if ((cls != want_class && !(want_class == H5T_INTEGER && cls == H5T_ENUM)) || esize < 1 ||
+      esize > 8) {
     throw InputError(fmt::format("{}: dataset '{}' has the wrong element type; expected {}", what,
                                  name, want_class == H5T_FLOAT ? "floating point" : "integer"));
   }
