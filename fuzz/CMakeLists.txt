@@ -4,7 +4,7 @@
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "LAYERSCOPE_FUZZ needs clang (CXX=clang++ CC=clang cmake ...)")
 endif()
-foreach(_h tiff_map stack particles lammps_data h5_layers configs)
+foreach(_h tiff_map stack particles lammps_data h5_layers checkpoint configs)
   add_executable(fuzz_${_h} fuzz_${_h}.cpp)
   target_link_libraries(fuzz_${_h} PRIVATE layerscope::core layerscope::xray layerscope::dem
                         layerscope::reports layerscope::studies layerscope_warnings)

@@ -4,11 +4,15 @@ usage: classify.py REPORT     prints "hdf5: <why>" or "ours: <why>"; exit 0 for 
 
 Debian's HDF5 (1.10.8, not instrumented) reads past its own buffers on some damaged object
 headers. A finding is HDF5's only when all of these hold:
-  - the report is a READ: a SEGV caused by a read, or a heap-buffer-overflow / use-after-free READ;
+  - the report is a READ: a SEGV caused by a read, a heap-buffer-overflow / use-after-free READ,
+    or a memcpy between overlapping parts of one heap block;
   - the faulting access's first frame outside libc and the sanitizer runtime is in libhdf5;
   - for a heap error, the memory was allocated by libhdf5 (its first frame outside the allocator).
+A timeout is HDF5's when the stack libFuzzer prints at the alarm is inside libhdf5 (found: H5Aread
+of a string spinning in H5HG__protect on a damaged global heap): our loops over HDF5 calls are
+bounded by the links and attributes the file holds, which in a fuzz input take milliseconds.
 Anything else (a write, a stack-buffer-overflow, which only our instrumented frames can have, a
-leak, an out-of-memory, a timeout, an uncaught exception, an abort) is ours.
+leak, an out-of-memory, a timeout in our code, an uncaught exception, an abort) is ours.
 """
 import re
 import sys
@@ -17,7 +21,7 @@ import sys
 # "#5 0x55.. in layerscope::f(long) /src/dem_core/src/h5_util.hpp:90:7": function, location.
 FRAME = re.compile(r"^\s+#(\d+) 0x[0-9a-f]+ (?:in (.*?) )?\s*(\(.*\)|\S*/\S*)\s*$")
 RUNTIME = ("__interceptor_", "__asan", "__sanitizer", "__memcpy", "__memmove", "__mem", "__str",
-           "malloc", "calloc", "realloc", "free", "operator new", "memcpy", "memmove")
+           "malloc", "calloc", "realloc", "free", "operator new", "memcpy", "memmove", "fuzzer::")
 
 
 def stacks(lines):
@@ -44,12 +48,21 @@ def first_real(stack):
 
 def classify(text):
     lines = text.splitlines()
+    if any("ERROR: libFuzzer: timeout" in l for l in lines):
+        st = stacks(lines)
+        fn, loc = first_real(st[0]) if st else ("", "")
+        if "libhdf5" in loc:
+            return "hdf5", f"timeout inside libhdf5 ({fn or 'an unnamed function'})"
+        return "ours", f"timeout in {fn or loc or 'an unknown place'}"
     err = next((l for l in lines if "ERROR: AddressSanitizer:" in l), None)
     if err is None:
-        return "ours", "not an AddressSanitizer memory error (leak, OOM, timeout, exception, abort)"
-    kind = err.split("ERROR: AddressSanitizer:")[1].split()[0]
-    read = any("caused by a READ" in l for l in lines) or any(l.startswith("READ of size") for l in lines)
-    if not read or kind not in ("SEGV", "heap-buffer-overflow", "heap-use-after-free"):
+        return "ours", "not an AddressSanitizer memory error (leak, OOM, exception, abort)"
+    kind = err.split("ERROR: AddressSanitizer:")[1].split()[0].rstrip(":")
+    # (memcpy-param-overlap: a copy between two parts of one buffer, no write past it)
+    read = kind == "memcpy-param-overlap" or any(
+        "caused by a READ" in l or l.startswith("READ of size") for l in lines)
+    kinds = ("SEGV", "heap-buffer-overflow", "heap-use-after-free", "memcpy-param-overlap")
+    if not read or kind not in kinds:
         return "ours", f"{kind}, {'read' if read else 'not a read'}"
     st = stacks(lines)
     if not st:

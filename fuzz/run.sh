@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer harness for SECONDS each (default 30) on seed corpora made from fixtures/,
-# under -rss_limit_mb=1024 -timeout=5 (for h5_layers, no limit on one malloc's size: below). An
-# input that crashes, leaks, times out or needs more memory is a finding: libFuzzer keeps it as
-# crash-*/leak-*/timeout-*/oom-* in DIR and goes on (-fork=1 -ignore_*), and at the end each one
-# is run alone and fuzz/classify.py says whose it is. A read fault inside Debian's HDF5 on its own
-# memory is listed as HDF5's; any other finding fails the run.
+# under -rss_limit_mb=1024 -timeout=5 (for the HDF5 readers, no limit on one malloc's size:
+# below). An input that crashes, leaks, times out or needs more memory is a finding: libFuzzer
+# keeps it as crash-*/leak-*/timeout-*/oom-* in DIR and goes on (-fork=1 -ignore_*), and at the
+# end each one is run alone and fuzz/classify.py says whose it is. A read fault or a hang inside
+# Debian's HDF5 is listed as HDF5's; any other finding fails the run.
 # The build: CC=clang CXX=clang++ cmake -S . -B build-fuzz -DLAYERSCOPE_FUZZ=ON -DLAYERSCOPE_WERROR=OFF \
 #   -DLAYERSCOPE_BUILD_TESTS=OFF -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF \
 #   -DCMAKE_BUILD_TYPE=RelWithDebInfo && cmake --build build-fuzz -j2
@@ -22,6 +22,7 @@ seed() {  # seed DIR FILE...: a corpus of the given files
 }
 seed tiff_map "$here/fixtures/maps/ti64_layer_1.tif"
 seed h5_layers "$here/fixtures/maps/ti64_set.h5"
+seed checkpoint "$here/fixtures/dem/settle.checkpoint.h5"
 seed configs "$here"/fixtures/xray/*.toml "$here"/fixtures/dem/*.toml "$here"/fixtures/studies/*.toml
 mkdir -p "$out/corpus/particles"
 printf 'ITEM: UNITS\nsi\nITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp ff\n0 1e-3\n0 1e-3\n0 1e-3\nITEM: ATOMS id x y z radius vx vy vz\n1 5e-4 5e-4 2e-5 1.5e-5 0 0 0\n' \
@@ -41,16 +42,16 @@ with h5py.File(sys.argv[2], "w") as f:  # a particle state with one snapshot
     f["particles"].attrs["period_y_m"] = 1e-3
 PY
 status=0
-for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers configs}; do
+for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers checkpoint configs}; do
   mkdir -p "$out/$h"
   echo "== fuzz_$h for ${secs} s"
   # HDF5 allocates its metadata's buffers from sizes a damaged header claims (a 3.4 GiB local heap
-  # in a 10 kB file) and fails cleanly when the read then runs past the file's end. For h5_layers
-  # the size of one malloc is therefore not a finding; memory used still is (-rss_limit_mb), and
-  # so are our own readers' unchecked sizes: std::vector zero-fills what it gets, or throws
-  # std::bad_alloc, which the harness does not accept.
+  # in a 10 kB file) and fails cleanly when the read then runs past the file's end. For the HDF5
+  # readers the size of one malloc is therefore not a finding; memory used still is
+  # (-rss_limit_mb), and so are our own readers' unchecked sizes: std::vector zero-fills what it
+  # gets, or throws std::bad_alloc, which the harness does not accept.
   limits=(-rss_limit_mb=1024)
-  [ "$h" = h5_layers ] && limits+=(-malloc_limit_mb=1048576)
+  case $h in h5_layers | checkpoint) limits+=(-malloc_limit_mb=1048576) ;; esac
   limits+=(-timeout=5)
   if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -fork=1 -ignore_crashes=1 -ignore_ooms=1 \
         -ignore_timeouts=1 -max_total_time="$secs" "${limits[@]}" "$out/corpus/$h" \
@@ -60,7 +61,7 @@ for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers configs}; do
   fi
   grep -E "^#[0-9]+: cov" "$out/$h/log" | tail -1
   for f in "$out/$h"/crash-* "$out/$h"/leak-* "$out/$h"/timeout-* "$out/$h"/oom-*; do
-    [ -f "$f" ] || continue
+    [ -f "$f" ] && [ "${f%.report}" = "$f" ] || continue
     (cd "$out/$h" && "$build/fuzz/fuzz_$h" "${limits[@]}" "$f" >"$f.report" 2>&1) || true
     if verdict=$(/usr/bin/python3 "$here/fuzz/classify.py" "$f.report"); then
       echo "  $(basename "$f"): $verdict"

@@ -15,6 +15,7 @@ for name in names:
     want = 0 if name.startswith("hdf5_") else 1
     ok = r.returncode == want
     bad += not ok
-    print(f"{'ok  ' if ok else 'FAIL'} {name}: {r.stdout.strip()} (exit {r.returncode}, want {want})")
-assert len(names) == 5, names
+    verdict = "ok  " if ok else "FAIL"
+    print(f"{verdict} {name}: {r.stdout.strip()} (exit {r.returncode}, want {want})")
+assert len(names) == 8, names
 sys.exit(1 if bad else 0)
