@@ -16,9 +16,17 @@ secs=${2:-30}
 out=${3:-$(mktemp -d)}
 here=$(cd "$(dirname "$0")/.." && pwd)
 mkdir -p "$out"
+# Run alone (not from tests/sanitized.sh): the same sanitizer options, with whole allocation
+# stacks so that tests/lsan.supp can name HDF5's own leak.
+asan=detect_leaks=1:allocator_may_return_null=1:fast_unwind_on_malloc=0
+export ASAN_OPTIONS=${ASAN_OPTIONS:-$asan}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$here/tests/lsan.supp:print_suppressions=0}
 seed() {  # seed DIR FILE...: a corpus of the given files
   mkdir -p "$out/corpus/$1"; shift_dir=$1; shift
-  for f in "$@"; do [ -f "$f" ] && cp "$f" "$out/corpus/$shift_dir/"; done
+  for f in "$@"; do
+    [ -f "$f" ] || { echo "fuzz/run.sh: seed $f is missing" >&2; exit 2; }
+    cp "$f" "$out/corpus/$shift_dir/"
+  done
 }
 seed tiff_map "$here/fixtures/maps/ti64_layer_1.tif"
 seed h5_layers "$here/fixtures/maps/ti64_set.h5"
@@ -53,24 +61,30 @@ for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers checkpoint confi
   limits=(-rss_limit_mb=1024)
   case $h in h5_layers | checkpoint) limits+=(-malloc_limit_mb=1048576) ;; esac
   limits+=(-timeout=5)
-  if ! (cd "$out/$h" && "$build/fuzz/fuzz_$h" -fork=1 -ignore_crashes=1 -ignore_ooms=1 \
-        -ignore_timeouts=1 -max_total_time="$secs" "${limits[@]}" "$out/corpus/$h" \
-        >"$out/$h/log" 2>&1); then
-    status=1
-    tail -30 "$out/$h/log"
-  fi
-  grep -E "^#[0-9]+: cov" "$out/$h/log" | tail -1
+  rc=0
+  (cd "$out/$h" && "$build/fuzz/fuzz_$h" -fork=1 -ignore_crashes=1 -ignore_ooms=1 \
+    -ignore_timeouts=1 -max_total_time="$secs" "${limits[@]}" "$out/corpus/$h" \
+    >"$out/$h/log" 2>&1) || rc=$?
+  grep -E "^#[0-9]+: cov" "$out/$h/log" | tail -1 || true
+  found=0
   for f in "$out/$h"/crash-* "$out/$h"/leak-* "$out/$h"/timeout-* "$out/$h"/oom-*; do
     [ -f "$f" ] && [ "${f%.report}" = "$f" ] || continue
+    found=1
     (cd "$out/$h" && "$build/fuzz/fuzz_$h" "${limits[@]}" "$f" >"$f.report" 2>&1) || true
     if verdict=$(/usr/bin/python3 "$here/fuzz/classify.py" "$f.report"); then
       echo "  $(basename "$f"): $verdict"
     else
       status=1
       echo "  $(basename "$f"): $verdict"
-      grep -E "ERROR|SUMMARY|^ +#[0-9] " "$f.report" | head -20
+      grep -m 20 -E "ERROR|SUMMARY|^ +#[0-9] " "$f.report" || true
     fi
   done
+  # In fork mode libFuzzer exits with its last job's status, a kept finding's too: a failure
+  # with no finding kept is one of the run itself.
+  if [ "$rc" -ne 0 ] && [ "$found" -eq 0 ]; then
+    status=1
+    tail -30 "$out/$h/log"
+  fi
 done
 echo "findings and logs in $out"
 exit $status

@@ -58,7 +58,8 @@ inline bool is_single(hid_t a, H5T_class_t cls) {
   if (t.id < 0 || sp.id < 0 || H5Sget_simple_extent_npoints(sp.id) != 1) return false;
   const H5T_class_t c = H5Tget_class(t.id);
   if (cls == H5T_STRING) return c == H5T_STRING && H5Tis_variable_str(t.id) > 0;
-  return (c == H5T_FLOAT || c == H5T_INTEGER) && H5Tget_size(t.id) <= 8;
+  const std::size_t size = H5Tget_size(t.id);
+  return (c == H5T_FLOAT || c == H5T_INTEGER) && size >= 1 && size <= 8;
 }
 
 /// True when dataset `ds` holds integers or floats of 1–8 bytes: HDF5 sizes its conversion buffer

@@ -443,22 +443,23 @@ LayerMap read_layer_h5(const fs::path& path, const std::string& layer) {
   m.info.roller_rpm = get_double(g.get(), "roller_rpm");
   m.info.roller_diameter_mm = get_double(g.get(), "roller_diameter_mm");
   m.info.runout_um = get_double(g.get(), "runout_um");
-  struct Ctx {
-    hid_t g;
-    LayerInfo* info;
-  } ctx{g.get(), &m.info};
-  auto visit = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
-    auto* c = static_cast<Ctx*>(data);
-    const std::size_t n = std::strlen(kProvPrefix), np = std::strlen(kParamPrefix);
-    if (std::strncmp(name, kProvPrefix, n) == 0) {
-      if (auto s = get_string(c->g, name)) c->info->provenance[name + n] = *s;
-    } else if (std::strncmp(name, kParamPrefix, np) == 0) {
-      if (auto v = get_double(c->g, name)) c->info->parameters[name + np] = *v;
-    }
+  // The provenance and sweep attributes: their names collected by H5Aiterate2, then read (a read
+  // may throw, and an exception must not cross HDF5's C frames).
+  std::vector<std::string> names;
+  auto collect = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
+    static_cast<std::vector<std::string>*>(data)->push_back(name);
     return 0;
   };
   hsize_t idx = 0;
-  H5Aiterate2(g.get(), H5_INDEX_NAME, H5_ITER_INC, &idx, visit, &ctx);
+  H5Aiterate2(g.get(), H5_INDEX_NAME, H5_ITER_INC, &idx, collect, &names);
+  const std::size_t n = std::strlen(kProvPrefix), np = std::strlen(kParamPrefix);
+  for (const std::string& name : names) {
+    if (name.compare(0, n, kProvPrefix) == 0) {
+      if (auto s = get_string(g.get(), name.c_str())) m.info.provenance[name.substr(n)] = *s;
+    } else if (name.compare(0, np, kParamPrefix) == 0) {
+      if (auto v = get_double(g.get(), name.c_str())) m.info.parameters[name.substr(np)] = *v;
+    }
+  }
   return m;
 }
 
