@@ -11,7 +11,7 @@
 #   bash fuzz/run.sh BUILD_DIR [SECONDS] [DIR]     e.g. bash fuzz/run.sh build-fuzz 600 /tmp/fz
 # ONLY="stack configs" runs those harnesses only.
 set -euo pipefail
-build=${1:?usage: fuzz/run.sh BUILD_DIR [SECONDS] [DIR]}
+build=$(cd "${1:?usage: fuzz/run.sh BUILD_DIR [SECONDS] [DIR]}" && pwd)  # absolute: the runs change directory
 secs=${2:-30}
 out=${3:-$(mktemp -d)}
 here=$(cd "$(dirname "$0")/.." && pwd)
