@@ -33,7 +33,7 @@ target_include_directories(layerscope_dem
 target_link_libraries(layerscope_dem
   PUBLIC layerscope::core
   PRIVATE $<BUILD_INTERFACE:layerscope_warnings> $<BUILD_INTERFACE:layerscope_config_reader>
-          PkgConfig::TOMLPP fmt::fmt GSL::gsl hdf5::hdf5 ZLIB::ZLIB spdlog::spdlog OpenMP::OpenMP_CXX)
+          $<BUILD_INTERFACE:layerscope_h5_util> PkgConfig::TOMLPP fmt::fmt GSL::gsl hdf5::hdf5 ZLIB::ZLIB spdlog::spdlog OpenMP::OpenMP_CXX)
 layerscope_install_library(layerscope_dem dem)
 # The vectorised pair kernel: conditional square roots and divisions may be vectorised, and no
 # multiply–add contraction, so every instruction-set clone rounds exactly as the scalar kernel.

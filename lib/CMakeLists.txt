@@ -26,6 +26,7 @@ target_link_libraries(layerscope_core
   PRIVATE $<BUILD_INTERFACE:layerscope_warnings> fmt::fmt PkgConfig::FFTW3 hdf5::hdf5 TIFF::TIFF
           PkgConfig::NETTLE PkgConfig::XXHASH PkgConfig::LIBDEFLATE OpenMP::OpenMP_CXX
           layerscope_opencv::imgproc)
+target_include_directories(layerscope_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/internal)  # h5_util.hpp
 add_dependencies(layerscope_core layerscope_version)
 layerscope_install_library(layerscope_core core)
 
@@ -38,3 +39,11 @@ add_library(layerscope_config_reader INTERFACE)
 target_include_directories(layerscope_config_reader
   INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/internal>)
 target_link_libraries(layerscope_config_reader INTERFACE PkgConfig::TOMLPP fmt::fmt layerscope_core)
+
+# The HDF5 helpers (internal/layerscope/h5_util.hpp, header-only) shared by the layer store here,
+# dem and studies; not installed. Link it PRIVATE as $<BUILD_INTERFACE:layerscope_h5_util>
+# hdf5::hdf5.
+add_library(layerscope_h5_util INTERFACE)
+target_include_directories(layerscope_h5_util
+  INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/internal>)
+target_link_libraries(layerscope_h5_util INTERFACE hdf5::hdf5 fmt::fmt layerscope_core)

@@ -8,5 +8,6 @@ target_include_directories(layerscope_studies
 target_link_libraries(layerscope_studies
   PUBLIC layerscope::dem layerscope::core layerscope::reports
   PRIVATE layerscope::xray $<BUILD_INTERFACE:layerscope_warnings>
-          $<BUILD_INTERFACE:layerscope_config_reader> PkgConfig::TOMLPP fmt::fmt spdlog::spdlog
+          $<BUILD_INTERFACE:layerscope_config_reader>
+          $<BUILD_INTERFACE:layerscope_h5_util> PkgConfig::TOMLPP fmt::fmt spdlog::spdlog
           nlohmann_json::nlohmann_json hdf5::hdf5)

@@ -8,9 +8,9 @@
 #include <limits>
 #include <vector>
 
-#include "h5_util.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/h5_util.hpp"
 #include "layerscope/memory_budget.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
@@ -318,22 +318,6 @@ Simulation Simulation::load_checkpoint(const std::string& path, ContactLaw law, 
   return sim;
 }
 
-namespace {
-herr_t collect_attr(hid_t loc, const char* name, const H5A_info_t*, void* data) {
-  auto* out = static_cast<CheckpointExtra*>(data);
-  if (auto text = h5::read_text_attr(loc, name)) {
-    out->texts[name] = *text;
-  } else if (auto v = h5::read_double_attr(loc, name)) {
-    out->numbers[name] = *v;
-  }
-  return 0;
-}
-herr_t collect_name(hid_t, const char* name, const H5L_info_t*, void* data) {
-  static_cast<std::vector<std::string>*>(data)->push_back(name);
-  return 0;
-}
-}  // namespace
-
 CheckpointExtra Simulation::read_checkpoint_extra(const std::string& path) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   if (H5Fis_hdf5(path.c_str()) <= 0)
@@ -342,13 +326,14 @@ CheckpointExtra Simulation::read_checkpoint_extra(const std::string& path) {
   CheckpointExtra out;
   Id g{H5Gopen2(f.id, "scenario", H5P_DEFAULT), H5Gclose};
   if (g.id < 0) return out;
-  hsize_t idx = 0;
-  H5Aiterate2(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_attr, &out);
-  // The datasets are read after the iteration: a read may throw, and an exception must not
-  // cross HDF5's C frames.
-  std::vector<std::string> names;
-  idx = 0;
-  H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect_name, &names);
+  for (const std::string& name : h5::attribute_names(g.id)) {
+    if (auto text = h5::read_text_attr(g.id, name.c_str())) {
+      out.texts[name] = *text;
+    } else if (auto v = h5::read_double_attr(g.id, name.c_str())) {
+      out.numbers[name] = *v;
+    }
+  }
+  const std::vector<std::string> names = h5::link_names(g.id).value_or(std::vector<std::string>{});
   for (const auto& name : names) {
     std::vector<double> v;
     get(g.id, name.c_str(), H5T_NATIVE_DOUBLE, v, length(g.id, name.c_str()), 1, path);

@@ -11,8 +11,8 @@
 #include <map>
 #include <numeric>
 
-#include "h5_util.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/h5_util.hpp"
 #include "text_reader.hpp"
 
 namespace layerscope::dem {
@@ -366,9 +366,6 @@ ParticleSnapshot read_particle_csv(const std::string& file, const std::string& u
 
 namespace {
 using H5Id = h5::Handle;
-std::optional<double> attr_double(hid_t loc, const char* name) {
-  return h5::read_double_attr(loc, name);
-}
 }  // namespace
 
 ParticleSnapshot read_particle_h5(const std::string& file, const std::string& group) {
@@ -407,10 +404,11 @@ ParticleSnapshot read_particle_h5(const std::string& file, const std::string& gr
       throw InputError(fmt::format("{}: {} velocities differ in length from x", file, where));
     }
   }
-  out.nominal_period_y_m = attr_double(g.id, "period_y_m");
-  const auto w0 = attr_double(g.id, "window_x0_m"), w1 = attr_double(g.id, "window_x1_m");
+  out.nominal_period_y_m = h5::read_double_attr(g.id, "period_y_m");
+  const auto w0 = h5::read_double_attr(g.id, "window_x0_m"),
+             w1 = h5::read_double_attr(g.id, "window_x1_m");
   if (w0 && w1) out.window_x_m = std::array<double, 2>{*w0, *w1};
-  if (auto t = attr_double(g.id, "time_s")) out.time_s = *t;
+  if (auto t = h5::read_double_attr(g.id, "time_s")) out.time_s = *t;
   out.source = group == "particles" ? file : file + ":" + where;
   out.units = "si";
   out.format = "layerscope-h5";
@@ -428,19 +426,13 @@ std::vector<SnapshotEntry> list_snapshots(const std::string& file) {
   if (g.id < 0) throw InputError(fmt::format("{}: /snapshots is not a group", file));
   // The names are collected by iterating the group (bounded by the links it holds, whatever
   // count its header claims), in name order: the snapshots are named by their zero-padded index.
-  std::vector<std::string> names;
-  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-    static_cast<std::vector<std::string>*>(data)->push_back(name);
-    return 0;
-  };
-  hsize_t idx = 0;
-  if (H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, &idx, collect, &names) < 0) {
+  const auto names = h5::link_names(g.id);
+  if (!names)
     throw InputError(fmt::format("{}: /snapshots cannot be listed (corrupt file?)", file));
-  }
-  for (const std::string& name : names) {
+  for (const std::string& name : *names) {
     H5Id s{H5Gopen2(g.id, name.c_str(), H5P_DEFAULT), H5Gclose};
     if (s.id < 0) continue;
-    const auto t = attr_double(s.id, "time_s");
+    const auto t = h5::read_double_attr(s.id, "time_s");
     if (!t) throw InputError(fmt::format("{}: /snapshots/{} has no time_s", file, name));
     out.push_back({"snapshots/" + name, *t});
   }

@@ -9,9 +9,9 @@
 #include <cmath>
 #include <numbers>
 
-#include "h5_util.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/h5_util.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
 #include "particles_h5.hpp"

@@ -16,13 +16,13 @@
 #include <numbers>
 #include <random>
 
-#include "h5_util.hpp"
 #include "hopper.hpp"
 #include "layerscope/dem/depth.hpp"
 #include "layerscope/dem/io/vtk.hpp"
 #include "layerscope/dem/lammps_data.hpp"
 #include "layerscope/dem/simulation.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/h5_util.hpp"
 #include "layerscope/output_lock.hpp"
 #include "layerscope/stats.hpp"
 #include "layerscope/store.hpp"

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "layerscope/error.hpp"
+#include "layerscope/h5_util.hpp"
 #include "layerscope/memory_budget.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/version.hpp"
@@ -299,11 +300,7 @@ std::optional<std::string> get_string(hid_t obj, const char* name) {
 std::optional<double> get_double(hid_t obj, const char* name) {
   if (H5Aexists(obj, name) <= 0) return std::nullopt;
   H5 a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
-  H5 ft(H5Aget_type(a.get()), H5Tclose);
-  const auto cls = H5Tget_class(ft.get());
-  if ((cls != H5T_FLOAT && cls != H5T_INTEGER) || H5Tget_size(ft.get()) > 8) return std::nullopt;
-  H5 space(H5Aget_space(a.get()), H5Sclose);
-  if (H5Sget_simple_extent_npoints(space.get()) != 1) return std::nullopt;
+  if (!a || !h5::is_single(a.get(), H5T_FLOAT)) return std::nullopt;
   double v = 0.0;
   if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) return std::nullopt;
   return v;
@@ -388,19 +385,12 @@ void write_layers_h5(const fs::path& path, const std::vector<LayerMap>& maps, bo
 std::vector<std::string> list_layers_h5(const fs::path& path) {
   H5 f = open_file_ro(path);
   H5 g = open_layers_group(f.get(), path);
-  std::vector<std::string> names;
-  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-    static_cast<std::vector<std::string>*>(data)->push_back(name);
-    return 0;
-  };
-  hsize_t idx = 0;
-  if (H5Literate(g.get(), H5_INDEX_CRT_ORDER, H5_ITER_INC, &idx, collect, &names) < 0) {
-    names.clear();
-    idx = 0;
-    H5Literate(g.get(), H5_INDEX_NAME, H5_ITER_INC, &idx, collect, &names);
-  }
-  if (names.empty()) throw InputError(fmt::format("{}: '/layers' holds no layer", path.string()));
-  return names;
+  // In creation order where the file tracks it (ours do), else by name.
+  auto names = h5::link_names(g.get(), H5_INDEX_CRT_ORDER);
+  if (!names) names = h5::link_names(g.get(), H5_INDEX_NAME);
+  if (!names || names->empty())
+    throw InputError(fmt::format("{}: '/layers' holds no layer", path.string()));
+  return *names;
 }
 
 LayerMap read_layer_h5(const fs::path& path, const std::string& layer) {
@@ -443,17 +433,9 @@ LayerMap read_layer_h5(const fs::path& path, const std::string& layer) {
   m.info.roller_rpm = get_double(g.get(), "roller_rpm");
   m.info.roller_diameter_mm = get_double(g.get(), "roller_diameter_mm");
   m.info.runout_um = get_double(g.get(), "runout_um");
-  // The provenance and sweep attributes: their names collected by H5Aiterate2, then read (a read
-  // may throw, and an exception must not cross HDF5's C frames).
-  std::vector<std::string> names;
-  auto collect = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
-    static_cast<std::vector<std::string>*>(data)->push_back(name);
-    return 0;
-  };
-  hsize_t idx = 0;
-  H5Aiterate2(g.get(), H5_INDEX_NAME, H5_ITER_INC, &idx, collect, &names);
+  // The provenance and sweep attributes, by their names' prefixes.
   const std::size_t n = std::strlen(kProvPrefix), np = std::strlen(kParamPrefix);
-  for (const std::string& name : names) {
+  for (const std::string& name : h5::attribute_names(g.get())) {
     if (name.compare(0, n, kProvPrefix) == 0) {
       if (auto s = get_string(g.get(), name.c_str())) m.info.provenance[name.substr(n)] = *s;
     } else if (name.compare(0, np, kParamPrefix) == 0) {

@@ -7,10 +7,10 @@
 #include <cmath>
 #include <numeric>
 
-#include "h5_scalar.hpp"
 #include "layerscope/dem/dump.hpp"
 #include "layerscope/dem/roller.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/h5_util.hpp"
 
 namespace layerscope::studies {
 namespace {
@@ -62,7 +62,7 @@ std::optional<dem::Roller> load_roller(const std::string& file) {
   std::optional<dem::Roller> out;
   if (H5Lexists(f, "roller_forces", H5P_DEFAULT) > 0) {
     const hid_t g = H5Gopen2(f, "roller_forces", H5P_DEFAULT);
-    auto attr = [&](const char* name) { return scalar_attr(g, name); };
+    auto attr = [&](const char* name) { return h5::read_double_attr(g, name); };
     const auto r = attr("roller_radius_m"), x0 = attr("roller_centre_x0_m"),
                z = attr("roller_centre_z_m"), v = attr("roller_traverse_m_s"),
                stop = attr("roller_stop_x_m");

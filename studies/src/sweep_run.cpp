@@ -15,10 +15,10 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
-#include "h5_scalar.hpp"
 #include "layerscope/config_reader.hpp"
 #include "layerscope/dem/repose.hpp"
 #include "layerscope/error.hpp"
+#include "layerscope/h5_util.hpp"
 #include "layerscope/store.hpp"
 #include "layerscope/studies/sweep.hpp"
 
@@ -86,11 +86,10 @@ void checkpoint_progress(const fs::path& ckpt, MemberStatus& s) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const hid_t f = H5Fopen(ckpt.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (f < 0) return;
-  const auto attr_d = [](hid_t loc, const char* name) { return scalar_attr(loc, name); };
-  s.time_s = attr_d(f, "time_s");
+  s.time_s = h5::read_double_attr(f, "time_s");
   if (H5Lexists(f, "scenario", H5P_DEFAULT) > 0) {
     const hid_t g = H5Gopen2(f, "scenario", H5P_DEFAULT);
-    s.end_estimate_s = attr_d(g, "spread_end_s");
+    s.end_estimate_s = h5::read_double_attr(g, "spread_end_s");
     H5Gclose(g);
   }
   H5Fclose(f);

@@ -1,6 +1,8 @@
 #pragma once
-// Small HDF5 (C API) helpers shared by the DEM checkpoint, spread output and particle readers:
-// an owning handle, scalar attributes (float64, UTF-8 strings) and 1-D float64 datasets.
+// Small HDF5 (C API) helpers shared by the readers and writers of HDF5 files (layer stores, DEM
+// checkpoints, spread outputs, particle states, sweep members): an owning handle, the element
+// types a reader accepts, scalar attributes (float64, UTF-8 strings), the names a group or an
+// object holds, and 1-D float64 datasets.
 #include <fmt/format.h>
 #include <hdf5.h>
 
@@ -11,7 +13,7 @@
 #include "layerscope/error.hpp"
 #include "layerscope/memory_budget.hpp"
 
-namespace layerscope::dem::h5 {
+namespace layerscope::h5 {
 
 struct Handle {
   hid_t id;
@@ -49,27 +51,60 @@ inline void write_attr(hid_t loc, const char* name, const std::string& v) {
     throw OutputError(fmt::format("writing attribute {} failed", name));
 }
 
+/// True when `type` is an integer or a float of 1–8 bytes, the numbers the readers accept: one
+/// fits the double it is read into, and HDF5 sizes its conversion buffer from the stored element
+/// size, which a damaged file can make gigabytes.
+inline bool is_number_type(hid_t type) {
+  if (type < 0) return false;
+  const H5T_class_t c = H5Tget_class(type);
+  const std::size_t size = H5Tget_size(type);
+  return (c == H5T_FLOAT || c == H5T_INTEGER) && size >= 1 && size <= 8;
+}
+
 /// True when attribute `a` holds exactly one element of type class `cls` (a scalar or a
-/// one-element array; a number of at most 8 bytes): the reads below write one value, so an
-/// attribute of several elements, which H5Aread would write past that value, is treated as absent.
+/// one-element array): a number as is_number_type (any `cls` but H5T_STRING), or a
+/// variable-length string. The reads below write one value, so an attribute of several elements,
+/// which H5Aread would write past that value, is treated as absent.
 inline bool is_single(hid_t a, H5T_class_t cls) {
   const Handle t{H5Aget_type(a), H5Tclose};
   const Handle sp{H5Aget_space(a), H5Sclose};
   if (t.id < 0 || sp.id < 0 || H5Sget_simple_extent_npoints(sp.id) != 1) return false;
-  const H5T_class_t c = H5Tget_class(t.id);
-  if (cls == H5T_STRING) return c == H5T_STRING && H5Tis_variable_str(t.id) > 0;
-  const std::size_t size = H5Tget_size(t.id);
-  return (c == H5T_FLOAT || c == H5T_INTEGER) && size >= 1 && size <= 8;
+  if (cls == H5T_STRING) return H5Tget_class(t.id) == H5T_STRING && H5Tis_variable_str(t.id) > 0;
+  return is_number_type(t.id);
 }
 
-/// True when dataset `ds` holds integers or floats of 1–8 bytes: HDF5 sizes its conversion buffer
-/// from the stored element size, which a damaged file can make gigabytes.
+/// True when dataset `ds` holds numbers as is_number_type.
 inline bool is_plain_number(hid_t ds) {
   const Handle t{H5Dget_type(ds), H5Tclose};
-  if (t.id < 0) return false;
-  const H5T_class_t c = H5Tget_class(t.id);
-  const std::size_t size = H5Tget_size(t.id);
-  return (c == H5T_FLOAT || c == H5T_INTEGER) && size >= 1 && size <= 8;
+  return is_number_type(t.id);
+}
+
+/// The names of the links group `g` holds, in the order of `index` (H5_INDEX_NAME or, where the
+/// file tracks it, H5_INDEX_CRT_ORDER); none when `g` cannot be iterated in that order. The
+/// iteration is bounded by the links the group holds, whatever count a damaged header claims;
+/// the names are collected first and used after it, as nothing may throw through HDF5's C frames.
+inline std::optional<std::vector<std::string>> link_names(hid_t g,
+                                                          H5_index_t index = H5_INDEX_NAME) {
+  std::vector<std::string> names;
+  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+    static_cast<std::vector<std::string>*>(data)->push_back(name);
+    return 0;
+  };
+  hsize_t idx = 0;
+  if (H5Literate(g, index, H5_ITER_INC, &idx, collect, &names) < 0) return std::nullopt;
+  return names;
+}
+
+/// The names of the attributes of object `loc`, in name order, collected as link_names.
+inline std::vector<std::string> attribute_names(hid_t loc) {
+  std::vector<std::string> names;
+  auto collect = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
+    static_cast<std::vector<std::string>*>(data)->push_back(name);
+    return 0;
+  };
+  hsize_t idx = 0;
+  H5Aiterate2(loc, H5_INDEX_NAME, H5_ITER_INC, &idx, collect, &names);
+  return names;
 }
 
 /// A variable-length string attribute, or empty when absent or of another kind.
@@ -131,4 +166,4 @@ inline std::vector<double> read_vector(hid_t g, const char* name, const std::str
   return v;
 }
 
-}  // namespace layerscope::dem::h5
+}  // namespace layerscope::h5
