@@ -4,7 +4,9 @@
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "LAYERSCOPE_FUZZ needs clang (CXX=clang++ CC=clang cmake ...)")
 endif()
-foreach(_h tiff_map stack particles lammps_data h5_layers checkpoint configs)
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/harnesses.txt _harnesses REGEX "^[a-z0-9_]+$")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/harnesses.txt)
+foreach(_h IN LISTS _harnesses)
   add_executable(fuzz_${_h} fuzz_${_h}.cpp)
   target_link_libraries(fuzz_${_h} PRIVATE layerscope::core layerscope::xray layerscope::dem
                         layerscope::reports layerscope::studies layerscope_warnings)

@@ -50,7 +50,7 @@ with h5py.File(sys.argv[2], "w") as f:  # a particle state with one snapshot
     f["particles"].attrs["period_y_m"] = 1e-3
 PY
 status=0
-for h in ${ONLY:-tiff_map stack particles lammps_data h5_layers checkpoint configs}; do
+for h in ${ONLY:-$(grep -E '^[a-z0-9_]+$' "$here/fuzz/harnesses.txt")}; do
   mkdir -p "$out/$h"
   echo "== fuzz_$h for ${secs} s"
   # HDF5 allocates its metadata's buffers from sizes a damaged header claims (a 3.4 GiB local heap

@@ -206,7 +206,9 @@ if(NOT LAYERSCOPE_SANITIZE)
   set_tests_properties(fuzz.build PROPERTIES FIXTURES_SETUP fuzz PROCESSORS 2 TIMEOUT 3600
                        SKIP_RETURN_CODE 77)
   add_test(NAME fuzz.classify COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_fuzz_classify.py)
-  foreach(_h tiff_map stack particles lammps_data h5_layers checkpoint configs)
+  file(STRINGS ${PROJECT_SOURCE_DIR}/fuzz/harnesses.txt _harnesses REGEX "^[a-z0-9_]+$")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/fuzz/harnesses.txt)
+  foreach(_h IN LISTS _harnesses)
     add_test(NAME fuzz.${_h}
              COMMAND ${_san} fuzz ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/fuzz ${_h} 20)
     set_tests_properties(fuzz.${_h} PROPERTIES FIXTURES_REQUIRED fuzz TIMEOUT 300

@@ -57,7 +57,7 @@ fuzz-build)
     -DLAYERSCOPE_BUILD_TESTS=OFF -DLAYERSCOPE_BUILD_BENCH=OFF -DLAYERSCOPE_PYTHON=OFF \
     "${rel[@]}" >/dev/null
   targets=()
-  for h in tiff_map stack particles lammps_data h5_layers checkpoint configs; do targets+=(--target "fuzz_$h"); done
+  for h in $(grep -E '^[a-z0-9_]+$' "$src/fuzz/harnesses.txt"); do targets+=(--target "fuzz_$h"); done
   cmake --build "$tree" -j2 "${targets[@]}" >"$tree/build.log" 2>&1 || { tail -40 "$tree/build.log"; exit 1; }
   touch "$tree/built"
   echo "fuzz tree built in $SECONDS s" ;;
