@@ -49,6 +49,15 @@ set_source_files_properties(src/simulation.cpp src/neighbour_list.cpp src/force_
 # The fuzz tree (clang) builds the kernel without sanitizers or coverage: no harness reaches it
 # (they call the readers), and instrumented it took 260–340 s to compile, the tree's longest file
 # by far (12 s without). The ASan + UBSan tree of the suite keeps it instrumented.
+# In the ASan + UBSan tree (GCC) the kernel keeps AddressSanitizer on every access and UBSan's
+# value checks (integer overflow, shifts, conversions, bool and enum loads), without UBSan's
+# pointer checks (bounds, object size, alignment, pointer overflow), whose out-of-bounds cases
+# ASan catches there as well: they doubled the file's compile time (130 against 65 s; the whole
+# tree compiles in about 890 s of CPU).
+if(LAYERSCOPE_SANITIZE AND NOT LAYERSCOPE_FUZZ)
+  set_property(SOURCE src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS
+    -fno-sanitize=pointer-overflow,alignment,object-size,bounds,vptr)
+endif()
 if(LAYERSCOPE_FUZZ)
   set_property(SOURCE src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-sanitize=all)
   # (On its own in a unity build: its options must not reach the files batched with it.)

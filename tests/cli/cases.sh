@@ -600,7 +600,22 @@ PY
 dem_spread_hopper)
   # The hopper scenario: the dose released along the bed, settled, levelled by the roller.
   cfg=$HELPERS/../dem/tiny_hopper.toml
-  expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5 --heap deposit.h5
+  # The same run stopped while depositing, then while spreading, and resumed, at the same time as
+  # the whole run: one thread each (the results are the same for any thread count), in a work
+  # directory of its own (expect_rc keeps its output there).
+  (
+    work=$work/split && mkdir "$work" && cd "$work" || exit 1
+    export OMP_NUM_THREADS=1
+    expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --stop-after-steps 30000
+    "$PY" -c "import h5py; p = h5py.File('part.h5.checkpoint.h5')['scenario'].attrs['phase']; assert p in ('deposit', b'deposit'), p" \
+      || fail "not stopped while depositing"
+    expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --stop-after-steps 150000
+    "$PY" -c "import h5py; p = h5py.File('part.h5.checkpoint.h5')['scenario'].attrs['phase']; assert p in ('spread', b'spread'), p" \
+      || fail "not stopped while spreading"
+    expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume
+  ) &
+  split=$!
+  OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5 --heap deposit.h5
   out_has "2000 initial"; out_has "depositing"
   "$PY" - <<'PY' || fail "hopper run"
 import h5py, numpy as np
@@ -631,17 +646,11 @@ print("x 0.47-1.16 mm: deposit mean %.2f µm variance %.2f µm², levelled mean 
       % (dep.mean(), dep.var(), fin.mean(), fin.var()))
 assert fin.var() < dep.var(), (fin.var(), dep.var())
 PY
-  # Stopped while depositing, then while spreading: the resumed run is the same run.
-  expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --stop-after-steps 30000
-  "$PY" -c "import h5py; p = h5py.File('part.h5.checkpoint.h5')['scenario'].attrs['phase']; assert p in ('deposit', b'deposit'), p" \
-    || fail "not stopped while depositing"
-  expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume --stop-after-steps 150000
-  "$PY" -c "import h5py; p = h5py.File('part.h5.checkpoint.h5')['scenario'].attrs['phase']; assert p in ('spread', b'spread'), p" \
-    || fail "not stopped while spreading"
-  expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume
+  # The resumed run is the same run.
+  wait "$split" || fail "the stopped and resumed hopper run"
   "$PY" - <<'PY' || fail "resumed hopper run differs"
 import h5py, numpy as np
-a, b = h5py.File("full.h5"), h5py.File("part.h5")
+a, b = h5py.File("full.h5"), h5py.File("split/part.h5")
 for k in ("layers/dem_quick_deposit/depth", "layers/dem_quick/depth", "particles/x",
           "particles/z", "particles/vx", "roller_forces/force_x_n"):
     assert np.array_equal(a[k][()], b[k][()]), k
