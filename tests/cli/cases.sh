@@ -658,8 +658,13 @@ PY
   ;;
 dem_spread_resume)
   cfg=$HELPERS/../dem/tiny_spread.toml
-  OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5 --snapshots-ms 10
-  "$PY" - <<'PY' || fail "snapshots"
+  # The whole run (with snapshots) and a blade run beside the stopped-and-resumed one: one thread
+  # each, their expect_rc output in a directory of their own.
+  (
+    work=$work/whole && mkdir "$work" || exit 1
+    export OMP_NUM_THREADS=1
+    expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o full.h5 --snapshots-ms 10
+    "$PY" - <<'PY' || fail "snapshots"
 import h5py, xml.etree.ElementTree as ET
 f = h5py.File("full.h5")
 snaps = sorted(f["snapshots"].keys())
@@ -672,8 +677,8 @@ last = ET.parse("full_snapshots/" + entries[-1].get("file")).getroot()
 npts = int(last.find(".//Piece").get("NumberOfPoints"))
 assert npts == f["snapshots"][snaps[-1]]["x"].shape[0] == f["particles/x"].shape[0], npts
 PY
-  expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o blade.h5 --spreader blade
-  "$PY" - <<'PY' || fail "blade run"
+    expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o blade.h5 --spreader blade
+    "$PY" - <<'PY' || fail "blade run"
 import h5py
 f = h5py.File("blade.h5"); r = f["run"].attrs
 assert r["particles_in_bed"] + r["particles_in_heap"] + r["particles_lost"] == r["particles_initial"]
@@ -681,6 +686,8 @@ d = f["layers/dem_quick/depth"][()]
 assert d.mean() > 10, d.mean()
 assert f["roller_forces"].attrs["spreader"] == "blade"
 PY
+  ) &
+  whole=$!
   expect_rc 7 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --stop-after-steps 6000
   no_file part.h5; [ -f part.h5.checkpoint.h5 ] || fail "no checkpoint"
   expect_rc 6 "${ls_[@]}" dem spread -c "$cfg" -o part.h5
@@ -738,6 +745,7 @@ PY
   err_has "nokey.h5.checkpoint.h5"; err_has "no attribute 'lost'"; no_file nokey.h5
   OMP_NUM_THREADS=1 expect_rc 0 "${ls_[@]}" dem spread -c "$cfg" -o part.h5 --resume
   no_file part.h5.checkpoint.h5
+  wait "$whole" || fail "the whole run or the blade run"
   "$PY" - <<'PY' || fail "resumed run differs"
 import h5py, numpy as np
 a, b = h5py.File("full.h5"), h5py.File("part.h5")
