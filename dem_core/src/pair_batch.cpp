@@ -427,15 +427,16 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
   // Aos: the velocities and spins of the partners of the lanes (every pair in the dense form, the
   // packed contacts in the sparse one) from the records, transposed into the block.
   constexpr int kA = Aos ? kBlock : 1;
-  // (The masses are not read: sqrt(m*) comes per pair.)
-  alignas(64) double mvix[kA], mviy[kA], mviz[kA], mwix[kA], mwiy[kA], mwiz[kA], mm[kA], mpad[kA];
-  alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA];
+  // Aos: sqrt(m*) from the masses in the records (the same operations as pair_sqrt_mass), not
+  // read per pair: the records' lines are read anyway, the per-pair stream is not.
+  alignas(64) double mvix[kA], mviy[kA], mviz[kA], mwix[kA], mwiy[kA], mwiz[kA], mmi[kA], mpad[kA];
+  alignas(64) double mvjx[kA], mvjy[kA], mvjz[kA], mwjx[kA], mwjy[kA], mwjz[kA], mmj[kA];
   const auto motion = [&](const std::uint32_t* ii, const std::uint32_t* jj, int m) {
     if constexpr (Aos) {
       records<Aos>(p.mot8, 8, ii, m, mvix, mviy, mviz, mwix);
-      records<Aos>(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mm, mpad);
+      records<Aos>(p.mot8 + 4, 8, ii, m, mwiy, mwiz, mmi, mpad);
       records<Aos>(p.mot8, 8, jj, m, mvjx, mvjy, mvjz, mwjx);
-      records<Aos>(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mm, mpad);
+      records<Aos>(p.mot8 + 4, 8, jj, m, mwjy, mwjz, mmj, mpad);
     } else {
       (void)ii, (void)jj, (void)m;
     }
@@ -463,7 +464,8 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
       contact_law<Tangential, Rolling, Regularised>(
-          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b], psqm[b], Aos ? mvix[b] : pvx[i],
+          L, nx, ny, nz, ggap[b], sreff[b], gri[b], grj[b],
+          Aos ? std::sqrt(reduced(mmi[b], mmj[b])) : psqm[b], Aos ? mvix[b] : pvx[i],
           Aos ? mviy[b] : pvy[i], Aos ? mviz[b] : pvz[i], Aos ? mwix[b] : pwx[i],
           Aos ? mwiy[b] : pwy[i], Aos ? mwiz[b] : pwz[i], Aos ? mvjx[b] : pvx[j],
           Aos ? mvjy[b] : pvy[j], Aos ? mvjz[b] : pvz[j], Aos ? mwjx[b] : pwx[j],
@@ -509,12 +511,13 @@ template <bool Dense, bool Tangential, bool Rolling, bool Shifted, bool Regulari
       double rsx = hrsx[b], rsy = hrsy[b], rsz = hrsz[b], rst = hrst[b];
       double fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz;
       contact_law<Tangential, Rolling, Regularised>(
-          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b], psqm[b],
-          Aos ? mvix[c] : pvx[i], Aos ? mviy[c] : pvy[i], Aos ? mviz[c] : pvz[i],
-          Aos ? mwix[c] : pwx[i], Aos ? mwiy[c] : pwy[i], Aos ? mwiz[c] : pwz[i],
-          Aos ? mvjx[c] : pvx[j], Aos ? mvjy[c] : pvy[j], Aos ? mvjz[c] : pvz[j],
-          Aos ? mwjx[c] : pwx[j], Aos ? mwjy[c] : pwy[j], Aos ? mwjz[c] : pwz[j], tsx, tsy, tsz,
-          tst, rsx, rsy, rsz, rst, fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
+          L, gnx[b], gny[b], gnz[b], ggap[b], greff[b], gri[b], grj[b],
+          Aos ? std::sqrt(reduced(mmi[c], mmj[c])) : psqm[b], Aos ? mvix[c] : pvx[i],
+          Aos ? mviy[c] : pvy[i], Aos ? mviz[c] : pvz[i], Aos ? mwix[c] : pwx[i],
+          Aos ? mwiy[c] : pwy[i], Aos ? mwiz[c] : pwz[i], Aos ? mvjx[c] : pvx[j],
+          Aos ? mvjy[c] : pvy[j], Aos ? mvjz[c] : pvz[j], Aos ? mwjx[c] : pwx[j],
+          Aos ? mwjy[c] : pwy[j], Aos ? mwjz[c] : pwz[j], tsx, tsy, tsz, tst, rsx, rsy, rsz, rst,
+          fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz);
       ctsx[c] = tsx, ctsy[c] = tsy, ctsz[c] = tsz, ctst[c] = tst;
       crsx[c] = rsx, crsy[c] = rsy, crsz[c] = rsz, crst[c] = rst;
       o.cfx[c] = fx, o.cfy[c] = fy, o.cfz[c] = fz;

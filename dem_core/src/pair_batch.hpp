@@ -83,15 +83,17 @@ struct PairArrays {
   const std::uint32_t *i, *j;
   double *tsx, *tsy, *tsz, *rsx, *rsy, *rsz, *tstick, *rstick;
   std::uint8_t* live;
-  const double* sqrt_m;  ///< per pair sqrt(m*) (pair_sqrt_masses: fixed for the pair's life)
+  /// per pair sqrt(m*) (pair_sqrt_masses: fixed for the pair's life), read by the lanes that
+  /// gather from the arrays; the lanes reading records compute it from the records' masses.
+  const double* sqrt_m;
 };
 
 /// a b / (a + b): R* from the radii and m* from the masses, as the scalar kernel computes them.
 [[gnu::always_inline]] inline double reduced(double a, double b) {
   return a * b / (a + b);
 }
-/// sqrt(m*) of a pair, with the scalar kernel's operations (so the lanes reading it once per pair
-/// instead of computing it per step give the same bits).
+/// sqrt(m*) of a pair, with the scalar kernel's operations (so the lanes reading it per pair, or
+/// computing it from the records, give the same bits).
 inline double pair_sqrt_mass(double mi, double mj) {
   return std::sqrt(reduced(mi, mj));
 }
