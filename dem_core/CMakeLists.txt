@@ -46,9 +46,6 @@ set_source_files_properties(src/cell_pairs.cpp PROPERTIES COMPILE_OPTIONS "-ffp-
 # the gathers and wall sums as the scalar kernel).
 set_source_files_properties(src/simulation.cpp src/neighbour_list.cpp src/force_plan.cpp
   src/pair_phase.cpp src/wall_phase.cpp src/integration.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
-# The fuzz tree (clang) builds the kernel without sanitizers or coverage: no harness reaches it
-# (they call the readers), and instrumented it took 260–340 s to compile, the tree's longest file
-# by far (12 s without). The ASan + UBSan tree of the suite keeps it instrumented.
 # In the ASan + UBSan tree (GCC) the kernel keeps AddressSanitizer on every access and UBSan's
 # value checks (integer overflow, shifts, conversions, bool and enum loads), without UBSan's
 # pointer checks (bounds, object size, alignment, pointer overflow), whose out-of-bounds cases
@@ -58,6 +55,9 @@ if(LAYERSCOPE_SANITIZE AND NOT LAYERSCOPE_FUZZ)
   set_property(SOURCE src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS
     -fno-sanitize=pointer-overflow,alignment,object-size,bounds,vptr)
 endif()
+# The fuzz tree (clang) builds the kernel without sanitizers or coverage: no harness reaches it
+# (they call the readers), and instrumented it took 260–340 s to compile, the tree's longest file
+# by far (12 s without).
 if(LAYERSCOPE_FUZZ)
   set_property(SOURCE src/pair_batch.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-sanitize=all)
   # (On its own in a unity build: its options must not reach the files batched with it.)

@@ -297,15 +297,6 @@ std::optional<std::string> get_string(hid_t obj, const char* name) {
   return s;
 }
 
-std::optional<double> get_double(hid_t obj, const char* name) {
-  if (H5Aexists(obj, name) <= 0) return std::nullopt;
-  H5 a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
-  if (!a || !h5::is_single(a.get(), H5T_FLOAT)) return std::nullopt;
-  double v = 0.0;
-  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) return std::nullopt;
-  return v;
-}
-
 template <class Grid>
 Grid read_grid(hid_t g, const char* name, hid_t mem_type, const std::string& what,
                H5T_class_t want_class) {
@@ -420,7 +411,7 @@ LayerMap read_layer_h5(const fs::path& path, const std::string& layer) {
   if (has_link(g.get(), "valid")) {
     m.valid = read_grid<MaskGrid>(g.get(), "valid", H5T_NATIVE_UINT8, what, H5T_INTEGER);
   }
-  const auto px = get_double(g.get(), "pixel_size_um");
+  const auto px = h5::read_double_attr(g.get(), "pixel_size_um");
   if (!px) {
     throw InputError(
         fmt::format("{}: attribute 'pixel_size_um' missing on /layers/{}", path.string(), layer));
@@ -428,18 +419,19 @@ LayerMap read_layer_h5(const fs::path& path, const std::string& layer) {
   m.pixel_size_um = *px;
   if (auto s = get_string(g.get(), "source")) m.info.source = layer_source_from_string(*s);
   if (auto s = get_string(g.get(), "material")) m.info.material = *s;
-  m.info.nominal_thickness_um = get_double(g.get(), "nominal_thickness_um");
-  m.info.traverse_mm_s = get_double(g.get(), "traverse_mm_s");
-  m.info.roller_rpm = get_double(g.get(), "roller_rpm");
-  m.info.roller_diameter_mm = get_double(g.get(), "roller_diameter_mm");
-  m.info.runout_um = get_double(g.get(), "runout_um");
+  m.info.nominal_thickness_um = h5::read_double_attr(g.get(), "nominal_thickness_um");
+  m.info.traverse_mm_s = h5::read_double_attr(g.get(), "traverse_mm_s");
+  m.info.roller_rpm = h5::read_double_attr(g.get(), "roller_rpm");
+  m.info.roller_diameter_mm = h5::read_double_attr(g.get(), "roller_diameter_mm");
+  m.info.runout_um = h5::read_double_attr(g.get(), "runout_um");
   // The provenance and sweep attributes, by their names' prefixes.
   const std::size_t n = std::strlen(kProvPrefix), np = std::strlen(kParamPrefix);
   for (const std::string& name : h5::attribute_names(g.get())) {
     if (name.compare(0, n, kProvPrefix) == 0) {
       if (auto s = get_string(g.get(), name.c_str())) m.info.provenance[name.substr(n)] = *s;
     } else if (name.compare(0, np, kParamPrefix) == 0) {
-      if (auto v = get_double(g.get(), name.c_str())) m.info.parameters[name.substr(np)] = *v;
+      if (auto v = h5::read_double_attr(g.get(), name.c_str()))
+        m.info.parameters[name.substr(np)] = *v;
     }
   }
   return m;
